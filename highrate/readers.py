@@ -1,0 +1,470 @@
+"""Readers for recorded time series: DROPBEAR text files, CSV files and HDF5 (SEP005 keys).
+
+Every reader returns a :class:`TimeSeries`: uniformly sampled channels, one sample rate, a unit
+per channel and the path it came from. Bad input raises :class:`highrate.errors.UserError` with one
+line that names the file and, where it helps, the line or the column.
+
+The volts -> SI helpers at the end take plain floats (the rig's ``[instrumentation]`` numbers),
+not a rig object, so that this module does not depend on how rigs are parsed.
+"""
+
+from __future__ import annotations
+
+import csv
+import gzip
+import io
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from highrate.errors import UserError
+
+__all__ = [
+    "TimeSeries",
+    "read_time_series",
+    "read_dropbear",
+    "read_csv",
+    "read_hdf5",
+    "detect_format",
+    "acceleration_from_volts",
+    "position_from_volts",
+    "STANDARD_GRAVITY_M_S2",
+]
+
+STANDARD_GRAVITY_M_S2 = 9.80665
+
+_GZIP_MAGIC = b"\x1f\x8b"
+_HDF5_MAGIC = b"\x89HDF\r\n\x1a\n"
+_DROPBEAR_HEADER_LINES = 9
+_DROPBEAR_RATE = re.compile(r"^\s*Sampling Frequency\s*-\s*(\S+)\s*$")
+# Column names that mean "time in seconds" in a CSV header (compared in lower case).
+_TIME_NAMES = ("time", "time_s", "t", "t_s", "time (s)", "time [s]", "sec", "seconds")
+
+
+@dataclass(frozen=True)
+class TimeSeries:
+    """Uniformly sampled channels read from one file.
+
+    Parameters
+    ----------
+    channels
+        Channel name -> 1-D float array; all channels have the same length.
+    fs_hz
+        Sample rate in Hz.
+    units
+        Channel name -> unit string as found in the file (``"V"``, ``"m/s^2"``, ...).
+    source
+        The file the data came from (used in error messages).
+    t0_s
+        Time of the first sample (0 when the file has no time column).
+    """
+
+    channels: dict[str, np.ndarray]
+    fs_hz: float
+    units: dict[str, str] = field(default_factory=dict)
+    source: str = ""
+    t0_s: float = 0.0
+
+    @property
+    def samples(self) -> int:
+        """Number of samples per channel."""
+        return len(next(iter(self.channels.values()))) if self.channels else 0
+
+    @property
+    def time_s(self) -> np.ndarray:
+        """Sample times in seconds, ``t0_s + n / fs_hz``."""
+        return self.t0_s + np.arange(self.samples) / self.fs_hz
+
+    def channel(self, name: str) -> np.ndarray:
+        """The samples of channel ``name``; a missing channel is a :class:`UserError`."""
+        try:
+            return self.channels[name]
+        except KeyError:
+            raise UserError(
+                f'select channel "{name}": not in file {self.source}; channels are '
+                + ", ".join(f'"{c}"' for c in self.channels)
+            ) from None
+
+    def unit(self, name: str) -> str:
+        """Unit string of channel ``name`` (empty when the file gives none)."""
+        self.channel(name)
+        return self.units.get(name, "")
+
+
+# --------------------------------------------------------------------------------------------
+# format detection and the single entry point
+
+
+def _read_bytes(path: Path) -> bytes:
+    """Whole file as bytes, decompressed when it is gzip."""
+    try:
+        raw = path.read_bytes()
+    except IsADirectoryError:
+        raise UserError(f"{path}: is a directory, not a time-series file") from None
+    if raw[:2] == _GZIP_MAGIC:
+        try:
+            return gzip.decompress(raw)
+        except (OSError, EOFError) as exc:
+            raise UserError(f"{path}: damaged gzip file ({exc})") from None
+    return raw
+
+
+def detect_format(path: str | Path) -> str:
+    """``"hdf5"``, ``"dropbear"`` or ``"csv"``, from the file's first bytes (not its name)."""
+    path = Path(path)
+    with open(path, "rb") as handle:
+        head = handle.read(8)
+    if head == _HDF5_MAGIC:
+        return "hdf5"
+    text = _read_bytes(path)[:4096].decode("utf-8", errors="replace").splitlines()
+    if len(text) >= 4 and _DROPBEAR_RATE.match(text[3]):
+        return "dropbear"
+    return "csv"
+
+
+def read_time_series(path: str | Path, fs_hz: float | None = None) -> TimeSeries:
+    """Read a DROPBEAR text file, a CSV file or an HDF5 time-series file (format detected).
+
+    Parameters
+    ----------
+    path
+        The file; DROPBEAR and CSV files may be gzip-compressed.
+    fs_hz
+        Sample rate. Needed for a CSV file without a time column; for other files, when given,
+        it must agree with the file (a mismatch is an error, never silently overridden).
+
+    Returns
+    -------
+    TimeSeries
+    """
+    path = Path(path)
+    if not path.exists():
+        raise UserError(f"{path}: no such file")
+    kind = detect_format(path)
+    if kind == "hdf5":
+        return read_hdf5(path, fs_hz=fs_hz)
+    if kind == "dropbear":
+        return read_dropbear(path, fs_hz=fs_hz)
+    return read_csv(path, fs_hz=fs_hz)
+
+
+# --------------------------------------------------------------------------------------------
+# shared checks
+
+
+def _positive_rate(value: float, where: str) -> float:
+    if not np.isfinite(value) or value <= 0:
+        raise UserError(f"{where}: sample rate must be a positive number of Hz, got {value!r}")
+    return float(value)
+
+
+def _check_caller_rate(fs_file: float, fs_hz: float | None, where: str) -> None:
+    """A caller's rate must agree with the file's own (to 1e-6 relative)."""
+    if fs_hz is None:
+        return
+    _positive_rate(fs_hz, where)
+    if abs(fs_hz - fs_file) > 1e-6 * fs_file:
+        raise UserError(
+            f"{where}: sample rate given as {fs_hz:g} Hz but the file says {fs_file:g} Hz"
+        )
+
+
+def _check_time_column(
+    time: np.ndarray, fs_hz: float, where: str, first_line: int, column: str
+) -> None:
+    """The time column must be t0 + n / fs to within its printed precision.
+
+    Files print time with 6 significant digits (``%.5E``): at t = 14 s the rounding step is
+    1e-4 s, half a sample at 5 kS/s, so the tolerance grows with |t| (5e-6 relative) on top of a
+    tenth of a sample.
+    """
+    n = np.arange(time.size)
+    expected = time[0] + n / fs_hz
+    tolerance = 0.1 / fs_hz + 6e-6 * np.abs(time)
+    bad = np.flatnonzero(np.abs(time - expected) > tolerance)
+    if bad.size:
+        i = int(bad[0])
+        raise UserError(
+            f"{where}: column {column!r} is not uniformly sampled at {fs_hz:g} Hz: line "
+            f"{first_line + i} has t = {time[i]:.6g} s, expected {expected[i]:.6g} s"
+        )
+
+
+def _parse_numbers(lines: list[str], first_line: int, ncol: int, where: str, sep: str | None):
+    """Parse rows of numbers fast; on failure, find and name the bad line.
+
+    The fast path hands the whole block to numpy in one call; only when that fails are the rows
+    walked one by one, to report the first bad line (truncated last row, junk, wrong width).
+    """
+    body = list(lines)
+    # Strip trailing empty lines only: an empty line inside the data is malformed.
+    while body and not body[-1].strip():
+        body.pop()
+    if not body:
+        raise UserError(f"{where}: no data rows after the header (file truncated?)")
+    text = "\n".join(body)
+    try:
+        if sep is None:
+            flat = np.array(text.split(), dtype=float)
+        else:
+            flat = np.array(text.replace("\n", sep).split(sep), dtype=float)
+        if flat.size == len(body) * ncol:
+            data = flat.reshape(len(body), ncol)
+            if np.all(np.isfinite(data)):
+                return data
+    except ValueError:
+        pass
+    for i, line in enumerate(body):
+        fields = line.split() if sep is None else line.split(sep)
+        if len(fields) != ncol:
+            raise UserError(
+                f"{where}: line {first_line + i} has {len(fields)} values, expected {ncol} "
+                "(truncated or malformed file)"
+            )
+        try:
+            values = [float(f) for f in fields]
+        except ValueError:
+            raise UserError(
+                f"{where}: line {first_line + i} is not numeric: {line.strip()[:60]!r}"
+            ) from None
+        if not all(np.isfinite(values)):
+            raise UserError(f"{where}: line {first_line + i} holds a non-finite value")
+    raise UserError(f"{where}: could not parse the data rows")  # pragma: no cover
+
+
+# --------------------------------------------------------------------------------------------
+# DROPBEAR text files
+
+
+def read_dropbear(path: str | Path, fs_hz: float | None = None) -> TimeSeries:
+    """Read a DROPBEAR text file (tab-separated, 9 header lines), plain or gzip-compressed.
+
+    Header line 4 gives the rate (``Sampling Frequency - 5000``), line 6 the column names
+    (tab-separated), line 7 the units; lines 1-3, 5, 8 and 9 carry nothing reliable and are
+    ignored. A ``Time`` column, when present, is checked against the rate and then dropped
+    from the channels (it is implied by ``fs_hz``; its first value becomes ``t0_s``).
+    """
+    path = Path(path)
+    where = str(path)
+    text = _read_bytes(path).decode("utf-8", errors="replace")
+    lines = text.splitlines()
+    if len(lines) < _DROPBEAR_HEADER_LINES:
+        raise UserError(f"{where}: only {len(lines)} lines, a DROPBEAR header has 9 (truncated?)")
+    match = _DROPBEAR_RATE.match(lines[3])
+    if not match:
+        raise UserError(
+            f"{where}: line 4 should read 'Sampling Frequency - <Hz>', got {lines[3]!r}"
+        )
+    try:
+        fs_file = float(match.group(1))
+    except ValueError:
+        raise UserError(
+            f"{where}: line 4: sample rate {match.group(1)!r} is not a number"
+        ) from None
+    fs_file = _positive_rate(fs_file, f"{where}: line 4")
+    _check_caller_rate(fs_file, fs_hz, where)
+    names = [n.strip() for n in lines[5].split("\t") if n.strip()]
+    if not names:
+        raise UserError(f"{where}: line 6 should name the columns (tab-separated); it is empty")
+    if len(set(names)) != len(names):
+        raise UserError(f"{where}: line 6 names a column twice: {names}")
+    unit_fields = [u.strip() for u in lines[6].split("\t")]
+    units_raw = (unit_fields + [""] * len(names))[: len(names)]
+    first = _DROPBEAR_HEADER_LINES + 1
+    data = _parse_numbers(lines[_DROPBEAR_HEADER_LINES:], first, len(names), where, None)
+    return _assemble(data, names, units_raw, fs_file, where, _DROPBEAR_HEADER_LINES + 1)
+
+
+def _dropbear_unit(unit: str) -> str:
+    """DROPBEAR writes ``Voltage (unscaled)`` and ``Sec``; normalise to ``V`` and ``s``."""
+    low = unit.lower()
+    if low.startswith("voltage") or low == "v":
+        return "V"
+    if low in ("sec", "s", "seconds"):
+        return "s"
+    return unit
+
+
+def _assemble(
+    data: np.ndarray, names: list[str], units: list[str], fs: float, where: str, first_line: int
+) -> TimeSeries:
+    """Split a 2-D block into channels; check and drop a time column."""
+    channels: dict[str, np.ndarray] = {}
+    unit_map: dict[str, str] = {}
+    t0 = 0.0
+    for j, name in enumerate(names):
+        if name.lower() in _TIME_NAMES:
+            time = np.ascontiguousarray(data[:, j])
+            _check_time_column(time, fs, where, first_line, name)
+            t0 = float(time[0])
+            continue
+        channels[name] = np.ascontiguousarray(data[:, j], dtype=float)
+        unit_map[name] = _dropbear_unit(units[j])
+    if not channels:
+        raise UserError(f"{where}: no signal columns besides time")
+    return TimeSeries(channels=channels, fs_hz=fs, units=unit_map, source=where, t0_s=t0)
+
+
+# --------------------------------------------------------------------------------------------
+# CSV
+
+
+_UNIT_IN_NAME = re.compile(r"^(.*?)\s*[\[(]([^\])]*)[\])]\s*$")
+
+
+def read_csv(path: str | Path, fs_hz: float | None = None) -> TimeSeries:
+    """Read a CSV file with one header row, plain or gzip-compressed.
+
+    A column named ``time``/``time_s``/``t`` (any case, optionally ``time [s]``) gives the
+    sample times; it must be uniform, and the rate is taken from it. Without a time column
+    ``fs_hz`` is required. A unit may follow a column name in brackets: ``acceleration [m/s^2]``.
+    """
+    path = Path(path)
+    where = str(path)
+    text = _read_bytes(path).decode("utf-8", errors="replace")
+    lines = text.splitlines()
+    if not lines or not lines[0].strip():
+        raise UserError(f"{where}: empty file, a CSV needs a header row")
+    header = next(csv.reader(io.StringIO(lines[0])))
+    names: list[str] = []
+    units: list[str] = []
+    for raw in header:
+        raw = raw.strip()
+        m = _UNIT_IN_NAME.match(raw)
+        name, unit = (m.group(1).strip(), m.group(2).strip()) if m else (raw, "")
+        if raw.lower() in _TIME_NAMES:  # "time (s)" stays recognisable as time
+            name, unit = "time", "s"
+        if not name:
+            raise UserError(f"{where}: line 1: column {len(names) + 1} has no name")
+        names.append(name)
+        units.append(unit)
+    if len(set(names)) != len(names):
+        raise UserError(f"{where}: line 1 names a column twice: {names}")
+    if _is_number(names[0]):
+        raise UserError(f"{where}: line 1 should be a header row of column names, got numbers")
+    data = _parse_numbers(lines[1:], 2, len(names), where, ",")
+    time_cols = [j for j, n in enumerate(names) if n.lower() in _TIME_NAMES]
+    if time_cols:
+        time = data[:, time_cols[0]]
+        if time.size < 2:
+            raise UserError(f"{where}: one row only: cannot tell the sample rate from the time")
+        step = float(np.median(np.diff(time)))
+        if not step > 0:
+            raise UserError(f"{where}: column {names[time_cols[0]]!r} does not increase")
+        # Round a rate computed from a short decimal step (2e-4 -> 4999.99999999 -> 5000).
+        fs_file = float(np.round(1.0 / step, 6))
+        if fs_hz is not None:
+            _positive_rate(fs_hz, where)
+            # The time column is printed with finite precision: agree to 1e-4, then trust fs_hz.
+            if abs(fs_hz - fs_file) > 1e-4 * fs_file:
+                raise UserError(
+                    f"{where}: sample rate given as {fs_hz:g} Hz but column "
+                    f"{names[time_cols[0]]!r} says {fs_file:g} Hz"
+                )
+            fs_file = float(fs_hz)
+    else:
+        if fs_hz is None:
+            raise UserError(
+                f"{where}: no time column ({', '.join(_TIME_NAMES[:3])}); give the sample rate"
+            )
+        fs_file = _positive_rate(fs_hz, where)
+    return _assemble(data, names, units, fs_file, where, 2)
+
+
+def _is_number(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
+
+
+# --------------------------------------------------------------------------------------------
+# HDF5 (SEP005 keys)
+
+
+def read_hdf5(path: str | Path, fs_hz: float | None = None) -> TimeSeries:
+    """Read the HDF5 time-series layout: ``/channels/NAME/data``, attributes ``fs``, ``unit_str``.
+
+    All channels must share one rate and one length.
+    """
+    import h5py  # imported here: only this reader needs it
+
+    path = Path(path)
+    where = str(path)
+    channels: dict[str, np.ndarray] = {}
+    units: dict[str, str] = {}
+    rates: dict[str, float] = {}
+    try:
+        handle = h5py.File(path, "r")
+    except OSError as exc:
+        raise UserError(f"{where}: not a readable HDF5 file ({exc})") from None
+    with handle:
+        group = handle.get("channels")
+        if not isinstance(group, h5py.Group) or not len(group):
+            raise UserError(f"{where}: no group /channels with channel groups in it")
+        for name, item in group.items():
+            if not isinstance(item, h5py.Group) or "data" not in item:
+                raise UserError(f"{where}: /channels/{name} has no dataset 'data'")
+            if "fs" not in item.attrs:
+                raise UserError(f"{where}: /channels/{name} has no attribute 'fs' (sample rate)")
+            try:
+                fs = float(np.asarray(item.attrs["fs"]).reshape(()))
+            except (TypeError, ValueError):
+                raise UserError(
+                    f"{where}: /channels/{name}: attribute 'fs' is not a number"
+                ) from None
+            rates[name] = _positive_rate(fs, f"{where}: /channels/{name}")
+            values = np.asarray(item["data"][()], dtype=float)
+            if values.ndim != 1:
+                raise UserError(
+                    f"{where}: /channels/{name}/data must be 1-D, has shape {values.shape}"
+                )
+            if not np.all(np.isfinite(values)):
+                raise UserError(f"{where}: /channels/{name}/data holds non-finite values")
+            unit = item.attrs.get("unit_str", "")
+            units[name] = unit.decode() if isinstance(unit, bytes) else str(unit)
+            channels[name] = values
+    first = next(iter(rates))
+    for name, fs in rates.items():
+        if abs(fs - rates[first]) > 1e-9 * rates[first]:
+            raise UserError(
+                f"{where}: channels sampled at different rates: {first} at {rates[first]:g} Hz, "
+                f"{name} at {fs:g} Hz"
+            )
+        if len(channels[name]) != len(channels[first]):
+            raise UserError(
+                f"{where}: channels of different lengths: {first} has {len(channels[first])}, "
+                f"{name} has {len(channels[name])}"
+            )
+    _check_caller_rate(rates[first], fs_hz, where)
+    return TimeSeries(channels=channels, fs_hz=rates[first], units=units, source=where)
+
+
+# --------------------------------------------------------------------------------------------
+# volts -> SI
+
+
+def acceleration_from_volts(volts: np.ndarray, accelerometer_v_per_m_s2: float) -> np.ndarray:
+    """Acceleration in m/s^2 from accelerometer volts; sensitivity in V per m/s^2.
+
+    DROPBEAR's accelerometers are conditioned to 2 V/g, i.e. ``2 / 9.80665 = 0.20394`` V per m/s^2.
+    """
+    if not np.isfinite(accelerometer_v_per_m_s2) or accelerometer_v_per_m_s2 == 0:
+        raise UserError(
+            f"accelerometer_v_per_m_s2 must be a non-zero number, got {accelerometer_v_per_m_s2!r}"
+        )
+    return np.asarray(volts, dtype=float) / accelerometer_v_per_m_s2
+
+
+def position_from_volts(
+    volts: np.ndarray, position_m_per_v: float, position_offset_m: float = 0.0
+) -> np.ndarray:
+    """Roller position in metres from transducer volts: ``offset + scale * volts``."""
+    if not np.isfinite(position_m_per_v) or position_m_per_v == 0:
+        raise UserError(f"position_m_per_v must be a non-zero number, got {position_m_per_v!r}")
+    if not np.isfinite(position_offset_m):
+        raise UserError(f"position_offset_m must be a number, got {position_offset_m!r}")
+    return position_offset_m + position_m_per_v * np.asarray(volts, dtype=float)

@@ -1,0 +1,220 @@
+"""Readers: DROPBEAR text, CSV, HDF5; errors name the file and the line or column."""
+
+from __future__ import annotations
+
+import gzip
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+
+from highrate.errors import UserError
+from highrate.readers import (
+    STANDARD_GRAVITY_M_S2,
+    acceleration_from_volts,
+    detect_format,
+    position_from_volts,
+    read_time_series,
+)
+
+DATA = Path(__file__).parents[3] / "shared/data/dropbear-ds8"
+
+HEADER = (
+    "C:\\Users\\PXIe\\Desktop\\trial data\\test0.txt\n"
+    "Programmer - None\n"
+    "Striker Velocity - 0.00179\n"
+    "Sampling Frequency - {fs}\n"
+    "Tue, Jul 19, 2022 10:55 PM\n"
+    "Low G Accel\tAccel\tPinLoc\tTime\n"
+    "Voltage (unscaled)\tVoltage (unscaled)\tVoltage (unscaled)\tSec\n"
+    "0.0 0.0 0\t\t0.0 0.0 0\t\n"
+    "\n"
+)
+
+
+def _dropbear_text(n: int = 50, fs: float = 5000.0, rate_in_header: str | None = None) -> str:
+    t = np.arange(n) / fs
+    a = np.sin(2 * np.pi * 26.0 * t)
+    rows = "".join(
+        f"{a[i]:.5E}\t{0.5 * a[i]:.5E}\t{1.2 + 0.001 * i:.5E}\t{t[i]:.5E}\n" for i in range(n)
+    )
+    return HEADER.format(fs=rate_in_header or f"{fs:g}") + rows
+
+
+def test_dropbear_round_trip_values_rate_units(tmp_path: Path) -> None:
+    path = tmp_path / "test0.txt"
+    path.write_text(_dropbear_text())
+    ts = read_time_series(path)
+    assert detect_format(path) == "dropbear"
+    assert ts.fs_hz == 5000.0
+    assert list(ts.channels) == ["Low G Accel", "Accel", "PinLoc"]  # Time is implied by fs
+    assert ts.units["PinLoc"] == "V"
+    t = np.arange(50) / 5000.0
+    # %.5E keeps 6 significant digits: relative error below 5e-6
+    np.testing.assert_allclose(ts.channel("Low G Accel"), np.sin(2 * np.pi * 26 * t), atol=5e-6)
+    np.testing.assert_allclose(ts.time_s, t)
+
+
+def test_dropbear_gzip_copy_reads_the_same(tmp_path: Path) -> None:
+    text = _dropbear_text()
+    (tmp_path / "a.txt").write_text(text)
+    (tmp_path / "a.txt.gz").write_bytes(gzip.compress(text.encode()))
+    plain = read_time_series(tmp_path / "a.txt")
+    packed = read_time_series(tmp_path / "a.txt.gz")
+    for name in plain.channels:
+        np.testing.assert_array_equal(plain.channels[name], packed.channels[name])
+
+
+def test_dropbear_truncated_last_line_names_the_line(tmp_path: Path) -> None:
+    text = _dropbear_text(n=20)
+    path = tmp_path / "cut.txt"
+    path.write_text(text[: text.rstrip().rfind("\t")])  # last row loses its time value
+    with pytest.raises(UserError, match=r"cut\.txt: line 29 has 3 values, expected 4"):
+        read_time_series(path)
+
+
+def test_dropbear_junk_in_data_names_the_line(tmp_path: Path) -> None:
+    lines = _dropbear_text(n=20).splitlines()
+    lines[14] = "1.0\tabc\t1.0\t1.0"
+    path = tmp_path / "junk.txt"
+    path.write_text("\n".join(lines) + "\n")
+    with pytest.raises(UserError, match=r"junk\.txt: line 15 is not numeric"):
+        read_time_series(path)
+
+
+def test_dropbear_header_rate_disagrees_with_time_column(tmp_path: Path) -> None:
+    path = tmp_path / "rate.txt"
+    path.write_text(_dropbear_text(fs=5000.0, rate_in_header="2500"))
+    with pytest.raises(UserError, match=r"rate\.txt: column 'Time' is not uniformly sampled"):
+        read_time_series(path)
+
+
+def test_dropbear_bad_or_contradicted_rate(tmp_path: Path) -> None:
+    path = tmp_path / "bad.txt"
+    path.write_text(_dropbear_text(rate_in_header="fast"))
+    with pytest.raises(UserError, match="line 4: sample rate 'fast' is not a number"):
+        read_time_series(path)
+    good = tmp_path / "good.txt"
+    good.write_text(_dropbear_text())
+    with pytest.raises(UserError, match="given as 4000 Hz but the file says 5000 Hz"):
+        read_time_series(good, fs_hz=4000.0)
+
+
+def test_dropbear_time_tolerance_follows_printed_precision(tmp_path: Path) -> None:
+    # At t ~ 14 s, %.5E rounds time to 1e-4 s (half a sample): that must not be "non-uniform".
+    fs = 5000.0
+    n0 = 69990
+    t = (n0 + np.arange(10)) / fs
+    rows = "".join(f"0.0\t0.0\t1.0\t{ti:.5E}\n" for ti in t)
+    path = tmp_path / "late.txt"
+    path.write_text(HEADER.format(fs="5000") + rows)
+    ts = read_time_series(path)
+    assert ts.t0_s == pytest.approx(t[0], abs=1e-4)
+
+
+def test_missing_channel_message_lists_channels(tmp_path: Path) -> None:
+    path = tmp_path / "t.txt"
+    path.write_text(_dropbear_text())
+    ts = read_time_series(path)
+    with pytest.raises(UserError, match=r'select channel "Speed": not in file .*t\.txt; channels'):
+        ts.channel("Speed")
+
+
+def test_csv_with_time_column_and_units(tmp_path: Path) -> None:
+    fs = 2000.0
+    t = np.arange(100) / fs
+    x = np.cos(2 * np.pi * 30 * t)
+    path = tmp_path / "s.csv"
+    lines = ["time [s],acceleration [m/s^2],pin_position [m]"]
+    lines += [f"{float(ti)!r},{float(xi)!r},0.1" for ti, xi in zip(t, x, strict=True)]
+    path.write_text("\n".join(lines) + "\n")
+    ts = read_time_series(path)
+    assert ts.fs_hz == fs
+    assert ts.units == {"acceleration": "m/s^2", "pin_position": "m"}
+    np.testing.assert_array_equal(ts.channel("acceleration"), x)
+
+
+def test_csv_without_time_needs_rate(tmp_path: Path) -> None:
+    path = tmp_path / "n.csv"
+    path.write_text("acceleration\n1.0\n2.0\n3.0\n")
+    with pytest.raises(UserError, match=r"n\.csv: no time column"):
+        read_time_series(path)
+    assert read_time_series(path, fs_hz=100.0).fs_hz == 100.0
+    with pytest.raises(UserError, match="positive"):
+        read_time_series(path, fs_hz=-1.0)
+
+
+def test_csv_non_uniform_time_names_line(tmp_path: Path) -> None:
+    path = tmp_path / "g.csv"
+    t = list(np.arange(10) * 0.001)
+    t[6] += 0.0004  # a 0.4-sample jitter at data row 7 = file line 8
+    path.write_text("time,a\n" + "".join(f"{float(ti)!r},0\n" for ti in t))
+    with pytest.raises(UserError, match=r"g\.csv: column 'time' is not uniformly .* line 8"):
+        read_time_series(path)
+
+
+def test_csv_short_row(tmp_path: Path) -> None:
+    path = tmp_path / "r.csv"
+    path.write_text("time,a,b\n0,1,2\n0.1,1\n")
+    with pytest.raises(UserError, match=r"r\.csv: line 3 has 2 values, expected 3"):
+        read_time_series(path)
+
+
+def _write_h5(path: Path, rates: dict[str, float], lengths: dict[str, int]) -> None:
+    with h5py.File(path, "w") as f:
+        for name, fs in rates.items():
+            g = f.create_group(f"channels/{name}")
+            g.create_dataset("data", data=np.linspace(0, 1, lengths[name]))
+            g.attrs["fs"] = fs
+            g.attrs["unit_str"] = "m/s^2"
+
+
+def test_hdf5_layout(tmp_path: Path) -> None:
+    path = tmp_path / "ts.h5"
+    _write_h5(
+        path,
+        {"acceleration": 25600.0, "pin_position": 25600.0},
+        {"acceleration": 7, "pin_position": 7},
+    )
+    ts = read_time_series(path)
+    assert detect_format(path) == "hdf5"
+    assert ts.fs_hz == 25600.0 and ts.units["acceleration"] == "m/s^2"
+    np.testing.assert_array_equal(ts.channel("acceleration"), np.linspace(0, 1, 7))
+
+
+def test_hdf5_errors(tmp_path: Path) -> None:
+    path = tmp_path / "mixed.h5"
+    _write_h5(path, {"a": 100.0, "b": 200.0}, {"a": 5, "b": 5})
+    with pytest.raises(UserError, match="different rates"):
+        read_time_series(path)
+    path = tmp_path / "nofs.h5"
+    with h5py.File(path, "w") as f:
+        f.create_group("channels/a").create_dataset("data", data=np.zeros(3))
+    with pytest.raises(UserError, match=r"nofs\.h5: /channels/a has no attribute 'fs'"):
+        read_time_series(path)
+
+
+def test_volts_to_si() -> None:
+    # 2 V/g: 2 V is one standard gravity.
+    sens = 2.0 / STANDARD_GRAVITY_M_S2
+    assert acceleration_from_volts(np.array([2.0]), sens)[0] == pytest.approx(9.80665)
+    np.testing.assert_allclose(
+        position_from_volts(np.array([0.0, 1.0]), 0.0234, 0.055), [0.055, 0.0784]
+    )
+    with pytest.raises(UserError):
+        acceleration_from_volts(np.ones(2), 0.0)
+
+
+@pytest.mark.skipif(not (DATA / "steps10_test0.txt").exists(), reason="DROPBEAR sample not present")
+def test_shipped_trial_reads_with_expected_shape() -> None:
+    ts = read_time_series(DATA / "steps10_test0.txt")
+    assert ts.fs_hz == 5000.0 and ts.samples == 70000
+    assert set(ts.channels) == {"Low G Accel", "Accel", "PinLoc"}
+    pin = ts.channel("PinLoc")
+    # 0-5 V transducer, roller starts at home near 1.2 V (README)
+    assert 0.0 < pin.min() and pin.max() < 5.0
+    assert np.median(pin[:2500]) == pytest.approx(1.227, abs=0.01)
+    # a 14-bit ADC over +-10 V: every value is a multiple of 1.2207 mV
+    steps = ts.channel("Low G Accel") / (20.0 / 2**14)
+    assert np.max(np.abs(steps - np.round(steps))) < 0.01
