@@ -2,7 +2,7 @@
 
 
 class UserError(ValueError):
-    """Bad input from the user: a file, key, channel or option that is wrong. The message names it."""
+    """Bad input: a file, key, channel or option that is wrong. The message names it."""
 
 
 def user_error_types() -> tuple[type[BaseException], ...]:

@@ -37,7 +37,9 @@ def print_json(obj: Mapping[str, Any], stream: TextIO | None = None) -> None:
 def print_table(headers: list[str], rows: list[list[str]], stream: TextIO | None = None) -> None:
     """Print a plain left-aligned text table."""
     stream = stream or sys.stdout
-    widths = [max(len(h), *(len(r[i]) for r in rows)) if rows else len(h) for i, h in enumerate(headers)]
+    widths = [
+        max(len(h), *(len(r[i]) for r in rows)) if rows else len(h) for i, h in enumerate(headers)
+    ]
     stream.write("  ".join(h.rjust(w) for h, w in zip(headers, widths, strict=True)) + "\n")
     for row in rows:
         stream.write("  ".join(c.rjust(w) for c, w in zip(row, widths, strict=True)) + "\n")

@@ -1,4 +1,4 @@
-"""The reduced single-degree-of-freedom model: the contract between `reduction`, `maps` and `estimator`."""
+"""The reduced single-DOF model: the contract between `reduction`, `maps` and `estimator`."""
 
 from __future__ import annotations
 

@@ -1,0 +1,53 @@
+"""Euler-Bernoulli beam with clamp, tip mass and a movable pin, assembled with scikit-fem."""
+
+from fem.beam import BeamModel, PinnedSystem, apply_pin, assemble_beam, rigid_pin_transform
+from fem.errors import RigError
+from fem.modal import Modes, solve_modes
+from fem.rig import (
+    RIGID,
+    BeamSpec,
+    ClampSpec,
+    DampingSpec,
+    InstrumentationSpec,
+    MeshSpec,
+    PinSpec,
+    Rig,
+    SensorSpec,
+    TipSpec,
+    check_pin_position,
+    load_rig_file,
+    rig_from_toml,
+)
+
+__all__ = [
+    "RIGID",
+    "BeamModel",
+    "BeamSpec",
+    "ClampSpec",
+    "DampingSpec",
+    "InstrumentationSpec",
+    "MeshSpec",
+    "Modes",
+    "PinSpec",
+    "PinnedSystem",
+    "Rig",
+    "RigError",
+    "SensorSpec",
+    "TipSpec",
+    "apply_pin",
+    "assemble_beam",
+    "check_pin_position",
+    "load_rig_file",
+    "natural_frequencies_hz",
+    "rig_from_toml",
+    "rigid_pin_transform",
+    "solve_modes",
+]
+
+
+def natural_frequencies_hz(
+    rig: Rig, pin_position_m: float | None = None, count: int = 3, elements: int | None = None
+):
+    """Convenience: the lowest `count` natural frequencies (Hz) of the rig with the pin at a."""
+    system = apply_pin(assemble_beam(rig, elements), pin_position_m)
+    return solve_modes(system, count).frequencies_hz

@@ -1,0 +1,307 @@
+"""The rig: a beam with clamp, optional tip mass, a movable pin and a sensor, read from TOML.
+
+The file format is the contract of ``shared/design/architecture.md`` (section "Rig file"). Sections
+that belong to other packages (``[estimator]``, ``[conditioning]``, ``[nominal]``) are kept as raw
+mappings in `Rig.extra` and validated by their owners.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+from fem.errors import RigError
+
+RIGID = math.inf
+"""Stiffness value that stands for a rigid support (pin or clamp)."""
+
+PASSTHROUGH_SECTIONS = ("estimator", "conditioning", "nominal")
+
+
+@dataclass(frozen=True)
+class BeamSpec:
+    """Uniform prismatic Euler-Bernoulli beam (SI units)."""
+
+    length_m: float
+    width_m: float
+    thickness_m: float
+    youngs_modulus_pa: float
+    density_kg_m3: float
+
+    @property
+    def bending_stiffness_n_m2(self) -> float:
+        """E I with I = b t^3 / 12 for a rectangular section."""
+        return self.youngs_modulus_pa * self.width_m * self.thickness_m**3 / 12.0
+
+    @property
+    def mass_per_length_kg_m(self) -> float:
+        """rho A with A = b t."""
+        return self.density_kg_m3 * self.width_m * self.thickness_m
+
+
+@dataclass(frozen=True)
+class TipSpec:
+    """Point mass (and rotary inertia about the beam's neutral axis) at the free end x = L."""
+
+    mass_kg: float = 0.0
+    rotary_inertia_kg_m2: float = 0.0
+
+
+@dataclass(frozen=True)
+class ClampSpec:
+    """The support at x = 0: always w = 0; the rotation is fixed or held by a rotational spring."""
+
+    rotational_stiffness_n_m_per_rad: float = RIGID
+
+
+@dataclass(frozen=True)
+class PinSpec:
+    """The roller: a rigid support (w(a) = 0) or a translational spring of stiffness k_pin."""
+
+    stiffness_n_m: float = RIGID
+
+    @property
+    def rigid(self) -> bool:
+        return math.isinf(self.stiffness_n_m)
+
+
+@dataclass(frozen=True)
+class SensorSpec:
+    """The accelerometer: position from the clamp, measured along the beam."""
+
+    position_m: float
+
+
+@dataclass(frozen=True)
+class DampingSpec:
+    """Stiffness-proportional (Rayleigh) damping C = alpha K."""
+
+    stiffness_proportional_s: float = 0.0
+
+
+@dataclass(frozen=True)
+class MeshSpec:
+    """Uniform mesh of cubic Hermite beam elements."""
+
+    elements: int = 100
+
+
+@dataclass(frozen=True)
+class InstrumentationSpec:
+    """How recorded volts become SI units."""
+
+    accelerometer_v_per_m_s2: float | None = None
+    position_m_per_v: float | None = None
+    position_offset_m: float = 0.0
+
+
+@dataclass(frozen=True)
+class Rig:
+    """Everything needed to build the finite-element model of a test rig.
+
+    `source` says where the description came from (a path or ``builtin:NAME``); `toml_text` is the
+    file's text, kept for provenance in map files.
+    """
+
+    name: str
+    beam: BeamSpec
+    sensor: SensorSpec
+    tip: TipSpec = field(default_factory=TipSpec)
+    clamp: ClampSpec = field(default_factory=ClampSpec)
+    pin: PinSpec = field(default_factory=PinSpec)
+    damping: DampingSpec = field(default_factory=DampingSpec)
+    mesh: MeshSpec = field(default_factory=MeshSpec)
+    instrumentation: InstrumentationSpec = field(default_factory=InstrumentationSpec)
+    extra: Mapping[str, Mapping[str, Any]] = field(default_factory=dict, compare=False)
+    source: str = "<memory>"
+    toml_text: str = field(default="", compare=False, repr=False)
+
+    def __post_init__(self) -> None:
+        check_rig(self)
+
+    def with_changes(self, **sections: Any) -> Rig:
+        """A copy with some sections replaced (the TOML text is no longer the source)."""
+        return replace(self, toml_text="", **sections)
+
+
+# --- validation --------------------------------------------------------------------------------
+
+
+def _positive(value: float) -> str | None:
+    return None if value > 0.0 else "must be > 0"
+
+
+def _non_negative(value: float) -> str | None:
+    return None if value >= 0.0 else "must be >= 0"
+
+
+def _stiffness(value: float) -> str | None:
+    return None if value > 0.0 else 'must be > 0 or "rigid"'
+
+
+# key -> (parser, required, check). Parsers turn TOML values into Python values or raise ValueError.
+def _float(value: Any) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ValueError(f"must be a number, got {value!r}")
+    result = float(value)
+    if not math.isfinite(result):
+        raise ValueError(f"must be finite, got {value!r}")
+    return result
+
+
+def _stiffness_value(value: Any) -> float:
+    if isinstance(value, str):
+        if value.strip().lower() == "rigid":
+            return RIGID
+        raise ValueError(f'must be a number or "rigid", got {value!r}')
+    return _float(value)
+
+
+def _int(value: Any) -> int:
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise ValueError(f"must be a whole number, got {value!r}")
+    return value
+
+
+def _str(value: Any) -> str:
+    if not isinstance(value, str) or not value.strip():
+        raise ValueError(f"must be a non-empty string, got {value!r}")
+    return value
+
+
+Field = tuple[Callable[[Any], Any], bool, Callable[[Any], str | None] | None]
+
+SCHEMA: dict[str, dict[str, Field]] = {
+    "beam": {
+        "length_m": (_float, True, _positive),
+        "width_m": (_float, True, _positive),
+        "thickness_m": (_float, True, _positive),
+        "youngs_modulus_pa": (_float, True, _positive),
+        "density_kg_m3": (_float, True, _positive),
+    },
+    "tip": {
+        "mass_kg": (_float, False, _non_negative),
+        "rotary_inertia_kg_m2": (_float, False, _non_negative),
+    },
+    "clamp": {"rotational_stiffness_n_m_per_rad": (_stiffness_value, False, _stiffness)},
+    "pin": {"stiffness_n_m": (_stiffness_value, False, _stiffness)},
+    "sensor": {"position_m": (_float, True, _positive)},
+    "damping": {"stiffness_proportional_s": (_float, False, _non_negative)},
+    "mesh": {"elements": (_int, False, lambda n: None if n >= 2 else "must be >= 2")},
+    "instrumentation": {
+        "accelerometer_v_per_m_s2": (_float, False, _positive),
+        "position_m_per_v": (_float, False, lambda v: None if v != 0.0 else "must not be 0"),
+        "position_offset_m": (_float, False, None),
+    },
+}
+REQUIRED_SECTIONS = ("beam", "sensor")
+SECTION_TYPES: dict[str, type] = {
+    "beam": BeamSpec,
+    "tip": TipSpec,
+    "clamp": ClampSpec,
+    "pin": PinSpec,
+    "sensor": SensorSpec,
+    "damping": DampingSpec,
+    "mesh": MeshSpec,
+    "instrumentation": InstrumentationSpec,
+}
+
+
+def _parse_section(name: str, table: Any, source: str) -> Any:
+    if not isinstance(table, Mapping):
+        raise RigError(f"{source}: [{name}] must be a table")
+    schema = SCHEMA[name]
+    for key in table:
+        if key not in schema:
+            raise RigError(
+                f"{source}: unknown key '{name}.{key}' (known: {', '.join(sorted(schema))})"
+            )
+    values: dict[str, Any] = {}
+    for key, (parse, required, check) in schema.items():
+        if key not in table:
+            if required:
+                raise RigError(f"{source}: missing required key '{name}.{key}'")
+            continue
+        try:
+            value = parse(table[key])
+        except ValueError as exc:
+            raise RigError(f"{source}: '{name}.{key}' {exc}") from None
+        problem = check(value) if check else None
+        if problem:
+            raise RigError(f"{source}: '{name}.{key}' {problem}, got {table[key]!r}")
+        values[key] = value
+    return SECTION_TYPES[name](**values)
+
+
+def check_rig(rig: Rig) -> None:
+    """Cross-field checks that the per-key schema cannot express. Raises `RigError`."""
+    length = rig.beam.length_m
+    if not 0.0 < rig.sensor.position_m <= length:
+        raise RigError(
+            f"{rig.source}: 'sensor.position_m' = {rig.sensor.position_m} is outside the beam "
+            f"(0, {length}] m"
+        )
+
+
+def rig_from_toml(text: str, source: str = "<string>") -> Rig:
+    """Parse and validate a rig description.
+
+    Parameters
+    ----------
+    text
+        TOML text in the rig-file format.
+    source
+        Name used in error messages (usually the file path).
+
+    Raises
+    ------
+    RigError
+        Malformed TOML, an unknown or missing key, or a value out of range; the message names the
+        file and the key.
+    """
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise RigError(f"{source}: not valid TOML: {exc}") from None
+    known = {"name", *SCHEMA, *PASSTHROUGH_SECTIONS}
+    for key in data:
+        if key not in known:
+            raise RigError(f"{source}: unknown key '{key}' (known: {', '.join(sorted(known))})")
+    if "name" not in data:
+        raise RigError(f"{source}: missing required key 'name'")
+    try:
+        name = _str(data["name"])
+    except ValueError as exc:
+        raise RigError(f"{source}: 'name' {exc}") from None
+    for section in REQUIRED_SECTIONS:
+        if section not in data:
+            raise RigError(f"{source}: missing required section [{section}]")
+    sections = {s: _parse_section(s, data[s], source) for s in SCHEMA if s in data}
+    extra = {s: dict(data[s]) for s in PASSTHROUGH_SECTIONS if s in data}
+    return Rig(name=name, extra=extra, source=source, toml_text=text, **sections)
+
+
+def load_rig_file(path: str | Path) -> Rig:
+    """Read and validate a rig file. Raises `RigError` naming the file on any problem."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise RigError(f"{path}: no such rig file") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise RigError(f"{path}: cannot read rig file: {exc}") from None
+    return rig_from_toml(text, source=str(path))
+
+
+def check_pin_position(rig: Rig, pin_position_m: float) -> float:
+    """Validate a pin position for this rig: a finite number in (0, L]. Returns it as float."""
+    length = rig.beam.length_m
+    if not (math.isfinite(pin_position_m) and 0.0 < pin_position_m <= length):
+        raise RigError(
+            f"{rig.source}: pin position {pin_position_m} m is outside the beam (0, {length}] m"
+        )
+    return float(pin_position_m)
