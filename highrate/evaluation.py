@@ -1,0 +1,373 @@
+"""Offline references and accuracy figures for an online frequency/position estimate.
+
+Nothing here is causal or meant to run online: the dwell detector and the frequency reference
+look at whole recordings (centred windows, FFT over a whole dwell). They give the "truth" an
+online estimate is compared with on real recordings, where the true frequency is unknown.
+
+* :func:`detect_dwells_reference`: intervals where the roller stands still, from the position
+  transducer (PinLoc) signal.
+* :func:`dwell_reference_frequency_hz`: the first-mode frequency of one dwell from the peak of a
+  Hann-window FFT of the raw acceleration over the whole dwell (zero-padded, peak interpolated).
+* :func:`accuracy`: relative frequency error, settle time and position error per dwell and
+  summarised over dwells.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = [
+    "Dwell",
+    "DwellAccuracy",
+    "AccuracySummary",
+    "detect_dwells_reference",
+    "dwell_reference_frequency_hz",
+    "reference_frequencies_hz",
+    "accuracy",
+]
+
+
+@dataclass(frozen=True)
+class Dwell:
+    """One interval with the roller stationary: samples ``start <= n < stop``.
+
+    ``level`` is the mean of the position signal over the dwell, in the signal's unit (volts for
+    PinLoc).
+    """
+
+    index: int
+    start: int
+    stop: int
+    fs_hz: float
+    level: float
+
+    @property
+    def start_s(self) -> float:
+        """Start time in seconds from the first sample."""
+        return self.start / self.fs_hz
+
+    @property
+    def stop_s(self) -> float:
+        """End time (exclusive) in seconds from the first sample."""
+        return self.stop / self.fs_hz
+
+    @property
+    def duration_s(self) -> float:
+        """Length of the dwell in seconds."""
+        return (self.stop - self.start) / self.fs_hz
+
+
+def _moving_average(x: np.ndarray, width: int) -> np.ndarray:
+    """Centred moving average of odd ``width``, edges padded with the end values."""
+    width = max(1, int(width) | 1)
+    pad = width // 2
+    padded = np.concatenate([np.full(pad, x[0]), x, np.full(pad, x[-1])])
+    c = np.concatenate([[0.0], np.cumsum(padded)])
+    return (c[width:] - c[:-width]) / width
+
+
+def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
+    """(start, stop) of the runs of True in a boolean array."""
+    edges = np.diff(np.concatenate([[0], mask.astype(np.int8), [0]]))
+    return list(zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1), strict=True))
+
+
+def detect_dwells_reference(
+    position: np.ndarray,
+    fs_hz: float,
+    *,
+    min_duration_s: float = 0.3,
+    smoothing_s: float = 0.05,
+    speed_fraction: float = 0.03,
+    noise_factor: float = 6.0,
+    edge_smoothing_s: float = 0.01,
+    include_initial: bool = False,
+) -> list[Dwell]:
+    """Offline reference: the intervals where the roller stands still, from its position signal.
+
+    1. The position is smoothed by a centred moving average over ``smoothing_s`` and its speed
+       is the difference of two smoothed values ``smoothing_s`` apart. The transducer rides on
+       the vibrating beam: besides white noise and 1-2 kHz tones it carries the beam's first
+       mode (24-42 Hz, +-5 mV); 50 ms spans more than one period of any first mode above 20 Hz,
+       so the vibration averages out.
+    2. The roller counts as stationary while ``|speed|`` stays below the larger of
+       ``speed_fraction`` of the fastest move in the record (scale-free, so volts or metres both
+       work; a move slowed to 3 % of its travel speed has practically arrived) and
+       ``noise_factor`` robust standard deviations of the speed (noise never reads as motion).
+    3. The long smoothing makes a stationary run begin late (by up to ``smoothing_s``); the start
+       is moved back over the samples whose lightly smoothed (``edge_smoothing_s``) position is
+       already within the dwell's own noise band (4 robust standard deviations of that signal
+       about its median over the run). So a dwell starts when the roller has stopped, to
+       about 10 ms, and ends where it starts moving again.
+
+    Runs shorter than ``min_duration_s`` are dropped, and so is a run that starts with the
+    record (``include_initial=False``): no stop was observed there, and the beam was not jolted,
+    so it has no ringing to measure.
+
+    Parameters
+    ----------
+    position
+        Roller position signal (PinLoc volts, or metres).
+    fs_hz
+        Sample rate.
+    min_duration_s
+        Shortest dwell kept.
+    smoothing_s, speed_fraction, noise_factor, edge_smoothing_s, include_initial
+        See above.
+
+    Returns
+    -------
+    list of Dwell
+        In time order, ``index`` counting from 0.
+    """
+    p = np.asarray(position, dtype=float)
+    if p.ndim != 1 or p.size < 3:
+        raise ValueError("position must be a 1-D signal of at least 3 samples")
+    width = max(3, round(smoothing_s * fs_hz))
+    smooth = _moving_average(p, width)
+    lag = max(1, width // 2)
+    # speed at n from smooth[n + lag] - smooth[n - lag]: a centred derivative over 'width'
+    speed = np.zeros_like(smooth)
+    speed[lag:-lag] = (smooth[2 * lag :] - smooth[: -2 * lag]) * fs_hz / (2 * lag)
+    speed[:lag] = speed[lag]
+    speed[-lag:] = speed[-lag - 1]
+    abs_speed = np.abs(speed)
+    noise = 1.4826 * np.median(np.abs(speed - np.median(speed)))
+    tolerance = max(speed_fraction * np.max(abs_speed), noise_factor * noise)
+    light = _moving_average(p, max(1, round(edge_smoothing_s * fs_hz)))
+    min_len = round(min_duration_s * fs_hz)
+    dwells: list[Dwell] = []
+    previous_stop = 0
+    for start, stop in _runs(abs_speed < tolerance):
+        if start == 0 and not include_initial:
+            previous_stop = int(stop)
+            continue
+        run = light[start:stop]
+        centre = np.median(run)
+        band = 4.0 * 1.4826 * np.median(np.abs(run - centre))
+        first = int(start)
+        while first > previous_stop and abs(light[first - 1] - centre) <= band:
+            first -= 1
+        previous_stop = int(stop)
+        if stop - first >= min_len:
+            level = float(np.mean(p[first:stop]))
+            dwells.append(Dwell(len(dwells), first, int(stop), float(fs_hz), level))
+    return dwells
+
+
+def dwell_reference_frequency_hz(
+    acceleration: np.ndarray,
+    fs_hz: float,
+    band_hz: tuple[float, float] | None = None,
+    *,
+    min_search_hz: float = 5.0,
+    pad_factor: int = 16,
+) -> float:
+    """Offline reference: first-mode frequency of a stationary segment from its FFT peak.
+
+    The segment (raw acceleration, mean removed) is multiplied by a Hann window, zero-padded to
+    at least ``pad_factor`` times its length and transformed; the peak bin inside ``band_hz``
+    is refined by a parabola through the log magnitudes of it and its neighbours (for a Hann
+    window this leaves a bias far below 0.01 % of the bin spacing once zero-padded).
+
+    Without ``band_hz`` the first mode is found as the largest peak of the *displacement*
+    spectrum ``|A(f)| / f^2`` above ``min_search_hz``: in acceleration, mode 2 (about 6 f1) is
+    weighted by (6)^2 = 36 relative to mode 1 and can be the largest peak; in displacement mode 1
+    dominates a cantilever's response.
+    """
+    a = np.asarray(acceleration, dtype=float)
+    n = a.size
+    if n < 16:
+        raise ValueError("segment too short for a frequency reference (< 16 samples)")
+    nfft = 1 << int(math.ceil(math.log2(n * pad_factor)))
+    spectrum = np.abs(np.fft.rfft((a - a.mean()) * np.hanning(n), nfft))
+    freqs = np.fft.rfftfreq(nfft, 1.0 / fs_hz)
+    if band_hz is None:
+        valid = freqs >= min_search_hz
+        weighted = np.where(valid, spectrum / np.maximum(freqs, min_search_hz) ** 2, 0.0)
+        k = int(np.argmax(weighted))
+    else:
+        lo, hi = band_hz
+        if not 0 <= lo < hi <= fs_hz / 2:
+            raise ValueError(f"band_hz must satisfy 0 <= lo < hi <= fs/2, got {band_hz}")
+        idx = np.flatnonzero((freqs >= lo) & (freqs <= hi))
+        k = int(idx[np.argmax(spectrum[idx])])
+    if 0 < k < spectrum.size - 1:
+        ym, y0, yp = np.log(spectrum[k - 1 : k + 2] + 1e-300)
+        denom = ym - 2 * y0 + yp
+        delta = 0.5 * (ym - yp) / denom if denom < 0 else 0.0
+    else:
+        delta = 0.0
+    return float((k + delta) * fs_hz / nfft)
+
+
+def reference_frequencies_hz(
+    acceleration: np.ndarray,
+    dwells: Sequence[Dwell],
+    band_hz: tuple[float, float] | None = None,
+) -> np.ndarray:
+    """Offline reference frequency of every dwell (see :func:`dwell_reference_frequency_hz`)."""
+    a = np.asarray(acceleration, dtype=float)
+    return np.array(
+        [dwell_reference_frequency_hz(a[d.start : d.stop], d.fs_hz, band_hz) for d in dwells]
+    )
+
+
+@dataclass(frozen=True)
+class DwellAccuracy:
+    """Accuracy of an estimate over one dwell.
+
+    ``median_error`` and ``p90_error`` are relative (0.01 = 1 %) and use samples from
+    ``skip_s`` after the dwell start to its end. ``settle_time_s`` is from the dwell start until
+    the estimate stays within the tolerance up to the dwell end; NaN when it never does.
+    ``position_error_mm`` is the median absolute position error over the same samples (NaN
+    without position data).
+    """
+
+    dwell: Dwell
+    reference_hz: float
+    median_error: float
+    p90_error: float
+    settle_time_s: float
+    position_error_mm: float
+
+    @property
+    def settled(self) -> bool:
+        """Whether the estimate settled within the tolerance before the dwell ended."""
+        return not math.isnan(self.settle_time_s)
+
+
+@dataclass(frozen=True)
+class AccuracySummary:
+    """Accuracy figures over all dwells of one record.
+
+    * ``median_error``, ``p90_error``: median and 90th percentile *over dwells of the per-dwell
+      median* relative errors (each dwell counts once, however long it is).
+    * ``pooled_median_error``, ``pooled_p90_error``: the same percentiles over all evaluated
+      samples pooled (long dwells weigh more).
+    * ``median_settle_s``: median settle time over the dwells that settle; ``never_settled``
+      counts the others.
+    * ``median_position_error_mm``: median over dwells of the per-dwell median position error.
+    """
+
+    dwells: tuple[DwellAccuracy, ...]
+    median_error: float
+    p90_error: float
+    pooled_median_error: float
+    pooled_p90_error: float
+    median_settle_s: float
+    never_settled: int
+    median_position_error_mm: float
+
+    def as_dict(self) -> dict[str, float | int]:
+        """The summary figures (without the per-dwell rows), for printing or JSON."""
+        return {
+            "dwells": len(self.dwells),
+            "median_error": self.median_error,
+            "p90_error": self.p90_error,
+            "pooled_median_error": self.pooled_median_error,
+            "pooled_p90_error": self.pooled_p90_error,
+            "median_settle_s": self.median_settle_s,
+            "never_settled": self.never_settled,
+            "median_position_error_mm": self.median_position_error_mm,
+        }
+
+
+def _percentile(values: np.ndarray, q: float) -> float:
+    """Percentile that tolerates +inf entries (missing estimates) without producing NaN."""
+    finite = np.isfinite(values)
+    if finite.all():
+        return float(np.percentile(values, q))
+    return float(np.percentile(values, q, method="nearest"))
+
+
+def _settle_time_s(rel_err: np.ndarray, tolerance: float, fs_hz: float) -> float:
+    """Time from the segment start until |error| stays <= tolerance to the end (NaN: never)."""
+    bad = ~(rel_err <= tolerance)  # NaN counts as bad
+    if not bad.any():
+        return 0.0
+    last = int(np.flatnonzero(bad)[-1])
+    if last == rel_err.size - 1:
+        return math.nan
+    return (last + 1) / fs_hz
+
+
+def accuracy(
+    frequency_hz: np.ndarray,
+    dwells: Sequence[Dwell],
+    reference_hz: Sequence[float],
+    *,
+    position_m: np.ndarray | None = None,
+    true_position_m: np.ndarray | None = None,
+    skip_s: float = 0.1,
+    settle_tolerance: float = 0.01,
+) -> AccuracySummary:
+    """Accuracy of a per-sample frequency (and position) estimate against dwell references.
+
+    Parameters
+    ----------
+    frequency_hz
+        The online estimate, one value per sample of the record (NaN = no estimate, counted as
+        wrong).
+    dwells, reference_hz
+        Dwells and their reference frequencies.
+    position_m, true_position_m
+        Optional estimated and true roller positions (metres, per sample).
+    skip_s
+        Errors are evaluated from this long after each dwell start (the estimator needs some
+        time after the jolt of a move; 100 ms by default).
+    settle_tolerance
+        Relative band for the settle time (1 %).
+    """
+    f = np.asarray(frequency_hz, dtype=float)
+    if len(dwells) != len(reference_hz):
+        raise ValueError("one reference frequency per dwell is needed")
+    with_position = position_m is not None and true_position_m is not None
+    rows: list[DwellAccuracy] = []
+    pooled: list[np.ndarray] = []
+    for dwell, ref in zip(dwells, reference_hz, strict=True):
+        if dwell.stop > f.size:
+            raise ValueError(f"dwell {dwell.index} ends after the estimate ({f.size} samples)")
+        rel = np.abs(f[dwell.start : dwell.stop] - ref) / ref
+        rel = np.where(np.isnan(rel), np.inf, rel)
+        skip = min(round(skip_s * dwell.fs_hz), rel.size - 1)
+        evaluated = rel[skip:]
+        pooled.append(evaluated)
+        pos_err = math.nan
+        if with_position:
+            est = np.asarray(position_m, dtype=float)[dwell.start + skip : dwell.stop]
+            tru = np.asarray(true_position_m, dtype=float)[dwell.start + skip : dwell.stop]
+            diff = np.abs(est - tru)
+            pos_err = float(np.median(np.where(np.isnan(diff), np.inf, diff))) * 1e3
+        rows.append(
+            DwellAccuracy(
+                dwell=dwell,
+                reference_hz=float(ref),
+                median_error=_percentile(evaluated, 50),
+                p90_error=_percentile(evaluated, 90),
+                settle_time_s=_settle_time_s(rel, settle_tolerance, dwell.fs_hz),
+                position_error_mm=pos_err,
+            )
+        )
+    if not rows:
+        nan = math.nan
+        return AccuracySummary((), nan, nan, nan, nan, nan, 0, nan)
+    medians = np.array([r.median_error for r in rows])
+    all_err = np.concatenate(pooled)
+    settles = np.array([r.settle_time_s for r in rows])
+    settled = settles[~np.isnan(settles)]
+    pos = np.array([r.position_error_mm for r in rows])
+    return AccuracySummary(
+        dwells=tuple(rows),
+        median_error=_percentile(medians, 50),
+        p90_error=_percentile(medians, 90),
+        pooled_median_error=_percentile(all_err, 50),
+        pooled_p90_error=_percentile(all_err, 90),
+        median_settle_s=float(np.median(settled)) if settled.size else math.nan,
+        never_settled=int(np.isnan(settles).sum()),
+        median_position_error_mm=float(np.median(pos)) if with_position else math.nan,
+    )

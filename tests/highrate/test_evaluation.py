@@ -1,0 +1,130 @@
+"""Offline references and accuracy figures, against synthetic signals with known answers."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from highrate.evaluation import (
+    Dwell,
+    accuracy,
+    detect_dwells_reference,
+    dwell_reference_frequency_hz,
+    reference_frequencies_hz,
+)
+
+FS = 5000.0
+
+
+def _fake_pinloc(rng: np.random.Generator) -> tuple[np.ndarray, list[tuple[float, float]]]:
+    """Steps between plateaus with 0.2 s ramps, white noise and a 30 Hz pick-up of the beam."""
+    plan = [(0.0, 1.2), (0.5, 1.6), (1.5, 2.1), (1.9, 1.4), (2.5, 1.4)]  # (ramp start s, level)
+    n = int(3.0 * FS)
+    t = np.arange(n) / FS
+    p = np.full(n, plan[0][1])
+    stops = []
+    level = plan[0][1]
+    for t_ramp, target in plan[1:4]:
+        ramp = (t >= t_ramp) & (t < t_ramp + 0.2)
+        p[ramp] = level + (target - level) * (t[ramp] - t_ramp) / 0.2
+        p[t >= t_ramp + 0.2] = target
+        stops.append(t_ramp + 0.2)
+        level = target
+    p += 0.002 * rng.standard_normal(n) + 0.005 * np.sin(2 * np.pi * 30 * t)
+    # dwells: [stop of a ramp, start of the next ramp)
+    ends = [1.5, 1.9, 3.0]
+    return p, list(zip(stops, ends, strict=True))
+
+
+def test_dwells_found_where_the_roller_stands_still() -> None:
+    p, truth = _fake_pinloc(np.random.default_rng(1))
+    dwells = detect_dwells_reference(p, FS, min_duration_s=0.3)
+    # the 0.2 s dwell (1.7-1.9 s) is shorter than 0.3 s and dropped; the initial one too
+    assert len(dwells) == 2
+    for dwell, (start, stop) in zip(dwells, [truth[0], truth[2]], strict=True):
+        assert dwell.start_s == pytest.approx(start, abs=0.015)  # starts when the roller stops
+        assert dwell.stop_s == pytest.approx(stop, abs=0.03)
+    assert dwells[0].level == pytest.approx(1.6, abs=0.002)
+    assert dwells[1].level == pytest.approx(1.4, abs=0.002)
+    assert [d.index for d in dwells] == [0, 1]
+
+
+def test_short_dwell_kept_when_minimum_is_lowered() -> None:
+    p, _ = _fake_pinloc(np.random.default_rng(2))
+    dwells = detect_dwells_reference(p, FS, min_duration_s=0.1)
+    assert [round(d.level, 1) for d in dwells] == [1.6, 2.1, 1.4]
+    with_initial = detect_dwells_reference(p, FS, min_duration_s=0.1, include_initial=True)
+    assert with_initial[0].start == 0 and with_initial[0].level == pytest.approx(1.2, abs=0.002)
+
+
+def _ringing(f_hz: float, n: int, zeta: float = 0.003, f2_hz: float | None = None) -> np.ndarray:
+    t = np.arange(n) / FS
+    w = 2 * np.pi * f_hz
+    a = np.exp(-zeta * w * t) * np.cos(w * np.sqrt(1 - zeta**2) * t)
+    if f2_hz is not None:  # mode 2: in acceleration it can dominate
+        a += 3.0 * np.exp(-0.002 * 2 * np.pi * f2_hz * t) * np.cos(2 * np.pi * f2_hz * t)
+    return a
+
+
+@pytest.mark.parametrize("f_hz", [26.2, 33.9, 41.98])
+def test_fft_reference_recovers_damped_frequency(f_hz: float) -> None:
+    n = int(0.4 * FS)  # a short dwell: 0.4 s holds 10-17 periods, bin spacing 2.5 Hz
+    a = _ringing(f_hz, n) + 1e-3 * np.random.default_rng(0).standard_normal(n)
+    fd = f_hz * math.sqrt(1 - 0.003**2)
+    assert dwell_reference_frequency_hz(a, FS, (15.0, 60.0)) == pytest.approx(fd, rel=2e-4)
+
+
+def test_fft_reference_finds_mode_one_when_mode_two_dominates_acceleration() -> None:
+    n = int(0.6 * FS)
+    a = _ringing(30.0, n, f2_hz=186.0)
+    spec = np.abs(np.fft.rfft(a * np.hanning(n), 1 << 16))
+    freqs = np.fft.rfftfreq(1 << 16, 1 / FS)
+    assert freqs[np.argmax(spec)] > 150  # acceleration peak is mode 2 ...
+    assert dwell_reference_frequency_hz(a, FS) == pytest.approx(30.0, rel=5e-4)  # ... found: 1
+
+
+def _two_dwells() -> tuple[list[Dwell], np.ndarray]:
+    dwells = [Dwell(0, 1000, 3000, FS, 1.5), Dwell(1, 4000, 7000, FS, 2.0)]
+    return dwells, np.array([30.0, 40.0])
+
+
+def test_accuracy_figures_on_a_known_estimate() -> None:
+    dwells, ref = _two_dwells()
+    f = np.full(8000, np.nan)
+    t0 = np.arange(2000) / FS
+    # dwell 0: exponential approach, error 10 % * exp(-t/0.05): inside 1 % after 0.05 ln 10
+    f[1000:3000] = 30.0 * (1 + 0.1 * np.exp(-t0 / 0.05))
+    # dwell 1: constant 0.5 % high, then a late excursion to 2 % in its last 10 samples
+    f[4000:7000] = 40.0 * 1.005
+    f[6990:7000] = 40.0 * 1.02
+    summary = accuracy(f, dwells, ref)
+    d0, d1 = summary.dwells
+    assert d0.settle_time_s == pytest.approx(0.05 * math.log(10), abs=2 / FS)
+    assert not d1.settled and summary.never_settled == 1
+    assert summary.median_settle_s == pytest.approx(d0.settle_time_s)
+    # dwell 0 from 100 ms: errors 10 % e^{-t/50ms}, t in [0.1, 0.4) s; median at t = 0.25 s
+    assert d0.median_error == pytest.approx(0.1 * math.exp(-0.25 / 0.05), rel=3e-3)
+    assert d1.median_error == pytest.approx(0.005, rel=1e-9)
+    assert summary.median_error == pytest.approx(np.median([d0.median_error, 0.005]))
+
+
+def test_accuracy_position_error_and_missing_estimates() -> None:
+    dwells, ref = _two_dwells()
+    f = np.full(8000, 30.0)
+    f[4000:7000] = 40.0
+    truth = np.zeros(8000)
+    est = truth + 0.002  # 2 mm off everywhere
+    summary = accuracy(f, dwells, ref, position_m=est, true_position_m=truth)
+    assert summary.median_error == 0.0 and summary.median_settle_s == 0.0
+    assert summary.median_position_error_mm == pytest.approx(2.0)
+    f[4000:7000] = np.nan  # no estimate: never settled, infinite error
+    summary = accuracy(f, dwells, ref)
+    assert summary.never_settled == 1 and math.isinf(summary.dwells[1].median_error)
+
+
+def test_reference_frequencies_per_dwell() -> None:
+    a = np.concatenate([_ringing(28.0, 3000), _ringing(37.5, 3000)])
+    dwells = [Dwell(0, 0, 3000, FS, 0.0), Dwell(1, 3000, 6000, FS, 0.0)]
+    np.testing.assert_allclose(reference_frequencies_hz(a, dwells, (15, 60)), [28, 37.5], rtol=3e-4)
