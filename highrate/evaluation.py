@@ -174,7 +174,7 @@ def dwell_reference_frequency_hz(
     is refined by a parabola through the log magnitudes of it and its neighbours (for a Hann
     window this leaves a bias far below 0.01 % of the bin spacing once zero-padded).
 
-    Without ``band_hz`` the first mode is found as the largest peak of the *displacement*
+    Without ``band_hz`` the first mode is found as the largest local peak of the *displacement*
     spectrum ``|A(f)| / f^2`` above ``min_search_hz``: in acceleration, mode 2 (about 6 f1) is
     weighted by (6)^2 = 36 relative to mode 1 and can be the largest peak; in displacement mode 1
     dominates a cantilever's response.
@@ -187,9 +187,15 @@ def dwell_reference_frequency_hz(
     spectrum = np.abs(np.fft.rfft((a - a.mean()) * np.hanning(n), nfft))
     freqs = np.fft.rfftfreq(nfft, 1.0 / fs_hz)
     if band_hz is None:
-        valid = freqs >= min_search_hz
-        weighted = np.where(valid, spectrum / np.maximum(freqs, min_search_hz) ** 2, 0.0)
-        k = int(np.argmax(weighted))
+        weighted = spectrum / np.maximum(freqs, min_search_hz) ** 2
+        # Only interior local maxima count: leakage from DC and from a slow drift (AC-coupled
+        # sensor) falls off monotonically and, weighted by 1/f^2, would otherwise win at the
+        # lowest allowed bin.
+        peak = (weighted[1:-1] > weighted[:-2]) & (weighted[1:-1] >= weighted[2:])
+        candidates = np.flatnonzero(peak & (freqs[1:-1] >= min_search_hz)) + 1
+        if candidates.size == 0:
+            raise ValueError(f"no spectral peak above {min_search_hz} Hz in the segment")
+        k = int(candidates[np.argmax(weighted[candidates])])
     else:
         lo, hi = band_hz
         if not 0 <= lo < hi <= fs_hz / 2:

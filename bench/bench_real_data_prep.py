@@ -1,0 +1,89 @@
+"""Measure the dwells of the shipped DROPBEAR trials and write the dwell table.
+
+For every trial: dwells from PinLoc (offline detector), mean PinLoc volts per dwell and the
+first-mode reference frequency from the FFT of the raw `Low G Accel` signal over the dwell. The
+table feeds the least-squares calibration of the beam model (PinLoc volts -> metres, clamp).
+
+Run:  python bench/bench_real_data_prep.py [DATA_DIR] [--out CSV]
+It prints the table, the trial-to-trial repeatability, and writes
+highrate/rigs/ds8_dwell_measurements.csv by default.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+from pathlib import Path
+
+import numpy as np
+
+from highrate.evaluation import detect_dwells_reference, reference_frequencies_hz
+from highrate.readers import read_time_series
+
+ROOT = Path(__file__).resolve().parents[1]
+DEFAULT_DATA = ROOT.parent / "shared/data/dropbear-ds8"
+DEFAULT_OUT = ROOT / "highrate/rigs/ds8_dwell_measurements.csv"
+TRIALS = ("steps10_test0", "steps10_test1", "randdwell_set0_test0", "randdwell_set0_test1")
+
+
+def measure(data_dir: Path) -> list[dict[str, object]]:
+    """One row per dwell and trial: trial, dwell_index, start_s, stop_s, pinloc_v, frequency_hz."""
+    rows: list[dict[str, object]] = []
+    for trial in TRIALS:
+        ts = read_time_series(data_dir / f"{trial}.txt")
+        dwells = detect_dwells_reference(ts.channel("PinLoc"), ts.fs_hz)
+        freqs = reference_frequencies_hz(ts.channel("Low G Accel"), dwells)
+        for dwell, f in zip(dwells, freqs, strict=True):
+            rows.append(
+                {
+                    "trial": trial,
+                    "dwell_index": dwell.index,
+                    "start_s": round(dwell.start_s, 4),
+                    "stop_s": round(dwell.stop_s, 4),
+                    "pinloc_v": round(dwell.level, 5),
+                    "frequency_hz": round(float(f), 4),
+                }
+            )
+    return rows
+
+
+def repeatability(rows: list[dict[str, object]]) -> None:
+    """Pair the dwells of test0 and test1 of each kind by nearest PinLoc level and print."""
+    for kind in ("steps10", "randdwell_set0"):
+        a = [r for r in rows if r["trial"] == f"{kind}_test0"]
+        b = [r for r in rows if r["trial"] == f"{kind}_test1"]
+        df = []
+        for ra in a:
+            rb = min(b, key=lambda r, ra=ra: abs(float(r["pinloc_v"]) - float(ra["pinloc_v"])))
+            dv = float(rb["pinloc_v"]) - float(ra["pinloc_v"])
+            if abs(dv) < 0.005:  # the same position to 5 mV
+                df.append(float(rb["frequency_hz"]) - float(ra["frequency_hz"]))
+        d = np.abs(np.array(df))
+        print(
+            f"{kind}: {len(d)} paired dwells, |f1 - f0| median {np.median(d):.3f} Hz, "
+            f"max {d.max():.3f} Hz"
+        )
+
+
+def main() -> None:
+    """Command line entry."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("data_dir", nargs="?", type=Path, default=DEFAULT_DATA)
+    parser.add_argument("--out", type=Path, default=DEFAULT_OUT)
+    args = parser.parse_args()
+    rows = measure(args.data_dir)
+    with open(args.out, "w", newline="") as handle:
+        writer = csv.DictWriter(handle, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+    for r in rows:
+        print(
+            f"{r['trial']:22s} {r['dwell_index']:3d} {r['start_s']:8.3f} {r['stop_s']:8.3f} "
+            f"{r['pinloc_v']:8.4f} V {r['frequency_hz']:8.3f} Hz"
+        )
+    repeatability(rows)
+    print(f"wrote {args.out}")
+
+
+if __name__ == "__main__":
+    main()
