@@ -48,20 +48,26 @@ def measure(data_dir: Path) -> list[dict[str, object]]:
 
 
 def repeatability(rows: list[dict[str, object]]) -> None:
-    """Pair the dwells of test0 and test1 of each kind by nearest PinLoc level and print."""
+    """Pair the dwells of test0 and test1 of each kind (same programme) and print the spread.
+
+    Dwells are paired by start time (within 0.3 s) and PinLoc level (within 5 mV): pairing by
+    level alone is ambiguous, since two dwells of one trial can sit at the same PinLoc level with
+    different frequencies (e.g. randdwell 1.782 V: 28.48 Hz and 28.89 Hz).
+    """
     for kind in ("steps10", "randdwell_set0"):
         a = [r for r in rows if r["trial"] == f"{kind}_test0"]
         b = [r for r in rows if r["trial"] == f"{kind}_test1"]
         df = []
         for ra in a:
-            rb = min(b, key=lambda r, ra=ra: abs(float(r["pinloc_v"]) - float(ra["pinloc_v"])))
-            dv = float(rb["pinloc_v"]) - float(ra["pinloc_v"])
-            if abs(dv) < 0.005:  # the same position to 5 mV
+            rb = min(b, key=lambda r, ra=ra: abs(float(r["start_s"]) - float(ra["start_s"])))
+            same_time = abs(float(rb["start_s"]) - float(ra["start_s"])) < 0.3
+            same_level = abs(float(rb["pinloc_v"]) - float(ra["pinloc_v"])) < 0.005
+            if same_time and same_level:
                 df.append(float(rb["frequency_hz"]) - float(ra["frequency_hz"]))
         d = np.abs(np.array(df))
         print(
-            f"{kind}: {len(d)} paired dwells, |f1 - f0| median {np.median(d):.3f} Hz, "
-            f"max {d.max():.3f} Hz"
+            f"{kind}: {len(d)} paired dwells, |f(test1) - f(test0)| median {np.median(d):.3f} Hz, "
+            f"90th percentile {np.percentile(d, 90):.3f} Hz, max {d.max():.3f} Hz"
         )
 
 
