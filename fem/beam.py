@@ -133,6 +133,16 @@ class PinnedSystem:
     mass: sp.csr_matrix
 
     @property
+    def free_stiffness(self) -> sp.csr_matrix:
+        """Stiffness on the model's free DOFs, pin spring included (a rigid pin is a constraint).
+
+        Mode shapes expanded to the free DOFs (``transform @ q``) are reduced with this matrix.
+        """
+        if self.pin_position_m is not None and self.transform.shape[0] != self.transform.shape[1]:
+            return self.model.stiffness
+        return self.stiffness
+
+    @property
     def damping(self) -> sp.csr_matrix:
         """C = alpha K (stiffness-proportional Rayleigh damping, pin spring included)."""
         return self.model.rig.damping.stiffness_proportional_s * self.stiffness

@@ -69,10 +69,11 @@ def solve_modes(system: PinnedSystem, count: int = 3) -> Modes:
         values, vectors = spla.eigsh(k.tocsc(), k=count, M=m.tocsc(), sigma=0.0, which="LM")
     order = np.argsort(values)
     values, q = values[order], vectors[:, order]
-    # Back to the model's free DOFs, then normalise against the pinned mass matrix.
-    shapes = np.asarray(system.transform @ q)
+    # Keep the Ritz values: a Rayleigh quotient q^T K q / q^T M q recomputed here would lose about
+    # cond(K) * eps ~ 1e-9 to cancellation, while the shift-invert Ritz values repeat to 1e-13.
     modal_mass = np.einsum("ij,ij->j", q, np.asarray(m @ q))
-    shapes /= np.sqrt(modal_mass)
+    # Back to the model's free DOFs, normalised against the pinned mass matrix.
+    shapes = np.asarray(system.transform @ q) / np.sqrt(modal_mass)
     signs = np.sign(shapes[np.argmax(np.abs(shapes), axis=0), np.arange(count)])
     shapes *= np.where(signs == 0, 1.0, signs)
     return Modes(system=system, eigenvalues=values, free_shapes=shapes)
