@@ -239,18 +239,20 @@ def _validate(s: EstimatorSettings) -> None:
         value = getattr(s, key)
         if len(value) != length:
             fail(key, f"needs {length} value(s), one per {per}, got {len(value)}")
-    for key in ("observer_gain", "lyapunov_q", "learning_rate"):
+    for key in ("lyapunov_q", "learning_rate"):
         for v in getattr(s, key):
             if not (math.isfinite(v) and v > 0.0):
                 fail(key, f"every entry must be finite and > 0, got {list(getattr(s, key))}")
     # A_L = A - b L^T must be Hurwitz for P (Eq. 25) to exist. With A = [[0, 1], [0, 0]] that
-    # means L1 > 0 and L2 > 0, which the check above implies; the eigenvalue test is kept so that
-    # the message states the reason in the paper's terms.
+    # means L1 > 0 and L2 > 0; the eigenvalue test states the reason in the paper's terms.
     from estimator.observer import observer_matrix
 
+    if not all(math.isfinite(v) for v in s.observer_gain):
+        fail("observer_gain", f"entries must be finite, got {list(s.observer_gain)}")
     eig = np.linalg.eigvals(observer_matrix(s.observer_gain))
     if not np.all(eig.real < 0.0):
-        fail("observer_gain", f"A - b L^T is not Hurwitz (eigenvalues {eig.tolist()})")
+        fail("observer_gain", f"A - b L^T is not Hurwitz for L = {list(s.observer_gain)} "
+             f"(eigenvalues {np.round(eig, 6).tolist()}); both entries must be > 0")
     if not (math.isfinite(s.cl_gain) and s.cl_gain >= 0.0):
         fail("cl_gain", f"must be finite and >= 0 (0 switches CL off), got {s.cl_gain!r}")
     if s.stack not in STACKS:

@@ -164,6 +164,9 @@ def case_4_2(novelty: float = 0.05, stack: str = "fifo", stack_size: int = 30) -
         unknown=("stiffness", "damping"), observer_gain=(100.0, 5.0), lyapunov_q=(1.0, 1.0),
         learning_rate=(1.0e2, 1.0e4), cl_gain=0.5, stack=stack, stack_size=stack_size,
         novelty=novelty, initial_theta=(0.0, 0.0),
+        # RLS baseline: forgetting time constant 1 / (1 - lambda) = 200 samples (7.8 ms); the
+        # default 0.999 (39 ms) also converges in every window here, but only after 340 ms.
+        rls_forgetting=0.995,
     )
     return PaperCase(
         name="4.2",

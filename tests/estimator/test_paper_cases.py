@@ -1,0 +1,105 @@
+"""Physics: the paper's Section 4 cases, simulated exactly, must converge as the paper reports.
+
+Convergence time: from the impulse, until theta enters and stays within 5 % of the true value
+until the end of the window (the paper's definition, Sec. 4.1).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from highrate.paper import case_4_1, case_4_2, convergence_table, run_case
+
+
+@pytest.fixture(scope="module")
+def sim_4_1():
+    return case_4_1().simulate()
+
+
+@pytest.fixture(scope="module")
+def sim_4_2():
+    return case_4_2().simulate()
+
+
+def _times(case, result):
+    return [row["converged_ms"] for row in convergence_table(case, result)]
+
+
+def test_simulation_is_the_true_sdof(sim_4_2):
+    # Exact discretisation: the sampled states satisfy m a + c v + k x = r at every sample,
+    # and integrating the acceleration reproduces the velocity (no integrator drift).
+    s = sim_4_2
+    t = s.time_s
+    k = np.where((t >= 0.3 - 1e-9) & (t < 0.55 - 1e-9), 500.0, 750.0)
+    m = np.where((t >= 0.3 - 1e-9) & (t < 0.55 - 1e-9), 0.5, 1.0)
+    assert np.allclose(m * s.a + s.v + k * s.x, s.force_n, atol=1e-9)
+    quiet = slice(1400, 7000)
+    dv = np.diff(s.v[quiet])
+    trapezoid = 0.5 * (s.a[quiet][1:] + s.a[quiet][:-1]) * s.dt
+    assert np.allclose(dv, trapezoid, rtol=1e-3, atol=1e-6)
+    assert s.v[1280] == 0.0 and s.v[1281] > 0.03  # the 100 g_n impulse at 50 ms, one sample
+
+
+@pytest.mark.parametrize("stack", ["svmax", "fifo"])
+def test_section_4_1_converges_with_cl_within_80_ms(sim_4_1, stack):
+    case = case_4_1(stack=stack)
+    res = run_case(case, "cl", sim_4_1)
+    (tc,) = _times(case, res)
+    assert tc is not None and tc <= 80.0  # paper: 59 ms
+    assert abs(res.theta[-1, 0] - 0.8) < 1e-3
+    f_true = np.sqrt(400.0) / (2 * np.pi)
+    assert abs(res.frequency_hz[-1] - f_true) < 1e-3 * f_true
+
+
+def test_section_4_1_without_cl_does_not_converge(sim_4_1):
+    case = case_4_1()
+    res = run_case(case, "no-cl", sim_4_1)
+    assert _times(case, res) == [None]
+    assert abs(res.theta[-1, 0] - 0.8) > 0.1
+
+
+def test_section_4_1_stack_min_singular_value_grows(sim_4_1):
+    case = case_4_1()
+    res = run_case(case, "cl-svmax", sim_4_1)
+    sv = res.svmin
+    assert np.all(sv[:1280] == 0.0)  # no excitation before the impulse: nothing enters
+    assert sv[4000] > 0.0 and np.all(np.diff(sv) >= 0.0)  # svmax: can only grow
+
+
+def test_section_4_2_forgetting_stack_tracks_all_three_segments(sim_4_2):
+    case = case_4_2(stack="fifo")
+    res = run_case(case, "cl-forget", sim_4_2)
+    times = _times(case, res)
+    # theta_1, theta_2 in each segment, each within 150 ms of its impulse.
+    # Measured (fs 25.6 kHz, eps 0.05): 82/116, 22/30, 39/92 ms; paper: 65/85, 138/82, 60/129.
+    assert all(t is not None and t <= 150.0 for t in times), times
+    assert np.allclose(res.theta[-1], [1.5, 1.0], rtol=1e-3)
+
+
+def test_section_4_2_svmax_stack_never_reconverges_in_segment_3(sim_4_2):
+    # The paper's stack only accepts points that raise its minimum singular value, so the data of
+    # segment 2 (theta = 2, 2) are never replaced: after the change back at 550 ms the estimate
+    # stays near the old values. Segments 1 and 2 do converge (63/82 and 21/89 ms measured).
+    case = case_4_2(stack="svmax")
+    res = run_case(case, "cl-svmax", sim_4_2)
+    times = _times(case, res)
+    assert all(t is not None and t <= 150.0 for t in times[:4]), times
+    assert times[4:] == [None, None]
+    assert np.abs(res.theta[-1] - [1.5, 1.0]).max() > 0.1
+
+
+def test_section_4_2_without_cl_does_not_converge(sim_4_2):
+    case = case_4_2()
+    res = run_case(case, "no-cl", sim_4_2)
+    assert _times(case, res) == [None] * 6
+
+
+def test_rls_baseline_converges_on_noise_free_signals(sim_4_1, sim_4_2):
+    case = case_4_1()
+    res = run_case(case, "rls", sim_4_1)
+    assert _times(case, res)[0] <= 10.0
+    case = case_4_2()
+    res = run_case(case, "rls", sim_4_2)
+    times = _times(case, res)
+    assert all(t is not None and t <= 150.0 for t in times), times
