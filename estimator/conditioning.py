@@ -1,0 +1,444 @@
+"""Causal signal conditioning: raw acceleration -> consistent (a, v, x) for the regression.
+
+The estimator fits ``a = -(k/m) x - (c/m) v`` sample by sample. On a real recording only the
+acceleration is measured; velocity and displacement come from integrating it, and the
+acceleration carries things the single-DOF model does not: the second mode (about 6 f1 on a
+cantilever), a DC offset and drift (the sensor is AC coupled), ADC noise. The conditioner
+
+1. band-passes the acceleration around the first mode, ``y = H a`` (Butterworth high-pass and
+   low-pass cascades, corners as ratios of a centre frequency ``f_c``);
+2. integrates it twice with the trapezoidal rule (Newmark average acceleration),
+   ``I(z) = (dt/2) (1 + z^-1) / (1 - z^-1)``, with a first-order high-pass ``D`` (corner
+   ``drift_ratio * f_c``) after each integration, so that offsets and random-walk drift decay
+   instead of growing;
+3. applies the *same* total linear filtering to all three outputs::
+
+       a' = D D y,   v' = D I D y = I (D D y),   x' = D I D I y = I I (D D y)
+
+   D and I are linear and time-invariant, so they commute: v' is exactly the trapezoidal
+   integral of a', and x' of v'. For a free response ``y`` of the single-DOF model (a sum of
+   ``exp(s t)`` terms with s a root of ``s^2 + 2 zeta w s + w^2``), every filter multiplies each
+   term by the same complex number H(s) D(s)^2, so ``a' = -w^2 x' - 2 zeta w v'`` still holds
+   (up to the trapezoidal rule's frequency warping, ``tan(w dt/2)/(w dt/2) - 1``: 2e-4 at
+   40 Hz and 5 kS/s). Filtering a, v and x differently would break this and bias theta;
+4. optionally divides a', v', x' by one common running scale (RMS of a' over
+   ``normalise_time_s``, never below ``normalise_floor_m_s2``). The regression is homogeneous
+   in (a, v, x), so a common factor leaves theta unchanged, while the estimator's adaptation
+   speed no longer depends on the response amplitude, which varies 30-fold within a trial.
+
+The band can follow the current frequency estimate (``track = True``): the caller passes the
+centre frequency with every block (or every sample). Only H varies; D and I stay fixed, so the
+kinematic relations between a', v', x' stay exact.
+
+All of it is causal (sample n uses samples 0..n only) and keeps its state between calls, so
+processing a signal in blocks gives bit-identical results to one call on the whole signal.
+The per-sample loop is compiled with numba.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field, fields
+from typing import Any
+
+import numpy as np
+from numba import njit
+
+from estimator.errors import SettingsError
+
+__all__ = [
+    "ConditioningSettings",
+    "ConditionedSignals",
+    "Conditioner",
+    "condition",
+    "butterworth_q",
+    "unwarp_frequency_hz",
+]
+
+
+@dataclass(frozen=True)
+class ConditioningSettings:
+    """Settings of the causal conditioner (a rig's or a config's ``[conditioning]`` section).
+
+    All corners are ratios of the centre frequency f_c, the first-mode frequency the band is
+    built around (the nominal model's frequency, or the current estimate when tracking), so
+    one setting carries over to another beam.
+
+    Parameters
+    ----------
+    center_hz
+        Fixed centre frequency f_c. ``None``: the caller gives it (normally the nominal reduced
+        model's first-mode frequency).
+    band_low_ratio, band_high_ratio
+        High-pass and low-pass corners of H as ratios of f_c (low < 1 < high).
+    band_order
+        Butterworth order of each side of H (1-8). Mode 2 at about 6 f1 is attenuated by about
+        ``(6 / band_high_ratio) ** band_order`` relative to mode 1.
+    drift_ratio
+        Corner of the drift-control high-pass D as a ratio of f_c (well below band_low_ratio).
+    track
+        Let H follow a centre frequency given with every call (the current estimate).
+    track_min_hz, track_max_hz
+        Bounds on a tracked centre frequency (a wild estimate must not drag the band away).
+    normalise
+        Divide a', v', x' by a common running RMS of a'.
+    normalise_time_s
+        Time constant of the running mean square.
+    normalise_floor_m_s2
+        Smallest scale (m/s^2): in quiet stretches the signals are not blown up to unit size.
+    """
+
+    center_hz: float | None = None
+    band_low_ratio: float = 0.5
+    band_high_ratio: float = 2.0
+    band_order: int = 2
+    drift_ratio: float = 0.1
+    track: bool = False
+    track_min_hz: float = 1.0
+    track_max_hz: float = 1.0e4
+    normalise: bool = True
+    normalise_time_s: float = 0.1
+    normalise_floor_m_s2: float = 0.02
+    source: str | None = field(default=None, compare=False)
+
+    def __post_init__(self) -> None:
+        _validate(self)
+
+    @classmethod
+    def from_mapping(
+        cls, mapping: Mapping[str, Any], source: str | None = None
+    ) -> ConditioningSettings:
+        """Settings from the keys of a ``[conditioning]`` section.
+
+        Raises
+        ------
+        SettingsError
+            Unknown key, wrong type or value out of range; the message names the key and the
+            source.
+        """
+        where = f" ({source})" if source else ""
+        if not isinstance(mapping, Mapping):
+            raise SettingsError(f"conditioning settings{where}: [conditioning] must be a table")
+        types = {f.name: f.type for f in fields(cls) if f.name != "source"}
+        kwargs: dict[str, Any] = {}
+        for key, value in mapping.items():
+            if key not in types:
+                raise SettingsError(
+                    f"conditioning settings{where}: unknown key [conditioning] {key!r} "
+                    f"(known: {', '.join(sorted(types))})"
+                )
+            kwargs[key] = _convert(key, value, where)
+        return cls(**kwargs, source=source)
+
+    def to_dict(self) -> dict[str, object]:
+        """The ``[conditioning]`` keys and values (``center_hz`` omitted when None)."""
+        out = {f.name: getattr(self, f.name) for f in fields(self) if f.name != "source"}
+        if out["center_hz"] is None:
+            del out["center_hz"]
+        return out
+
+
+_BOOL_KEYS = ("track", "normalise")
+_INT_KEYS = ("band_order",)
+
+
+def _convert(key: str, value: Any, where: str) -> Any:
+    def bad(expected: str) -> SettingsError:
+        return SettingsError(
+            f"conditioning settings{where}: [conditioning] {key} must be {expected}, "
+            f"got {value!r}"
+        )
+
+    if key in _BOOL_KEYS:
+        if not isinstance(value, bool):
+            raise bad("true or false")
+        return value
+    if key in _INT_KEYS:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise bad("an integer")
+        return value
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise bad("a number")
+    return float(value)
+
+
+def _validate(s: ConditioningSettings) -> None:
+    where = f" ({s.source})" if s.source else ""
+
+    def fail(key: str, message: str) -> None:
+        raise SettingsError(f"conditioning settings{where}: [conditioning] {key} {message}")
+
+    for name in (
+        "band_low_ratio",
+        "band_high_ratio",
+        "drift_ratio",
+        "track_min_hz",
+        "track_max_hz",
+        "normalise_time_s",
+    ):
+        value = getattr(s, name)
+        if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
+            fail(name, f"must be a finite number > 0, got {value!r}")
+    if s.center_hz is not None and not (math.isfinite(s.center_hz) and s.center_hz > 0):
+        fail("center_hz", f"must be a finite number > 0, got {s.center_hz!r}")
+    if not s.band_low_ratio < 1.0 < s.band_high_ratio:
+        fail(
+            "band_low_ratio",
+            f"and band_high_ratio must bracket 1 (the band holds its centre), got "
+            f"{s.band_low_ratio} and {s.band_high_ratio}",
+        )
+    if not s.drift_ratio < s.band_low_ratio:
+        fail("drift_ratio", f"must be below band_low_ratio ({s.band_low_ratio}), got "
+             f"{s.drift_ratio}")
+    if isinstance(s.band_order, bool) or not isinstance(s.band_order, int):
+        fail("band_order", f"must be an integer, got {s.band_order!r}")
+    if not 1 <= s.band_order <= 8:
+        fail("band_order", f"must be between 1 and 8, got {s.band_order}")
+    if not s.track_min_hz < s.track_max_hz:
+        fail("track_min_hz", f"must be below track_max_hz, got {s.track_min_hz}")
+    if not (math.isfinite(s.normalise_floor_m_s2) and s.normalise_floor_m_s2 > 0):
+        fail("normalise_floor_m_s2", f"must be a finite number > 0, got "
+             f"{s.normalise_floor_m_s2!r}")
+
+
+def butterworth_q(order: int) -> np.ndarray:
+    """Q factors of the second-order sections of a Butterworth filter of ``order``.
+
+    An odd order adds a first-order section, marked by Q = 0 (the caller runs it as one pole).
+    """
+    qs = [
+        1.0 / (2.0 * math.cos((2 * k - 1) * math.pi / (2 * order)))
+        for k in range(1, order // 2 + 1)
+    ]
+    if order % 2:
+        qs.append(0.0)
+    return np.array(qs, dtype=float)
+
+
+@dataclass(frozen=True)
+class ConditionedSignals:
+    """Output of the conditioner for a block of N samples.
+
+    ``acceleration`` (m/s^2), ``velocity`` (m/s), ``displacement`` (m) are divided by ``scale``
+    (m/s^2 per unit) when normalising; ``scale`` is all ones otherwise. Multiply by ``scale``
+    to get SI units back.
+    """
+
+    acceleration: np.ndarray
+    velocity: np.ndarray
+    displacement: np.ndarray
+    scale: np.ndarray
+
+
+# State layout (float array): filter sections first, then the fixed chain.
+# Each H section holds 2 states (TPT state-variable filter); then:
+(_S_I1_IN, _S_I1_OUT, _S_D1, _S_I2_IN, _S_I2_OUT, _S_D2, _S_D3, _S_D4, _S_D5, _S_POW) = range(10)
+_N_FIXED = 10
+
+
+@njit(cache=True)
+def _svf(x, g, k, s, i, highpass):
+    """One sample through a TPT (Zavalishin) state-variable filter; states s[i], s[i+1].
+
+    This topology stays stable and free of clicks when g changes from sample to sample, which
+    a direct-form biquad does not guarantee (needed for the tracking band).
+    """
+    a1 = 1.0 / (1.0 + g * (g + k))
+    a2 = g * a1
+    a3 = g * a2
+    v3 = x - s[i + 1]
+    v1 = a1 * s[i] + a2 * v3
+    v2 = s[i + 1] + a2 * s[i] + a3 * v3
+    s[i] = 2.0 * v1 - s[i]
+    s[i + 1] = 2.0 * v2 - s[i + 1]
+    if highpass:
+        return x - k * v1 - v2
+    return v2
+
+
+@njit(cache=True)
+def _one_pole(x, g, s, i, highpass):
+    """One sample through a TPT first-order filter (bilinear, exact corner); state s[i]."""
+    v = (x - s[i]) * g / (1.0 + g)
+    low = v + s[i]
+    s[i] = low + v
+    if highpass:
+        return x - low
+    return low
+
+
+@njit(cache=True)
+def _condition_kernel(
+    a, fc, q_hp, q_lp, ratios, fs, dt, g_drift, pow_alpha, floor2, normalise, state,
+    out_a, out_v, out_x, out_s,
+):  # fmt: skip
+    n_hp = q_hp.shape[0]
+    n_lp = q_lp.shape[0]
+    base = 2 * (n_hp + n_lp)
+    g_hp = 0.0
+    g_lp = 0.0
+    last_fc = -1.0
+    for n in range(a.shape[0]):
+        f = fc[n]
+        if f != last_fc:  # tan() only when the centre moves
+            g_hp = math.tan(math.pi * min(f * ratios[0], 0.49 * fs) / fs)
+            g_lp = math.tan(math.pi * min(f * ratios[1], 0.49 * fs) / fs)
+            last_fc = f
+        y = a[n]
+        for j in range(n_lp):
+            if q_lp[j] == 0.0:
+                y = _one_pole(y, g_lp, state, 2 * j, False)
+            else:
+                y = _svf(y, g_lp, 1.0 / q_lp[j], state, 2 * j, False)
+        for j in range(n_hp):
+            i = 2 * (n_lp + j)
+            if q_hp[j] == 0.0:
+                y = _one_pole(y, g_hp, state, i, True)
+            else:
+                y = _svf(y, g_hp, 1.0 / q_hp[j], state, i, True)
+        # first integration, then drift control D1
+        u1 = state[base + _S_I1_OUT] + 0.5 * dt * (y + state[base + _S_I1_IN])
+        state[base + _S_I1_IN] = y
+        state[base + _S_I1_OUT] = u1
+        y1 = _one_pole(u1, g_drift, state, base + _S_D1, True)
+        # second integration, then D2
+        u2 = state[base + _S_I2_OUT] + 0.5 * dt * (y1 + state[base + _S_I2_IN])
+        state[base + _S_I2_IN] = y1
+        state[base + _S_I2_OUT] = u2
+        xs = _one_pole(u2, g_drift, state, base + _S_D2, True)
+        # the same two D's on velocity (one more) and acceleration (two more)
+        vs = _one_pole(y1, g_drift, state, base + _S_D3, True)
+        acc = _one_pole(_one_pole(y, g_drift, state, base + _S_D4, True), g_drift, state,
+                        base + _S_D5, True)  # fmt: skip
+        scale = 1.0
+        if normalise:
+            p = state[base + _S_POW] + pow_alpha * (acc * acc - state[base + _S_POW])
+            state[base + _S_POW] = p
+            scale = math.sqrt(p + floor2)
+        out_a[n] = acc / scale
+        out_v[n] = vs / scale
+        out_x[n] = xs / scale
+        out_s[n] = scale
+
+
+class Conditioner:
+    """Causal conditioner with state: feed blocks of raw acceleration, get (a, v, x).
+
+    Parameters
+    ----------
+    settings
+        Conditioning settings.
+    fs_hz
+        Sample rate of the acceleration.
+    center_hz
+        Centre frequency f_c of the band when ``settings.center_hz`` is None (the nominal
+        first-mode frequency); also the initial centre when tracking. The drift-control corner
+        is fixed at ``drift_ratio * center_hz``.
+
+    Examples
+    --------
+    >>> cond = Conditioner(ConditioningSettings(), fs_hz=5000.0, center_hz=30.0)
+    >>> out = cond.process(np.zeros(100))
+    >>> out.displacement.shape
+    (100,)
+    """
+
+    def __init__(
+        self, settings: ConditioningSettings, fs_hz: float, center_hz: float | None = None
+    ) -> None:
+        if not (math.isfinite(fs_hz) and fs_hz > 0):
+            raise SettingsError(f"conditioning: sample rate must be > 0 Hz, got {fs_hz!r}")
+        fc = settings.center_hz if settings.center_hz is not None else center_hz
+        if fc is None or not (math.isfinite(fc) and fc > 0):
+            raise SettingsError(
+                "conditioning: no centre frequency: set [conditioning] center_hz or pass "
+                f"center_hz (the nominal first-mode frequency), got {fc!r}"
+            )
+        if settings.band_high_ratio * fc >= 0.49 * fs_hz:
+            raise SettingsError(
+                f"conditioning: low-pass corner {settings.band_high_ratio * fc:g} Hz is not "
+                f"below the Nyquist frequency {fs_hz / 2:g} Hz"
+            )
+        self.settings = settings
+        self.fs_hz = float(fs_hz)
+        self.center_hz = float(fc)
+        self._q_hp = butterworth_q(settings.band_order)
+        self._q_lp = butterworth_q(settings.band_order)
+        self._ratios = np.array([settings.band_low_ratio, settings.band_high_ratio])
+        self._g_drift = math.tan(math.pi * settings.drift_ratio * fc / fs_hz)
+        self._pow_alpha = 1.0 - math.exp(-1.0 / (settings.normalise_time_s * fs_hz))
+        self._floor2 = settings.normalise_floor_m_s2**2
+        self._n_state = 2 * (self._q_hp.size + self._q_lp.size) + _N_FIXED
+        self.reset()
+
+    def reset(self) -> None:
+        """Back to rest (all filter and integrator states zero)."""
+        self._state = np.zeros(self._n_state)
+
+    def state_dict(self) -> dict[str, np.ndarray]:
+        """A copy of the state (to save and restore an online run)."""
+        return {"conditioner": self._state.copy()}
+
+    def load_state(self, state: Mapping[str, np.ndarray]) -> None:
+        """Restore a state from `state_dict`."""
+        value = np.asarray(state["conditioner"], dtype=float)
+        if value.shape != self._state.shape:
+            raise ValueError(
+                f"conditioner state has shape {value.shape}, expected {self._state.shape}"
+            )
+        self._state = value.copy()
+
+    def process(
+        self, acceleration: np.ndarray, center_hz: float | np.ndarray | None = None
+    ) -> ConditionedSignals:
+        """Condition the next block of raw acceleration (m/s^2).
+
+        Parameters
+        ----------
+        acceleration
+            Raw acceleration samples, continuing the previous block.
+        center_hz
+            With ``track``: the band centre for this block (scalar) or per sample (array of
+            the block's length), normally the estimate available before each sample; clipped
+            to ``[track_min_hz, track_max_hz]``; NaN keeps the fixed centre. Ignored (must be
+            None) without ``track``.
+        """
+        a = np.ascontiguousarray(np.asarray(acceleration, dtype=np.float64).reshape(-1))
+        n = a.shape[0]
+        s = self.settings
+        if center_hz is None:
+            fc = np.full(n, self.center_hz)
+        else:
+            if not s.track:
+                raise ValueError("center_hz given but [conditioning] track is false")
+            fc = np.broadcast_to(np.asarray(center_hz, dtype=np.float64), (n,)).copy()
+            clipped = np.clip(fc, s.track_min_hz, s.track_max_hz)
+            fc = np.where(np.isfinite(fc), clipped, self.center_hz)
+        out = [np.empty(n) for _ in range(4)]
+        _condition_kernel(
+            a, fc, self._q_hp, self._q_lp, self._ratios, self.fs_hz, 1.0 / self.fs_hz,
+            self._g_drift, self._pow_alpha, self._floor2, s.normalise, self._state, *out,
+        )  # fmt: skip
+        return ConditionedSignals(*out)
+
+
+def unwarp_frequency_hz(frequency_hz: np.ndarray | float, fs_hz: float) -> np.ndarray:
+    """Remove the trapezoidal rule's frequency warping from an estimated frequency.
+
+    The trapezoidal integrator is the bilinear map: a sinusoid at f integrates to an amplitude
+    ``(w dt/2) / tan(w dt/2)`` times the exact one, so the regression on (a', v', x') returns
+    ``f_est = (fs / pi) tan(pi f / fs)`` (0.02 % high at 40 Hz and 5 kS/s). This inverts it.
+    """
+    f = np.asarray(frequency_hz, dtype=float)
+    return fs_hz / math.pi * np.arctan(math.pi * f / fs_hz)
+
+
+def condition(
+    acceleration: np.ndarray,
+    fs_hz: float,
+    settings: ConditioningSettings | None = None,
+    center_hz: float | None = None,
+) -> ConditionedSignals:
+    """Condition a whole signal in one call (a fresh `Conditioner`, fixed centre)."""
+    return Conditioner(settings or ConditioningSettings(), fs_hz, center_hz).process(acceleration)
