@@ -220,3 +220,154 @@ def run_case(case: PaperCase, method: str = "cl", simulation: Simulation | None 
     """Simulate (unless given) and run one estimator method on a case."""
     sim = simulation or case.simulate()
     return estimate(sim.a, sim.v, sim.x, sim.dt, case.settings, case.nominal, method=method)
+
+
+#: Methods compared on each case, in the order of the table columns.
+COMPARED_METHODS = ("cl-forget", "cl-svmax", "no-cl", "rls")
+
+
+@dataclass(frozen=True)
+class CaseRun:
+    """A case, its simulation and one result per compared method."""
+
+    case: PaperCase
+    simulation: Simulation
+    results: dict[str, EstimationResult]
+
+    def table(self) -> list[dict[str, object]]:
+        """One row per (window, parameter): the paper's time and each method's, in ms."""
+        rows: list[dict[str, object]] = []
+        per_method = {m: convergence_table(self.case, r) for m, r in self.results.items()}
+        first = next(iter(per_method.values()))
+        for i, base in enumerate(first):
+            row = {k: base[k] for k in ("case", "window", "parameter", "impulse_s", "true",
+                                        "paper_ms")}
+            row["converged_ms"] = {m: per_method[m][i]["converged_ms"] for m in per_method}
+            rows.append(row)
+        return rows
+
+
+def reproduce(methods: Sequence[str] = COMPARED_METHODS) -> list[CaseRun]:
+    """Run Sections 4.1 and 4.2 with every method (a second or two once compiled)."""
+    runs = []
+    for case in (case_4_1(), case_4_2()):
+        sim = case.simulate()
+        results = {m: run_case(case, m, sim) for m in methods}
+        runs.append(CaseRun(case, sim, results))
+    return runs
+
+
+_STYLE = {
+    "cl-forget": {"color": "tab:blue", "label": "CL, forgetting stack (fifo)"},
+    "cl-svmax": {"color": "tab:orange", "label": "CL, SV-max stack (Algorithm 1)", "ls": "--"},
+    "no-cl": {"color": "tab:gray", "label": "without CL"},
+    "rls": {"color": "tab:green", "label": "RLS baseline"},
+}
+
+
+def _impulse_lines(ax, case: PaperCase) -> None:
+    for t_imp, _ in case.impulses:
+        ax.axvline(1e3 * t_imp, color="0.75", lw=0.8, ls=":", zorder=0)
+
+
+def draw_figure_5(run: CaseRun, path: str) -> None:
+    """Fig. 5 of the paper: theta_1 with and without CL; the stack's minimum singular value."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    case = run.case
+    t_ms = 1e3 * run.simulation.time_s
+    truth = case.theta_true(run.simulation.time_s)
+    fig, (ax_a, ax_b) = plt.subplots(2, 1, figsize=(7.5, 6.5), constrained_layout=True)
+    ax_a.plot(t_ms, truth[:, 0], "k--", lw=1.2, label=r"true $\theta_1$ = 0.8")
+    ax_a.fill_between(t_ms, 0.95 * truth[:, 0], 1.05 * truth[:, 0], color="0.85",
+                      label="5 % band")
+    for m in ("cl-forget", "cl-svmax", "no-cl", "rls"):
+        if m in run.results:
+            ax_a.plot(t_ms, run.results[m].theta[:, 0], lw=1.4, **_STYLE[m])
+    _impulse_lines(ax_a, case)
+    tc = convergence_table(case, run.results["cl-svmax"])[0]["converged_ms"]
+    ax_a.set_title(r"(a) Section 4.1: $\theta_1$ with and without concurrent learning"
+                   + (f" (CL converges {tc:.0f} ms after the impulse; paper 59 ms)" if tc else ""),
+                   fontsize=9.5)
+    ax_a.set_xlim(0, 1000)
+    ax_a.set_ylim(-0.1, 1.3)
+    ax_a.set_xlabel("time (ms)")
+    ax_a.set_ylabel(r"$\theta_1$")
+    ax_a.legend(fontsize=8, loc="lower right")
+    ax_a.grid(alpha=0.3)
+    window = t_ms <= 150.0
+    top = 0.0
+    for m in ("cl-forget", "cl-svmax"):
+        if m in run.results:
+            ax_b.plot(t_ms, run.results[m].svmin, lw=1.4, **_STYLE[m])
+            top = max(top, float(np.nanmax(run.results[m].svmin[window])))
+    ax_b.set_ylim(-0.05 * top, 1.1 * top)
+    ax_c = ax_b.twinx()
+    ax_c.plot(t_ms, run.results["cl-svmax"].theta[:, 0], color="tab:red", lw=0.9, alpha=0.7)
+    ax_c.set_ylabel(r"$\theta_1$ (SV-max run)", color="tab:red")
+    ax_c.set_ylim(-0.1, 1.3)
+    _impulse_lines(ax_b, case)
+    ax_b.set_xlim(0, 150)
+    ax_b.set_xlabel("time (ms)")
+    ax_b.set_ylabel("minimum singular value of the stack")
+    ax_b.set_title(r"(b) minimum singular value of the history stack vs $\theta_1$, first 150 ms",
+                   fontsize=9.5)
+    ax_b.legend(fontsize=8, loc="upper left")
+    ax_b.grid(alpha=0.3)
+    fig.savefig(path, dpi=150)
+    plt.close(fig)
+
+
+def draw_figure_8(run: CaseRun, path: str) -> None:
+    """Fig. 8 of the paper: theta_1, theta_2 with CL (both stacks), without CL, and the stacks'
+    minimum singular values."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    case = run.case
+    t_ms = 1e3 * run.simulation.time_s
+    truth = case.theta_true(run.simulation.time_s)
+    fig, axes = plt.subplots(4, 1, figsize=(7.5, 11.5), sharex=True, constrained_layout=True)
+    panels = (("cl-forget", "(a) CL with the forgetting (oldest-first) stack"),
+              ("cl-svmax", "(b) CL with the SV-max stack (Algorithm 1): never re-converges "
+                           "after 550 ms"),
+              ("no-cl", "(c) without CL, and the RLS baseline (thin)"))
+    def times(m: str) -> str:
+        rows = convergence_table(case, run.results[m])
+        ms = ["never" if r["converged_ms"] is None else f"{r['converged_ms']:.0f}" for r in rows]
+        return ", ".join(f"{ms[i]}/{ms[i + 1]}" for i in range(0, len(ms), 2))
+
+    for ax, (m, title) in zip(axes[:3], panels, strict=True):
+        if m.startswith("cl"):
+            title += f"\nconverged {times(m)} ms after the impulses (paper 65/85, 138/82, 60/129)"
+        for i, (color, name) in enumerate((("tab:blue", r"\theta_1"), ("tab:red", r"\theta_2"))):
+            ax.plot(t_ms, truth[:, i], color="k", ls="--" if i == 0 else "-.", lw=1.0,
+                    label=f"true ${name}$")
+            ax.plot(t_ms, run.results[m].theta[:, i], color=color, lw=1.2,
+                    label=f"estimated ${name}$")
+            if m == "no-cl" and "rls" in run.results:
+                ax.plot(t_ms, run.results["rls"].theta[:, i], color=color, lw=0.6, alpha=0.6,
+                        label=f"RLS ${name}$")
+        _impulse_lines(ax, case)
+        ax.set_ylim(-1.0, 4.0)
+        ax.set_ylabel(r"$\theta$")
+        ax.set_title(title, fontsize=9.5)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7, ncol=3, loc="upper left" if m == "no-cl" else "lower right")
+    ax = axes[3]
+    for m in ("cl-forget", "cl-svmax"):
+        ax.plot(t_ms, run.results[m].svmin, lw=1.4, **_STYLE[m])
+    _impulse_lines(ax, case)
+    ax.set_ylabel("min singular value")
+    ax.set_title("(d) minimum singular value of the history stack", fontsize=9.5)
+    ax.set_xlabel("time (ms)")
+    ax.set_xlim(0, 1000)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, loc="upper left")
+    fig.savefig(path, dpi=150)
+    plt.close(fig)
