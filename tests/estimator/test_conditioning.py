@@ -1,0 +1,188 @@
+"""Causal conditioner: causality, block identity, a/v/x consistency, mode-2 rejection, settings."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from estimator.conditioning import (
+    Conditioner,
+    ConditioningSettings,
+    butterworth_q,
+    condition,
+    unwarp_frequency_hz,
+)
+from estimator.errors import SettingsError
+
+FS = 5000.0
+DT = 1.0 / FS
+
+
+def _free_response(f_hz: float, zeta: float, n: int) -> tuple[np.ndarray, complex]:
+    """Acceleration of a free SDOF response, exp(s t) with s a root of s^2 + 2 zeta w s + w^2."""
+    w = 2 * math.pi * f_hz
+    s = complex(-zeta * w, w * math.sqrt(1 - zeta**2))
+    t = np.arange(n) * DT
+    return np.imag(s**2 * np.exp(s * t)), s
+
+
+def _fit(out, start: int) -> np.ndarray:
+    """Least squares a = p0 x + p1 v from start: returns (-p0, -p1) = (w^2, 2 zeta w)."""
+    m = np.c_[out.displacement[start:], out.velocity[start:]]
+    coef, *_ = np.linalg.lstsq(m, out.acceleration[start:], rcond=None)
+    return -coef
+
+
+@pytest.mark.parametrize("normalise", [False, True])
+@pytest.mark.parametrize("order", [2, 4])
+def test_regression_recovers_sdof_after_conditioning(normalise: bool, order: int) -> None:
+    f0, zeta = 31.0, 0.004
+    a, _ = _free_response(f0, zeta, int(2.5 * FS))
+    # AC-coupled sensor reality: an offset and a slow drift that the model does not explain
+    raw = 2.0 * a + 0.3 + 0.05 * np.arange(a.size) * DT
+    settings = ConditioningSettings(band_order=order, normalise=normalise)
+    out = condition(raw, FS, settings, center_hz=30.0)
+    w2, c = _fit(out, int(1.0 * FS))  # after the filters' start-up transient
+    w = 2 * math.pi * f0
+    # trapezoidal warping makes the fitted w the bilinear-warped one; unwarp it
+    f_fit = unwarp_frequency_hz(math.sqrt(w2) / (2 * math.pi), FS)
+    assert f_fit == pytest.approx(f0, rel=1e-4)
+    assert w2 == pytest.approx(w**2, rel=1e-3)  # < 0.1 % even without unwarping
+    assert c == pytest.approx(2 * zeta * w, rel=1e-3)
+
+
+def test_unwarp_inverts_the_bilinear_map() -> None:
+    f = np.array([10.0, 40.0, 400.0])
+    warped = FS / math.pi * np.tan(math.pi * f / FS)
+    np.testing.assert_allclose(unwarp_frequency_hz(warped, FS), f, rtol=1e-12)
+    # at 40 Hz and 5 kS/s the warp is 2.1e-4 relative: the size of the effect corrected
+    assert warped[1] / f[1] - 1 == pytest.approx((math.pi * 40 / FS) ** 2 / 3, rel=1e-2)
+
+
+def test_causal_future_samples_do_not_change_the_past() -> None:
+    rng = np.random.default_rng(3)
+    raw = rng.standard_normal(4000)
+    changed = raw.copy()
+    changed[2500:] = rng.standard_normal(1500) * 10
+    s = ConditioningSettings(normalise=True)
+    out1 = condition(raw, FS, s, center_hz=30.0)
+    out2 = condition(changed, FS, s, center_hz=30.0)
+    for name in ("acceleration", "velocity", "displacement", "scale"):
+        a1, a2 = getattr(out1, name), getattr(out2, name)
+        np.testing.assert_array_equal(a1[:2500], a2[:2500])
+        assert not np.array_equal(a1[2500:], a2[2500:])
+
+
+@pytest.mark.parametrize("track", [False, True])
+def test_blocks_are_bit_identical_to_one_call(track: bool) -> None:
+    rng = np.random.default_rng(4)
+    a, _ = _free_response(28.0, 0.005, 3000)
+    raw = a + 0.01 * rng.standard_normal(a.size)
+    s = ConditioningSettings(track=track, band_low_ratio=0.7, band_high_ratio=1.4)
+    centre = 30.0 + 5.0 * np.sin(np.arange(a.size) / 500.0) if track else None
+    whole = Conditioner(s, FS, 30.0).process(raw, centre)
+    cond = Conditioner(s, FS, 30.0)
+    parts = []
+    cuts = [0, 1, 7, 500, 501, 1999, 3000]
+    for lo, hi in zip(cuts[:-1], cuts[1:], strict=True):
+        parts.append(cond.process(raw[lo:hi], None if centre is None else centre[lo:hi]))
+    for name in ("acceleration", "velocity", "displacement", "scale"):
+        joined = np.concatenate([getattr(p, name) for p in parts])
+        np.testing.assert_array_equal(joined, getattr(whole, name))
+
+
+def test_velocity_and_displacement_are_trapezoid_integrals_of_the_output() -> None:
+    # The same total filtering on a, v, x: v' must be exactly the trapezoidal integral of a'
+    # (and x' of v'), whatever the band does -- even when it moves every sample (tracking).
+    rng = np.random.default_rng(5)
+    raw = rng.standard_normal(2000)
+    s = ConditioningSettings(track=True, normalise=False)
+    centre = np.linspace(25.0, 45.0, raw.size)
+    out = Conditioner(s, FS, 30.0).process(raw, centre)
+
+    def trapz(y: np.ndarray) -> np.ndarray:
+        return np.concatenate(
+            [[0.5 * DT * y[0]], 0.5 * DT * np.cumsum(y[1:] + y[:-1]) + 0.5 * DT * y[0]]
+        )
+
+    scale_v = np.max(np.abs(out.velocity))
+    scale_x = np.max(np.abs(out.displacement))
+    assert np.max(np.abs(trapz(out.acceleration) - out.velocity)) < 1e-9 * scale_v
+    assert np.max(np.abs(trapz(out.velocity) - out.displacement)) < 1e-9 * scale_x
+
+
+def _steady_gain(settings: ConditioningSettings, f_hz: float) -> float:
+    t = np.arange(int(3.0 * FS)) * DT
+    out = condition(np.sin(2 * math.pi * f_hz * t), FS, settings, center_hz=30.0)
+    return float(np.max(np.abs(out.acceleration[int(2.0 * FS) :])))
+
+
+@pytest.mark.parametrize("order", [2, 4])
+def test_mode_two_rejection(order: int) -> None:
+    # Mode 2 of a cantilever sits near 6 f1. The low-pass corner is at 2 f_c, so the
+    # Butterworth skirt attenuates mode 2 by about (6 / 2)^order relative to mode 1.
+    s = ConditioningSettings(band_order=order, normalise=False)
+    rejection = _steady_gain(s, 180.0) / _steady_gain(s, 30.0)
+    expected = (2.0 / 6.0) ** order
+    assert rejection == pytest.approx(expected, rel=0.15)
+    assert rejection < 0.12 if order == 2 else rejection < 0.015
+
+
+def test_mode_two_biases_frequency_less_with_higher_order() -> None:
+    f1, f2 = 30.0, 186.0
+    n = int(2.5 * FS)
+    a1, _ = _free_response(f1, 0.004, n)
+    a2, _ = _free_response(f2, 0.002, n)
+    raw = a1 + 3.0 * a2  # in acceleration mode 2 is 3 times mode 1
+    errors = {}
+    for order in (2, 4):
+        out = condition(raw, FS, ConditioningSettings(band_order=order), center_hz=30.0)
+        w2, _ = _fit(out, int(0.5 * FS))
+        errors[order] = abs(unwarp_frequency_hz(math.sqrt(w2) / (2 * math.pi), FS) / f1 - 1)
+    assert errors[4] < 1e-3  # mode 2 kept out: < 0.1 % frequency error
+    assert errors[4] < errors[2]
+
+
+def test_drift_is_controlled() -> None:
+    # A DC offset and a ramp (AC coupling, thermal drift) integrate to nothing lasting.
+    t = np.arange(int(4.0 * FS)) * DT
+    out = condition(0.5 + 0.2 * t, FS, ConditioningSettings(normalise=False), center_hz=30.0)
+    naive_x = 0.25 * t[-1] ** 2  # what double integration of the offset alone would give
+    assert np.max(np.abs(out.displacement[int(2 * FS) :])) < 1e-6 * naive_x
+
+
+def test_normalisation_is_common_and_bounded() -> None:
+    a, _ = _free_response(30.0, 0.004, 5000)
+    plain = condition(50.0 * a, FS, ConditioningSettings(normalise=False), center_hz=30.0)
+    normed = condition(50.0 * a, FS, ConditioningSettings(normalise=True), center_hz=30.0)
+    np.testing.assert_allclose(normed.acceleration * normed.scale, plain.acceleration, rtol=1e-12)
+    np.testing.assert_allclose(normed.displacement * normed.scale, plain.displacement, rtol=1e-12)
+    # after the running mean square has filled (5 time constants), the RMS of a' is about 1
+    tail = normed.acceleration[3000:]
+    assert np.sqrt(np.mean(tail**2)) == pytest.approx(1.0, rel=0.1)
+
+
+def test_butterworth_q() -> None:
+    np.testing.assert_allclose(butterworth_q(2), [1 / math.sqrt(2)])
+    np.testing.assert_allclose(butterworth_q(4), [0.5411961, 1.3065630], rtol=1e-6)
+    assert butterworth_q(3)[-1] == 0.0  # the first-order section
+
+
+def test_settings_from_mapping_and_errors() -> None:
+    s = ConditioningSettings.from_mapping({"band_order": 4, "normalise": False}, "rig.toml")
+    assert s.band_order == 4 and not s.normalise
+    assert ConditioningSettings.from_mapping(s.to_dict()) == s
+    with pytest.raises(SettingsError, match=r"rig\.toml.*unknown key \[conditioning\] 'bandwidth'"):
+        ConditioningSettings.from_mapping({"bandwidth": 3}, "rig.toml")
+    with pytest.raises(SettingsError, match="band_order must be an integer"):
+        ConditioningSettings.from_mapping({"band_order": 2.5})
+    with pytest.raises(SettingsError, match="must bracket 1"):
+        ConditioningSettings.from_mapping({"band_low_ratio": 1.2})
+    with pytest.raises(SettingsError, match="track must be true or false"):
+        ConditioningSettings.from_mapping({"track": "yes"})
+    with pytest.raises(SettingsError, match="no centre frequency"):
+        Conditioner(ConditioningSettings(), FS)
+    with pytest.raises(SettingsError, match="Nyquist"):
+        Conditioner(ConditioningSettings(), FS, center_hz=1500.0)
