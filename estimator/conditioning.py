@@ -65,6 +65,22 @@ class ConditioningSettings:
     built around (the nominal model's frequency, or the current estimate when tracking), so
     one setting carries over to another beam.
 
+    Why the defaults (measured on four DROPBEAR recordings, docs/data-and-conditioning.md):
+
+    * band 0.6-1.7 f_c, Butterworth order 4 each side: the roller moves f1 over about
+      0.8-1.4 times its mid value, which the band must pass; mode 2 sits at >= 6 f1, i.e.
+      >= 4.8 f_c, where the low-pass skirt gives (1.7 / 4.8)^4 = 1/64 (-36 dB). Gain and phase
+      inside the band do not matter (a, v, x see the same filter), but a narrower band rings
+      longer after every jolt and a wider one lets mode 2 in.
+    * drift corner 0.1 f_c: a decade below the mode, so D's own transient after a jolt
+      (time constant 1 / (2 pi 0.1 f_c), about 50 ms at 30 Hz) dies within the 100 ms the
+      evaluation skips, while an offset after the jolt cannot pile up in v and x.
+    * normalise over 0.3 s: long against one period and against a 67 ms estimator memory (the
+      scale must look constant to the observer), short against the ringing decay time
+      1 / (zeta w) of 1-5 s, so the 30-fold amplitude changes between moves are evened out.
+    * floor 0.02 m/s^2: about three ADC steps of a 2 V/g channel (1.22 mV = 0.006 m/s^2), so
+      quiet stretches are not blown up to unit size.
+
     Parameters
     ----------
     center_hz
@@ -90,15 +106,15 @@ class ConditioningSettings:
     """
 
     center_hz: float | None = None
-    band_low_ratio: float = 0.5
-    band_high_ratio: float = 2.0
-    band_order: int = 2
+    band_low_ratio: float = 0.6
+    band_high_ratio: float = 1.7
+    band_order: int = 4
     drift_ratio: float = 0.1
     track: bool = False
     track_min_hz: float = 1.0
     track_max_hz: float = 1.0e4
     normalise: bool = True
-    normalise_time_s: float = 0.1
+    normalise_time_s: float = 0.3
     normalise_floor_m_s2: float = 0.02
     source: str | None = field(default=None, compare=False)
 

@@ -121,13 +121,13 @@ def _steady_gain(settings: ConditioningSettings, f_hz: float) -> float:
 
 @pytest.mark.parametrize("order", [2, 4])
 def test_mode_two_rejection(order: int) -> None:
-    # Mode 2 of a cantilever sits near 6 f1. The low-pass corner is at 2 f_c, so the
-    # Butterworth skirt attenuates mode 2 by about (6 / 2)^order relative to mode 1.
+    # Mode 2 of a cantilever sits near 6 f1. The low-pass corner is at 1.7 f_c, so the
+    # Butterworth skirt attenuates mode 2 by about (6 / 1.7)^order relative to mode 1.
     s = ConditioningSettings(band_order=order, normalise=False)
     rejection = _steady_gain(s, 180.0) / _steady_gain(s, 30.0)
-    expected = (2.0 / 6.0) ** order
+    expected = (1.7 / 6.0) ** order
     assert rejection == pytest.approx(expected, rel=0.15)
-    assert rejection < 0.12 if order == 2 else rejection < 0.015
+    assert rejection < 0.1 if order == 2 else rejection < 0.008
 
 
 def test_mode_two_biases_frequency_less_with_higher_order() -> None:
@@ -156,7 +156,8 @@ def test_drift_is_controlled() -> None:
 def test_normalisation_is_common_and_bounded() -> None:
     a, _ = _free_response(30.0, 0.004, 5000)
     plain = condition(50.0 * a, FS, ConditioningSettings(normalise=False), center_hz=30.0)
-    normed = condition(50.0 * a, FS, ConditioningSettings(normalise=True), center_hz=30.0)
+    normed_settings = ConditioningSettings(normalise=True, normalise_time_s=0.1)
+    normed = condition(50.0 * a, FS, normed_settings, center_hz=30.0)
     np.testing.assert_allclose(normed.acceleration * normed.scale, plain.acceleration, rtol=1e-12)
     np.testing.assert_allclose(normed.displacement * normed.scale, plain.displacement, rtol=1e-12)
     # after the running mean square has filled (5 time constants), the RMS of a' is about 1
