@@ -123,7 +123,8 @@ class EstimationResult:
         return int(self.theta.shape[0])
 
 
-_STATE_KEYS = ("theta", "istate", "fstate", "h", "yv", "g", "cv", "cov")
+# Named pieces of the state (views into the kernel's arrays), saved by `Estimator.state_dict`.
+_STATE_KEYS = ("theta", "cvec", "gram", "covariance", "stack", "ints", "floats")
 
 
 class Estimator:
@@ -157,67 +158,72 @@ class Estimator:
         self.spec = method_spec(method)
         self.method = self.spec.name
         self.regression: Regression = regression_for(nominal, settings.unknown)
-        self._icfg, self._fcfg, self._pcfg = _configuration(settings, self.regression, self.dt,
-                                                            self.spec)
         p = settings.n_parameters
-        j = settings.stack_size
-        self._wmat = np.zeros((3, p, p))
-        self._wvec = np.zeros((4, p))
-        self._shape = {"theta": (p,), "istate": (K.N_ISTATE,), "fstate": (K.N_FSTATE,),
-                       "h": (p, j), "yv": (j,), "g": (p, p), "cv": (p,), "cov": (p, p)}
+        self._p = p
+        self._ints = np.zeros(K.N_INTS, dtype=np.int64)
+        self._floats = np.zeros(K.N_FLOATS)
+        self._vecs = np.zeros((K.N_VECS, p))
+        self._mats = np.zeros((K.N_MATS, p, p))
+        self._hy = np.zeros((p + 1, settings.stack_size))
+        _configure(self._ints, self._floats, self._vecs, settings, self.regression, self.dt,
+                   self.spec)
+        # Named views of the state (writing into them writes the kernel's arrays).
+        self._views = {
+            "theta": self._vecs[K.V_THETA], "cvec": self._vecs[K.V_CV],
+            "gram": self._mats[K.M_G], "covariance": self._mats[K.M_COV], "stack": self._hy,
+            "ints": self._ints[K.INT_STATE], "floats": self._floats[K.FLOAT_STATE],
+        }
         # One-sample buffers for `step`, so that a call allocates nothing but its result.
         self._a1 = np.zeros(1)
         self._v1 = np.zeros(1)
         self._x1 = np.zeros(1)
-        self._t1 = np.zeros((1, p))
-        self._s1 = np.zeros(1)
+        self._out1 = np.zeros((1, p + 1))
         self.reset()
 
     # -- state -------------------------------------------------------------------------------
     def reset(self) -> None:
         """Back to the initial state (initial theta, empty stack, observer not initialised)."""
         s = self.settings
-        p = s.n_parameters
-        self._theta = np.array(s.initial_theta, dtype=float)
-        self._istate = np.zeros(K.N_ISTATE, dtype=np.int64)
-        self._fstate = np.zeros(K.N_FSTATE)
-        self._h = np.zeros((p, s.stack_size))
-        self._yv = np.zeros(s.stack_size)
-        self._g = np.zeros((p, p))
-        self._cv = np.zeros(p)
-        self._cov = np.eye(p) * s.rls_initial_covariance
+        for view in self._views.values():
+            view[...] = 0
+        self._views["theta"][:] = s.initial_theta
+        self._views["covariance"][:] = np.eye(self._p) * s.rls_initial_covariance
 
     def state_dict(self) -> dict[str, np.ndarray]:
-        """A copy of the complete state as a dict of arrays (HDF5/npz ready)."""
-        return {key: getattr(self, "_" + key).copy() for key in _STATE_KEYS}
+        """A copy of the complete state as a dict of arrays (HDF5/npz ready).
+
+        Keys: theta, cvec (c), gram (G), covariance (RLS), stack ((P + 1) x J: the stored
+        sigma_j in rows 0..P-1, their targets y_j in row P), ints and floats (counters, observer
+        state, lambda_min; layouts in `estimator.kernels`).
+        """
+        return {key: view.copy() for key, view in self._views.items()}
 
     def load_state(self, state: Mapping[str, np.ndarray]) -> None:
         """Restore a state saved by `state_dict` (of an estimator with the same settings)."""
-        for key in _STATE_KEYS:
+        for key, view in self._views.items():
             if key not in state:
                 raise ValueError(f"estimator state: missing array {key!r}")
             value = np.asarray(state[key])
-            if value.shape != self._shape[key]:
+            if value.shape != view.shape:
                 raise ValueError(f"estimator state: {key} has shape {value.shape}, "
-                                 f"expected {self._shape[key]} for these settings")
-        for key in _STATE_KEYS:
-            dtype = np.int64 if key == "istate" else np.float64
-            setattr(self, "_" + key, np.array(state[key], dtype=dtype, copy=True))
+                                 f"expected {view.shape} for these settings")
+        for key, view in self._views.items():
+            view[...] = np.asarray(state[key], dtype=view.dtype)
 
     @property
     def theta(self) -> np.ndarray:
         """The current estimate (a copy)."""
-        return self._theta.copy()
+        return self._views["theta"].copy()
 
     @property
     def skipped(self) -> int:
         """Non-finite samples skipped so far."""
-        return int(self._istate[K.S_SKIPPED])
+        return int(self._ints[K.S_SKIPPED])
 
     @property
     def stack_count(self) -> int:
         """Points currently stored in the history stack."""
-        return int(self._istate[K.S_COUNT])
+        return int(self._ints[K.S_COUNT])
 
     # -- feeding samples -----------------------------------------------------------------------
     def update(self, a: np.ndarray, v: np.ndarray, x: np.ndarray
@@ -230,24 +236,18 @@ class Estimator:
             Measured acceleration (m/s^2), velocity (m/s) and displacement (m), same length.
         """
         a, v, x = _signals(a, v, x)
-        n = a.shape[0]
-        theta_out = np.empty((n, self._theta.shape[0]))
-        svmin_out = np.empty(n)
-        self._run(a, v, x, theta_out, svmin_out)
-        return theta_out, svmin_out
+        out = np.empty((a.shape[0], self._p + 1))
+        K.run_kernel(a, v, x, self._ints, self._floats, self._vecs, self._mats, self._hy, out)
+        return out[:, : self._p].copy(), out[:, self._p].copy()
 
     def step(self, a: float, v: float, x: float) -> np.ndarray:
         """Process one sample; return theta after it (a copy)."""
         self._a1[0] = a
         self._v1[0] = v
         self._x1[0] = x
-        self._run(self._a1, self._v1, self._x1, self._t1, self._s1)
-        return self._t1[0].copy()
-
-    def _run(self, a, v, x, theta_out, svmin_out) -> None:
-        K.run_kernel(a, v, x, self._icfg, self._fcfg, self._pcfg, self._theta, self._istate,
-                     self._fstate, self._h, self._yv, self._g, self._cv, self._cov,
-                     self._wmat, self._wvec, theta_out, svmin_out)
+        K.run_kernel(self._a1, self._v1, self._x1, self._ints, self._floats, self._vecs,
+                     self._mats, self._hy, self._out1)
+        return self._out1[0, : self._p].copy()
 
     def frequency_hz(self, theta: np.ndarray) -> np.ndarray:
         """Natural frequency for estimates theta (... x P); see `Regression.frequency_hz`."""
@@ -264,36 +264,33 @@ def _signals(a, v, x) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return arrays  # type: ignore[return-value]
 
 
-def _configuration(settings: EstimatorSettings, reg: Regression, dt: float, spec: MethodSpec
-                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Pack settings into the kernel's configuration arrays (layouts in `estimator.kernels`)."""
+def _configure(ints: np.ndarray, floats: np.ndarray, vecs: np.ndarray,
+               settings: EstimatorSettings, reg: Regression, dt: float, spec: MethodSpec
+               ) -> None:
+    """Write the settings into the configuration parts of the kernel's arrays."""
     p = settings.n_parameters
     cl = settings.cl_gain if spec.concurrent_learning else 0.0
     stack = spec.stack or settings.stack
-    kind = K.STACK_CODES[stack] if cl > 0.0 else K.STACK_NONE
-    icfg = np.zeros(K.N_ICFG, dtype=np.int64)
-    icfg[K.I_METHOD] = K.METHOD_RLS if spec.rls else K.METHOD_MRAS
-    icfg[K.I_STACK] = kind
-    fcfg = np.zeros(K.N_FCFG)
-    fcfg[K.F_DT] = dt
-    fcfg[K.F_CL] = cl
-    fcfg[K.F_EPS] = settings.novelty
-    fcfg[K.F_KX] = reg.kx
-    fcfg[K.F_KV] = reg.kv
-    fcfg[K.F_L0], fcfg[K.F_L1] = settings.observer_gain
+    ints[K.I_METHOD] = K.METHOD_RLS if spec.rls else K.METHOD_MRAS
+    ints[K.I_STACK] = K.STACK_CODES[stack] if cl > 0.0 and not spec.rls else K.STACK_NONE
+    floats[K.F_DT] = dt
+    floats[K.F_CL] = cl
+    floats[K.F_EPS] = settings.novelty
+    floats[K.F_KX] = reg.kx
+    floats[K.F_KV] = reg.kv
+    floats[K.F_L0], floats[K.F_L1] = settings.observer_gain
     if not spec.rls:
-        fcfg[K.F_PB0], fcfg[K.F_PB1] = pb_vector(settings.observer_gain, settings.lyapunov_q)
-    fcfg[K.F_RLS_LAMBDA] = settings.rls_forgetting
+        floats[K.F_PB0], floats[K.F_PB1] = pb_vector(settings.observer_gain,
+                                                     settings.lyapunov_q)
+    floats[K.F_RLS_LAMBDA] = settings.rls_forgetting
     # The covariance may refill by forgetting, but never beyond its initial size (no wind-up
     # during quiet stretches without excitation).
-    fcfg[K.F_RLS_PMAX] = settings.rls_initial_covariance * p
-    pcfg = np.zeros((K.N_PCFG, p))
-    pcfg[K.R_BX] = reg.bx
-    pcfg[K.R_BV] = reg.bv
-    pcfg[K.R_GAMMA] = settings.learning_rate
-    pcfg[K.R_LO] = settings.theta_min
-    pcfg[K.R_HI] = settings.theta_max
-    return icfg, fcfg, pcfg
+    floats[K.F_RLS_PMAX] = settings.rls_initial_covariance * p
+    vecs[K.R_BX] = reg.bx
+    vecs[K.R_BV] = reg.bv
+    vecs[K.R_GAMMA] = settings.learning_rate
+    vecs[K.R_LO] = settings.theta_min
+    vecs[K.R_HI] = settings.theta_max
 
 
 def estimate(a: np.ndarray, v: np.ndarray, x: np.ndarray, dt: float,

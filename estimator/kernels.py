@@ -26,20 +26,28 @@ import math
 import numpy as np
 from numba import njit
 
-# Methods (icfg[I_METHOD]).
+# Methods (ints[I_METHOD]).
 METHOD_MRAS = 0
 METHOD_RLS = 1
-# Stacks (icfg[I_STACK]).
+# Stacks (ints[I_STACK]).
 STACK_NONE = 0
 STACK_SVMAX = 1
 STACK_FIFO = 2
 STACK_CODES = {"none": STACK_NONE, "svmax": STACK_SVMAX, "fifo": STACK_FIFO}
 
-# icfg: integer configuration.
+# The state and configuration travel in five arrays (few arguments: numba's dispatcher costs
+# about 0.1 us per argument, which is what an online call per sample pays).
+# ints: integer configuration, then integer state.
 I_METHOD = 0
 I_STACK = 1
-N_ICFG = 2
-# fcfg: scalar configuration.
+S_COUNT = 2     # points stored in the stack
+S_LAST = 3      # column of the last stored point (sigma_p of Algorithm 1)
+S_HEAD = 4      # oldest column (fifo)
+S_INIT = 5      # observer initialised from the first finite sample
+S_SKIPPED = 6   # non-finite samples skipped
+N_INTS = 7
+INT_STATE = slice(S_COUNT, N_INTS)
+# floats: scalar configuration, then scalar state.
 F_DT = 0
 F_CL = 1        # gamma, the concurrent-learning gain
 F_EPS = 2       # novelty threshold of Algorithm 1
@@ -50,27 +58,35 @@ F_L1 = 6
 F_PB0 = 7       # P b
 F_PB1 = 8
 F_RLS_LAMBDA = 9
-F_RLS_PMAX = 10  # bound on trace of the RLS covariance (no wind-up)
-N_FCFG = 11
-# pcfg rows (each of length P).
+F_RLS_PMAX = 10  # bound on the trace of the RLS covariance (no wind-up)
+T_ZHAT0 = 11    # observer state zhat = [x, v]
+T_ZHAT1 = 12
+T_LAMMIN = 13   # smallest eigenvalue of the stack's Gram matrix G
+N_FLOATS = 14
+FLOAT_STATE = slice(T_ZHAT0, N_FLOATS)
+# vecs (rows of length P): configuration, state, scratch.
 R_BX = 0        # sigma = bx * x + bv * v
 R_BV = 1
 R_GAMMA = 2     # diagonal of Gamma
 R_LO = 3        # projection box
 R_HI = 4
-N_PCFG = 5
-# istate: integer state.
-S_COUNT = 0     # points stored in the stack
-S_LAST = 1      # column of the last stored point (sigma_p of Algorithm 1)
-S_HEAD = 2      # oldest column (fifo)
-S_INIT = 3      # observer initialised from the first finite sample
-S_SKIPPED = 4   # non-finite samples skipped
-N_ISTATE = 5
-# fstate: float state.
-T_ZHAT0 = 0     # observer state zhat = [x, v]
-T_ZHAT1 = 1
-T_LAMMIN = 2    # smallest eigenvalue of the stack's Gram matrix G
-N_FSTATE = 3
+V_THETA = 5     # the estimate
+V_CV = 6        # c = sum_j sigma_j y_j
+W_SIGMA = 7
+W_EV = 8
+W_AUX = 9
+W_TNEW = 10
+N_VECS = 11
+VEC_STATE = slice(V_THETA, V_CV + 1)
+# mats (P x P): state, scratch.
+M_G = 0         # G = sum_j sigma_j sigma_j^T
+M_COV = 1       # RLS covariance
+M_CAND = 2
+M_SCRATCH = 3
+M_SYS = 4
+N_MATS = 5
+MAT_STATE = slice(M_G, M_COV + 1)
+# hy ((P + 1) x J): rows 0..P-1 the stack H, row P the stored targets y_j.
 # Relative tolerance on Gram eigenvalues for the rank test of Algorithm 1 (line 1): the Gram
 # matrix's eigenvalues are only accurate to about 1e-16 lambda_max, so 1e-10 is far above noise.
 RANK_RTOL = 1.0e-10
@@ -164,7 +180,7 @@ def _rank(g, n, scratch, ev):
 
 
 @njit(cache=True)
-def _rebuild(h, yv, count, g, cv):
+def _rebuild(hy, count, g, cv):
     """G = sum_j h_j h_j^T and c = sum_j h_j y_j from the stored columns.
 
     Rebuilt from the columns after each change (O(J P^2), the same order as scoring the J
@@ -176,31 +192,94 @@ def _rebuild(h, yv, count, g, cv):
         for k in range(p):
             g[i, k] = 0.0
     for j in range(count):
+        yj = hy[p, j]
         for i in range(p):
-            hij = h[i, j]
-            cv[i] += hij * yv[j]
+            hij = hy[i, j]
+            cv[i] += hij * yj
             for k in range(p):
-                g[i, k] += hij * h[k, j]
+                g[i, k] += hij * hy[k, j]
 
 
 @njit(cache=True)
-def _store(h, yv, col, sigma, y, istate, fstate, g, cv, scratch, ev):
+def _store(hy, col, sigma, y, ints, floats, vecs, mats):
     """Write the point into column col and refresh G, c and lambda_min."""
-    p = h.shape[0]
+    p = sigma.shape[0]
     for i in range(p):
-        h[i, col] = sigma[i]
-    yv[col] = y
-    istate[S_LAST] = col
-    _rebuild(h, yv, istate[S_COUNT], g, cv)
-    if istate[S_COUNT] >= p:
-        lmin, _ = _eig_extremes(g, p, scratch, ev)
-        fstate[T_LAMMIN] = lmin
+        hy[i, col] = sigma[i]
+    hy[p, col] = y
+    ints[S_LAST] = col
+    g = mats[M_G]
+    _rebuild(hy, ints[S_COUNT], g, vecs[V_CV])
+    if ints[S_COUNT] >= p:
+        lmin, _ = _eig_extremes(g, p, mats[M_SCRATCH], vecs[W_EV])
+        floats[T_LAMMIN] = lmin
     else:
-        fstate[T_LAMMIN] = 0.0
+        floats[T_LAMMIN] = 0.0
 
 
 @njit(cache=True)
-def stack_push(kind, eps, sigma, y, h, yv, g, cv, istate, fstate, wmat, wvec):
+def _rank_raised(g, sigma, p, mats, vecs):
+    """rank(G + sigma sigma^T) > rank(G), i.e. rank[H, sigma] > rank(H)."""
+    cand = mats[M_CAND]
+    for i in range(p):
+        for k in range(p):
+            cand[i, k] = g[i, k] + sigma[i] * sigma[k]
+    r_new = _rank(cand, p, mats[M_SCRATCH], vecs[W_EV])
+    return r_new > _rank(g, p, mats[M_SCRATCH], vecs[W_EV])
+
+
+@njit(cache=True)
+def _best_replacement(hy, sigma, p, jmax, g, mats, vecs):
+    """Column whose replacement by sigma maximises lambda_min of the Gram matrix, and that value.
+
+    Replacing column j changes G by the rank-2 update - h_j h_j^T + sigma sigma^T. P = 1 and
+    P = 2 are written out with scalars (closed-form eigenvalue), general P uses Jacobi.
+    """
+    best = -np.inf
+    best_col = -1
+    if p == 1:
+        base = g[0, 0] + sigma[0] * sigma[0]
+        for j in range(jmax):
+            lmin = base - hy[0, j] * hy[0, j]
+            if lmin > best:
+                best = lmin
+                best_col = j
+        return best_col, best
+    if p == 2:
+        s0 = sigma[0]
+        s1 = sigma[1]
+        b00 = g[0, 0] + s0 * s0
+        b01 = g[0, 1] + s0 * s1
+        b11 = g[1, 1] + s1 * s1
+        for j in range(jmax):
+            h0 = hy[0, j]
+            h1 = hy[1, j]
+            a = b00 - h0 * h0
+            b = b01 - h0 * h1
+            d = b11 - h1 * h1
+            half = 0.5 * (a - d)
+            lmax = 0.5 * (a + d) + math.sqrt(half * half + b * b)
+            lmin = (a * d - b * b) / lmax if lmax > 0.0 else 0.0
+            if lmin > best:
+                best = lmin
+                best_col = j
+        return best_col, best
+    cand = mats[M_CAND]
+    for j in range(jmax):
+        for i in range(p):
+            hij = hy[i, j]
+            si = sigma[i]
+            for k in range(p):
+                cand[i, k] = g[i, k] - hij * hy[k, j] + si * sigma[k]
+        lmin, _ = _eig_extremes(cand, p, mats[M_SCRATCH], vecs[W_EV])
+        if lmin > best:
+            best = lmin
+            best_col = j
+    return best_col, best
+
+
+@njit(cache=True)
+def stack_push(kind, eps, sigma, y, hy, ints, floats, vecs, mats):
     """Offer one point (sigma, y = a - kappa) to the history stack; return its column or -1.
 
     Algorithm 1 of Hong et al. (2021) after Chowdhary & Johnson (2011), corrected: the point
@@ -211,12 +290,12 @@ def stack_push(kind, eps, sigma, y, h, yv, g, cv, istate, fstate, wmat, wvec):
     oldest column, so the stack forgets.
 
     The minimum singular value of the P x J stack H is sqrt(lambda_min(H H^T)); replacing column
-    j is the rank-2 update G - h_j h_j^T + sigma sigma^T of the P x P Gram matrix, so scoring all
-    candidates costs O(J P^2) (closed-form eigenvalues for P <= 2).
+    j is a rank-2 update of the P x P Gram matrix, so scoring all candidates costs O(J P^2).
     """
-    p = h.shape[0]
-    jmax = h.shape[1]
-    count = istate[S_COUNT]
+    p = sigma.shape[0]
+    jmax = hy.shape[1]
+    count = ints[S_COUNT]
+    g = mats[M_G]
     nrm2 = 0.0
     for i in range(p):
         nrm2 += sigma[i] * sigma[i]
@@ -224,69 +303,45 @@ def stack_push(kind, eps, sigma, y, h, yv, g, cv, istate, fstate, wmat, wvec):
         return -1
     accept = count == 0
     if not accept:
-        last = istate[S_LAST]
+        last = ints[S_LAST]
         d2 = 0.0
         for i in range(p):
-            d = sigma[i] - h[i, last]
+            d = sigma[i] - hy[i, last]
             d2 += d * d
         accept = d2 >= eps * eps * nrm2
-        if not accept and count < jmax:
-            # rank[H, sigma] > rank(H)? (only possible while rank(H) < P)
-            cand = wmat[0]
+        if not accept:
+            # Not novel: it may still raise the rank, which is only possible while rank(H) < P,
+            # i.e. lambda_min <= RANK_RTOL lambda_max (<= RANK_RTOL trace G): test only then.
+            trace = 0.0
             for i in range(p):
-                for k in range(p):
-                    cand[i, k] = g[i, k] + sigma[i] * sigma[k]
-            r_new = _rank(cand, p, wmat[1], wvec[1])
-            r_old = _rank(g, p, wmat[1], wvec[1])
-            accept = r_new > r_old
-        elif not accept:
-            # A full stack holds J >= P columns; its rank can still be < P (collinear data).
-            r_old = _rank(g, p, wmat[1], wvec[1])
-            if r_old < p:
-                cand = wmat[0]
-                for i in range(p):
-                    for k in range(p):
-                        cand[i, k] = g[i, k] + sigma[i] * sigma[k]
-                accept = _rank(cand, p, wmat[1], wvec[1]) > r_old
+                trace += g[i, i]
+            if count < p or floats[T_LAMMIN] <= RANK_RTOL * trace:
+                accept = _rank_raised(g, sigma, p, mats, vecs)
     if not accept:
         return -1
     if count < jmax:
-        istate[S_COUNT] = count + 1
-        _store(h, yv, count, sigma, y, istate, fstate, g, cv, wmat[1], wvec[1])
+        ints[S_COUNT] = count + 1
+        _store(hy, count, sigma, y, ints, floats, vecs, mats)
         return count
     if kind == STACK_FIFO:
-        col = istate[S_HEAD]
-        istate[S_HEAD] = (col + 1) % jmax
-        _store(h, yv, col, sigma, y, istate, fstate, g, cv, wmat[1], wvec[1])
+        col = ints[S_HEAD]
+        ints[S_HEAD] = (col + 1) % jmax
+        _store(hy, col, sigma, y, ints, floats, vecs, mats)
         return col
-    # svmax: score every candidate column by the smallest eigenvalue of the updated Gram matrix.
-    cand = wmat[0]
-    best = -np.inf
-    best_col = -1
-    for j in range(jmax):
-        for i in range(p):
-            hij = h[i, j]
-            si = sigma[i]
-            for k in range(p):
-                cand[i, k] = g[i, k] - hij * h[k, j] + si * sigma[k]
-        lmin, _ = _eig_extremes(cand, p, wmat[1], wvec[1])
-        if lmin > best:
-            best = lmin
-            best_col = j
-    if best > fstate[T_LAMMIN]:
-        _store(h, yv, best_col, sigma, y, istate, fstate, g, cv, wmat[1], wvec[1])
+    best_col, best = _best_replacement(hy, sigma, p, jmax, g, mats, vecs)
+    if best > floats[T_LAMMIN]:
+        _store(hy, best_col, sigma, y, ints, floats, vecs, mats)
         return best_col
     return -1
 
 
 @njit(cache=True)
-def stack_kernel(kind, eps, sigmas, ys, h, yv, g, cv, istate, fstate, wmat, wvec, cols, lmins):
+def stack_kernel(kind, eps, sigmas, ys, hy, ints, floats, vecs, mats, cols, lmins):
     """Push the rows of sigmas (N x P) with targets ys (N) in order; cols[n] gets each column
     (-1: not stored) and lmins[n] the stack's smallest Gram eigenvalue afterwards."""
     for n in range(sigmas.shape[0]):
-        cols[n] = stack_push(kind, eps, sigmas[n], ys[n], h, yv, g, cv, istate, fstate,
-                             wmat, wvec)
-        lmins[n] = fstate[T_LAMMIN]
+        cols[n] = stack_push(kind, eps, sigmas[n], ys[n], hy, ints, floats, vecs, mats)
+        lmins[n] = floats[T_LAMMIN]
 
 
 @njit(cache=True)
@@ -320,8 +375,7 @@ def _solve_inplace(m, rhs, n, out):
 
 
 @njit(cache=True)
-def run_kernel(a, v, x, icfg, fcfg, pcfg, theta, istate, fstate, h, yv, g, cv, cov,
-               wmat, wvec, theta_out, svmin_out):
+def run_kernel(a, v, x, ints, floats, vecs, mats, hy, out):
     """Run the estimator over samples a[n], v[n], x[n] (n = 0..N-1), updating the state arrays.
 
     MRAS + CL (Hong et al. 2021, Eqs. 21-27, corrected signs; see docs/estimator.md):
@@ -337,43 +391,47 @@ def run_kernel(a, v, x, icfg, fcfg, pcfg, theta, istate, fstate, h, yv, g, cv, c
     * observer zhat' = A zhat + b (theta^T sigma + kappa + L^T (z - zhat)), forward Euler with
       the values at t_n.
 
-    RLS (``icfg[I_METHOD] == METHOD_RLS``): recursive least squares with exponential forgetting
-    on the same regression y = theta^T sigma, covariance trace bounded by fcfg[F_RLS_PMAX].
+    RLS (``ints[I_METHOD] == METHOD_RLS``): recursive least squares with exponential forgetting
+    on the same regression y = theta^T sigma, covariance trace bounded by floats[F_RLS_PMAX].
 
-    A sample with any non-finite value is skipped (counted in istate[S_SKIPPED]); the estimate
-    holds. theta_out[n] is theta after sample n; svmin_out[n] the stack's minimum singular value
+    A sample with any non-finite value is skipped (counted in ints[S_SKIPPED]); the estimate
+    holds. out[n, :P] is theta after sample n, out[n, P] the stack's minimum singular value
     (NaN for RLS and without a stack).
     """
+    theta = vecs[V_THETA]
     p = theta.shape[0]
-    method = icfg[I_METHOD]
-    kind = icfg[I_STACK]
-    dt = fcfg[F_DT]
-    cl = fcfg[F_CL]
-    eps = fcfg[F_EPS]
-    kx = fcfg[F_KX]
-    kv = fcfg[F_KV]
-    l0 = fcfg[F_L0]
-    l1 = fcfg[F_L1]
-    pb0 = fcfg[F_PB0]
-    pb1 = fcfg[F_PB1]
-    sigma = wvec[0]
-    aux = wvec[2]
-    tnew = wvec[3]
-    msys = wmat[2]
+    method = ints[I_METHOD]
+    kind = ints[I_STACK]
+    dt = floats[F_DT]
+    cl = floats[F_CL]
+    eps = floats[F_EPS]
+    kx = floats[F_KX]
+    kv = floats[F_KV]
+    l0 = floats[F_L0]
+    l1 = floats[F_L1]
+    pb0 = floats[F_PB0]
+    pb1 = floats[F_PB1]
+    sigma = vecs[W_SIGMA]
+    aux = vecs[W_AUX]
+    tnew = vecs[W_TNEW]
+    cv = vecs[V_CV]
+    g = mats[M_G]
+    cov = mats[M_COV]
+    msys = mats[M_SYS]
     for n in range(a.shape[0]):
         an = a[n]
         vn = v[n]
         xn = x[n]
         if not (math.isfinite(an) and math.isfinite(vn) and math.isfinite(xn)):
-            istate[S_SKIPPED] += 1
+            ints[S_SKIPPED] += 1
         else:
             for i in range(p):
-                sigma[i] = pcfg[R_BX, i] * xn + pcfg[R_BV, i] * vn
+                sigma[i] = vecs[R_BX, i] * xn + vecs[R_BV, i] * vn
             kap = kx * xn + kv * vn
             y = an - kap
             if method == METHOD_RLS:
                 # K = C sigma / (lambda + sigma^T C sigma); C <- (C - K sigma^T C) / lambda
-                lam = fcfg[F_RLS_LAMBDA]
+                lam = floats[F_RLS_LAMBDA]
                 den = lam
                 err = y
                 for i in range(p):
@@ -391,50 +449,58 @@ def run_kernel(a, v, x, icfg, fcfg, pcfg, theta, istate, fstate, h, yv, g, cv, c
                         cov[i, k] -= aux[i] * aux[k] / den
                     tr += cov[i, i]
                 scale = 1.0 / lam
-                if tr * scale > fcfg[F_RLS_PMAX]:
-                    scale = fcfg[F_RLS_PMAX] / tr if tr > 0.0 else 1.0
+                if tr * scale > floats[F_RLS_PMAX]:
+                    scale = floats[F_RLS_PMAX] / tr if tr > 0.0 else 1.0
                 for i in range(p):
                     for k in range(p):
                         cov[i, k] *= scale
             else:
-                if istate[S_INIT] == 0:
-                    fstate[T_ZHAT0] = xn
-                    fstate[T_ZHAT1] = vn
-                    istate[S_INIT] = 1
+                if ints[S_INIT] == 0:
+                    floats[T_ZHAT0] = xn
+                    floats[T_ZHAT1] = vn
+                    ints[S_INIT] = 1
                 if kind != STACK_NONE:
-                    stack_push(kind, eps, sigma, y, h, yv, g, cv, istate, fstate, wmat, wvec)
-                z0 = fstate[T_ZHAT0]
-                z1 = fstate[T_ZHAT1]
+                    stack_push(kind, eps, sigma, y, hy, ints, floats, vecs, mats)
+                z0 = floats[T_ZHAT0]
+                z1 = floats[T_ZHAT1]
                 s = (z0 - xn) * pb0 + (z1 - vn) * pb1  # ztilde^T P b
                 ghat = kap + l0 * (xn - z0) + l1 * (vn - z1)
                 for i in range(p):
                     ghat += theta[i] * sigma[i]
-                    gam = pcfg[R_GAMMA, i]
+                    gam = vecs[R_GAMMA, i]
                     aux[i] = theta[i] + dt * gam * (cl * cv[i] - sigma[i] * s)
                     for k in range(p):
                         msys[i, k] = dt * cl * gam * g[i, k]
                     msys[i, i] += 1.0
                 if cl > 0.0 and kind != STACK_NONE:
-                    _solve_inplace(msys, aux, p, tnew)
+                    if p == 1:
+                        tnew[0] = aux[0] / msys[0, 0]
+                    elif p == 2:
+                        # Cramer's rule: M = I + dt gamma Gamma G is close to I, well conditioned.
+                        det = msys[0, 0] * msys[1, 1] - msys[0, 1] * msys[1, 0]
+                        tnew[0] = (aux[0] * msys[1, 1] - msys[0, 1] * aux[1]) / det
+                        tnew[1] = (msys[0, 0] * aux[1] - msys[1, 0] * aux[0]) / det
+                    else:
+                        _solve_inplace(msys, aux, p, tnew)
                 else:
                     for i in range(p):
                         tnew[i] = aux[i]
                 for i in range(p):
                     theta[i] = tnew[i]
                 # Forward Euler of the observer with the values at t_n (z0, z1, old theta).
-                fstate[T_ZHAT0] = z0 + dt * z1
-                fstate[T_ZHAT1] = z1 + dt * ghat
+                floats[T_ZHAT0] = z0 + dt * z1
+                floats[T_ZHAT1] = z1 + dt * ghat
             for i in range(p):
-                # Projection onto the box; a NaN (cannot happen with finite input) would stay.
-                if theta[i] < pcfg[R_LO, i]:
-                    theta[i] = pcfg[R_LO, i]
-                elif theta[i] > pcfg[R_HI, i]:
-                    theta[i] = pcfg[R_HI, i]
+                # Projection onto the box (a no-op for infinite bounds).
+                if theta[i] < vecs[R_LO, i]:
+                    theta[i] = vecs[R_LO, i]
+                elif theta[i] > vecs[R_HI, i]:
+                    theta[i] = vecs[R_HI, i]
         for i in range(p):
-            theta_out[n, i] = theta[i]
+            out[n, i] = theta[i]
         if method == METHOD_RLS or kind == STACK_NONE:
-            svmin_out[n] = np.nan
-        elif istate[S_COUNT] < p:
-            svmin_out[n] = 0.0
+            out[n, p] = np.nan
+        elif ints[S_COUNT] < p:
+            out[n, p] = 0.0
         else:
-            svmin_out[n] = math.sqrt(max(fstate[T_LAMMIN], 0.0))
+            out[n, p] = math.sqrt(max(floats[T_LAMMIN], 0.0))

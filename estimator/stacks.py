@@ -85,14 +85,12 @@ class GramStack:
         self._code = K.STACK_CODES[kind]
         self.novelty = float(novelty)
         p = n_parameters
-        self._h = np.zeros((p, size))
-        self._yv = np.zeros(size)
-        self._g = np.zeros((p, p))
-        self._cv = np.zeros(p)
-        self._istate = np.zeros(K.N_ISTATE, dtype=np.int64)
-        self._fstate = np.zeros(K.N_FSTATE)
-        self._wmat = np.zeros((3, p, p))
-        self._wvec = np.zeros((4, p))
+        self._p = p
+        self._hy = np.zeros((p + 1, size))
+        self._ints = np.zeros(K.N_INTS, dtype=np.int64)
+        self._floats = np.zeros(K.N_FLOATS)
+        self._vecs = np.zeros((K.N_VECS, p))
+        self._mats = np.zeros((K.N_MATS, p, p))
 
     def push_many(self, sigmas: np.ndarray, ys: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Offer the rows of sigmas (N x P) in order; return (columns N, lambda_min N)."""
@@ -100,8 +98,8 @@ class GramStack:
         ys = np.ascontiguousarray(ys, dtype=np.float64).reshape(-1)
         cols = np.empty(sigmas.shape[0], dtype=np.int64)
         lmins = np.empty(sigmas.shape[0])
-        K.stack_kernel(self._code, self.novelty, sigmas, ys, self._h, self._yv, self._g,
-                       self._cv, self._istate, self._fstate, self._wmat, self._wvec, cols, lmins)
+        K.stack_kernel(self._code, self.novelty, sigmas, ys, self._hy, self._ints,
+                       self._floats, self._vecs, self._mats, cols, lmins)
         return cols, lmins
 
     def push(self, sigma: np.ndarray, y: float) -> int:
@@ -112,33 +110,33 @@ class GramStack:
     @property
     def count(self) -> int:
         """Points stored."""
-        return int(self._istate[K.S_COUNT])
+        return int(self._ints[K.S_COUNT])
 
     @property
     def columns(self) -> np.ndarray:
         """The stored sigma_j (P x count)."""
-        return self._h[:, : self.count].copy()
+        return self._hy[: self._p, : self.count].copy()
 
     @property
     def targets(self) -> np.ndarray:
         """The stored y_j."""
-        return self._yv[: self.count].copy()
+        return self._hy[self._p, : self.count].copy()
 
     @property
     def gram(self) -> np.ndarray:
         """G (P x P)."""
-        return self._g.copy()
+        return self._mats[K.M_G].copy()
 
     @property
     def cvec(self) -> np.ndarray:
         """c (P)."""
-        return self._cv.copy()
+        return self._vecs[K.V_CV].copy()
 
     def min_singular_value(self) -> float:
         """sqrt(lambda_min(G)), 0 while fewer than P points are stored."""
-        if self.count < self._h.shape[0]:
+        if self.count < self._p:
             return 0.0
-        return float(np.sqrt(max(self._fstate[K.T_LAMMIN], 0.0)))
+        return float(np.sqrt(max(self._floats[K.T_LAMMIN], 0.0)))
 
 
 class ReferenceStack:
