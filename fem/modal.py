@@ -10,6 +10,7 @@ import scipy.sparse.linalg as spla
 
 from fem.beam import PinnedSystem
 from fem.errors import RigError
+from fem.linalg import RefinedSolver
 
 _DENSE_LIMIT = 60  # below this many DOFs a dense solve is faster and always succeeds
 
@@ -47,12 +48,27 @@ class Modes:
         return np.asarray(rows @ self.free_shapes)
 
 
+def _polished_eigenvalues(k, m, q: np.ndarray) -> np.ndarray:
+    """Eigenvalues ``(q^T M q) / (q^T M K^-1 M q)`` from refined solves.
+
+    The Ritz values of shift-invert Lanczos carry the error of float64 solves with the
+    ill-conditioned K (up to ~3e-8 relative at 200 elements, against an 80-bit reference); the
+    Rayleigh quotient ``q^T K q / q^T M q`` loses as much to cancellation. This quotient of the
+    inverse is stationary at every eigenvector (error second order in q's) and uses only mass
+    products and one refined solve, so it is good to ~1e-11.
+    """
+    mq = np.asarray(m @ q)
+    y = RefinedSolver(k).solve(mq)
+    return np.einsum("ij,ij->j", q, mq) / np.einsum("ij,ij->j", y, mq)
+
+
 def solve_modes(system: PinnedSystem, count: int = 3) -> Modes:
     """The lowest `count` modes of ``K phi = lambda M phi`` by sparse shift-invert Lanczos.
 
     Shift-invert about sigma = 0 is exact and robust here because the clamp makes K positive
-    definite. Shapes are returned on the free DOFs, mass-normalised, with a deterministic sign
-    (largest |deflection DOF| positive).
+    definite. Eigenvalues are then polished with one refined solve (see
+    `_polished_eigenvalues`). Shapes are returned on the free DOFs, mass-normalised, with a
+    deterministic sign (largest |deflection DOF| positive).
 
     Raises
     ------
@@ -68,9 +84,8 @@ def solve_modes(system: PinnedSystem, count: int = 3) -> Modes:
     else:
         values, vectors = spla.eigsh(k.tocsc(), k=count, M=m.tocsc(), sigma=0.0, which="LM")
     order = np.argsort(values)
-    values, q = values[order], vectors[:, order]
-    # Keep the Ritz values: a Rayleigh quotient q^T K q / q^T M q recomputed here would lose about
-    # cond(K) * eps ~ 1e-9 to cancellation, while the shift-invert Ritz values repeat to 1e-13.
+    q = vectors[:, order]
+    values = _polished_eigenvalues(k, m, q)
     modal_mass = np.einsum("ij,ij->j", q, np.asarray(m @ q))
     # Back to the model's free DOFs, normalised against the pinned mass matrix.
     shapes = np.asarray(system.transform @ q) / np.sqrt(modal_mass)

@@ -305,3 +305,45 @@ def check_pin_position(rig: Rig, pin_position_m: float) -> float:
             f"{rig.source}: pin position {pin_position_m} m is outside the beam (0, {length}] m"
         )
     return float(pin_position_m)
+
+
+# --- writing ---------------------------------------------------------------------------------
+
+
+def _toml_value(value: Any) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, (int, float)):
+        if isinstance(value, float) and math.isinf(value):
+            return '"rigid"'
+        return repr(value)
+    if isinstance(value, str):
+        escaped = value.replace("\\", "\\\\").replace('"', '\\"')
+        return f'"{escaped}"'
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
+    raise TypeError(f"cannot write {value!r} to TOML")
+
+
+def rig_to_toml(rig: Rig, header: str = "") -> str:
+    """TOML text of a rig in the rig-file format, with an optional comment header.
+
+    Sections left at their defaults are still written, so the file documents every value used.
+    """
+    lines = [f"# {line}".rstrip() for line in header.splitlines()]
+    lines.append(f"name = {_toml_value(rig.name)}")
+    for section in SCHEMA:
+        spec = getattr(rig, section)
+        lines.append("")
+        lines.append(f"[{section}]")
+        for key in SCHEMA[section]:
+            value = getattr(spec, key)
+            if value is None:
+                continue
+            lines.append(f"{key} = {_toml_value(value)}")
+    for section, table in rig.extra.items():
+        lines.append("")
+        lines.append(f"[{section}]")
+        for key, value in table.items():
+            lines.append(f"{key} = {_toml_value(value)}")
+    return "\n".join(lines) + "\n"

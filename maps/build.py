@@ -1,0 +1,103 @@
+"""Building a position map of a rig by sweeping the pin."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from datetime import UTC, datetime
+
+import numpy as np
+
+from fem import BeamModel, Rig, assemble_beam
+from maps.errors import MapError
+from maps.lookup import PositionMap, monotone_prefix
+from maps.sweep import sweep_first_mode
+
+SCHEMA_VERSION = 1
+
+
+def software_version() -> str:
+    """Installed version of the highrate distribution (the maps package ships inside it)."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("highrate")
+    except PackageNotFoundError:
+        return "unknown"
+
+
+def rising_branch_end(rig: Rig, model: BeamModel | None = None, samples: int = 400) -> float:
+    """Pin position where f_1(a) stops rising (its maximum), from a coarse sweep over (0, L]."""
+    model = model or assemble_beam(rig)
+    length = rig.beam.length_m
+    a = np.linspace(length / samples, length, samples)
+    f = sweep_first_mode(model, a).frequency_hz
+    n = monotone_prefix(f)
+    return float(a[n - 1])
+
+
+def default_range(rig: Rig, model: BeamModel | None = None) -> tuple[float, float]:
+    """Default map range: from 5 % of L to just before the peak of f_1(a)."""
+    length = rig.beam.length_m
+    peak = rising_branch_end(rig, model)
+    return 0.05 * length, max(0.05 * length + 1e-6, peak - 0.01 * length)
+
+
+def build_position_map(
+    rig: Rig,
+    start_m: float | None = None,
+    stop_m: float | None = None,
+    count: int = 201,
+    model: BeamModel | None = None,
+    progress: Callable[[int, int, str], None] | None = None,
+) -> PositionMap:
+    """Sweep the pin over [start, stop] and tabulate f_1, k, m, c at the sensor.
+
+    Parameters
+    ----------
+    rig
+        The rig (beam, tip, pin stiffness, sensor, damping, mesh).
+    start_m, stop_m
+        Pin range in metres; defaults from `default_range` (5 % of L to the peak of f_1).
+    count
+        Number of pin positions (>= 2), evenly spaced.
+
+    Raises
+    ------
+    MapError
+        A range outside the beam or reversed, or one over which f_1 is not strictly monotone
+        (the message says where it turns).
+    """
+    if not isinstance(count, (int, np.integer)) or count < 2:
+        raise MapError(f"map count must be a whole number >= 2, got {count!r}")
+    model = model or assemble_beam(rig)
+    if start_m is None or stop_m is None:
+        default_start, default_stop = default_range(rig, model)
+        start_m = default_start if start_m is None else start_m
+        stop_m = default_stop if stop_m is None else stop_m
+    length = rig.beam.length_m
+    if not (0.0 < start_m < stop_m <= length) or not math.isfinite(start_m + stop_m):
+        raise MapError(
+            f"map range must satisfy 0 < start < stop <= L = {length} m, "
+            f"got start = {start_m}, stop = {stop_m}"
+        )
+    positions = np.linspace(start_m, stop_m, int(count))
+    sweep = sweep_first_mode(model, positions, progress=progress)
+    provenance = {
+        "schema_version": str(SCHEMA_VERSION),
+        "software_version": software_version(),
+        "created_utc": datetime.now(UTC).isoformat(timespec="seconds"),
+        "rig_name": rig.name,
+        "rig_source": rig.source,
+        "rig_toml": rig.toml_text,
+        "elements": str(model.basis.mesh.t.shape[1]),
+        "sensor_position_m": repr(rig.sensor.position_m),
+    }
+    return PositionMap(
+        pin_position_m=positions,
+        frequency_hz=sweep.frequency_hz,
+        k_n_m=sweep.k_n_m,
+        m_kg=sweep.m_kg,
+        c_ns_m=sweep.c_ns_m,
+        provenance=provenance,
+    )

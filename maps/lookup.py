@@ -1,0 +1,145 @@
+"""The frequency <-> pin-position lookup table and its monotone (invertible) branch.
+
+f_1(a) rises from the pin-free cantilever value as the pin moves away from the clamp, peaks (near
+0.78 L for a bare beam; nearer the tip with a tip mass), then falls to the propped-cantilever value
+at a = L. Only a strictly monotone branch can be inverted, so a map covers one such branch.
+Both directions use monotone cubic (PCHIP) interpolation (Fritsch & Carlson 1980), which never
+overshoots between the samples, so the inverse of a monotone table stays monotone.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.interpolate import PchipInterpolator
+
+from maps.errors import MapError
+from reduction.model import ReducedModel
+
+
+def monotone_prefix(values: np.ndarray) -> int:
+    """Length of the longest prefix of `values` that is strictly monotone (at least 1)."""
+    v = np.asarray(values, dtype=float)
+    if v.size < 2:
+        return v.size
+    steps = np.sign(np.diff(v))
+    if steps[0] == 0:
+        return 1
+    broken = np.flatnonzero(steps != steps[0])
+    return v.size if broken.size == 0 else int(broken[0]) + 1
+
+
+@dataclass(frozen=True)
+class PositionLookup:
+    """Estimated positions with a flag for frequencies outside the table (clamped to its ends)."""
+
+    position_m: np.ndarray
+    in_range: np.ndarray
+
+
+@dataclass(frozen=True)
+class PositionMap:
+    """First-mode frequency and single-DOF SEREP model versus pin position, on a monotone branch.
+
+    Attributes
+    ----------
+    pin_position_m, frequency_hz, k_n_m, m_kg, c_ns_m
+        Same-length arrays; positions strictly increasing, frequencies strictly monotone.
+        k, m, c are NaN where the pin sits on the sensor (mode 1 has no deflection there).
+    provenance
+        What the map was built from (rig text, versions, time); stored as HDF5 attributes.
+    """
+
+    pin_position_m: np.ndarray
+    frequency_hz: np.ndarray
+    k_n_m: np.ndarray
+    m_kg: np.ndarray
+    c_ns_m: np.ndarray
+    provenance: dict[str, str] = field(default_factory=dict, compare=False)
+
+    def __post_init__(self) -> None:
+        arrays = [np.asarray(getattr(self, n), dtype=float) for n in _COLUMNS]
+        sizes = {a.shape for a in arrays}
+        if len(sizes) != 1 or arrays[0].ndim != 1:
+            raise MapError(f"map columns must be 1-D arrays of one length, got shapes {sizes}")
+        if arrays[0].size < 2:
+            raise MapError("a map needs at least 2 pin positions")
+        for name, a in zip(_COLUMNS, arrays, strict=True):
+            # k, m, c do not exist where the pin sits on the sensor (NaN there); f and a always do.
+            finite = np.isfinite(a) if name in ("pin_position_m", "frequency_hz") else ~np.isinf(a)
+            if not np.all(finite):
+                raise MapError(f"map column '{name}' has non-finite values")
+            object.__setattr__(self, name, a)
+        if np.any(np.diff(self.pin_position_m) <= 0):
+            raise MapError("map pin positions must be strictly increasing")
+        n = monotone_prefix(self.frequency_hz)
+        if n < self.frequency_hz.size:
+            raise MapError(
+                "f1 is not monotone over the map's range: it turns at "
+                f"a = {self.pin_position_m[n - 1]:.4f} m ({self.frequency_hz[n - 1]:.3f} Hz), so "
+                "frequency cannot be mapped back to one position; end the range there"
+            )
+
+    @property
+    def increasing(self) -> bool:
+        """True when frequency rises with pin position on this branch."""
+        return bool(self.frequency_hz[-1] > self.frequency_hz[0])
+
+    @property
+    def frequency_range_hz(self) -> tuple[float, float]:
+        return float(self.frequency_hz.min()), float(self.frequency_hz.max())
+
+    @property
+    def position_range_m(self) -> tuple[float, float]:
+        return float(self.pin_position_m[0]), float(self.pin_position_m[-1])
+
+    def frequency_at(self, position_m: np.ndarray | float) -> np.ndarray:
+        """f_1 at pin positions (PCHIP); positions outside the map are clamped to its ends."""
+        a = np.clip(np.asarray(position_m, dtype=float), *self.position_range_m)
+        return PchipInterpolator(self.pin_position_m, self.frequency_hz)(a)
+
+    def position_at(self, frequency_hz: np.ndarray | float) -> PositionLookup:
+        """Pin position for given first-mode frequencies (PCHIP on the inverse table).
+
+        Frequencies outside the map's range map to the nearest end and are flagged
+        (``in_range`` False), never extrapolated; NaN frequencies give NaN positions.
+        """
+        f = np.asarray(frequency_hz, dtype=float)
+        lo, hi = self.frequency_range_hz
+        in_range = (f >= lo) & (f <= hi)
+        order = slice(None) if self.increasing else slice(None, None, -1)
+        inverse = PchipInterpolator(self.frequency_hz[order], self.pin_position_m[order])
+        position = inverse(np.clip(f, lo, hi))
+        return PositionLookup(
+            position_m=np.where(np.isfinite(f), position, np.nan), in_range=in_range
+        )
+
+    def model_at(self, position_m: float) -> ReducedModel:
+        """Single-DOF model at a pin position, interpolated (PCHIP) in k, m and c.
+
+        Raises
+        ------
+        MapError
+            The position is too close to the sensor for a single-DOF model (the pin on it).
+        """
+        a = float(np.clip(position_m, *self.position_range_m))
+        ok = np.isfinite(self.m_kg)
+        values = [
+            float(PchipInterpolator(self.pin_position_m[ok], col[ok])(a))
+            for col in (self.k_n_m, self.m_kg, self.c_ns_m)
+        ]
+        nearest = np.argmin(np.abs(self.pin_position_m - a))
+        if not ok[nearest]:
+            raise MapError(f"no single-DOF model with the pin at {a} m: it is on the sensor")
+        k, m, c = values
+        return ReducedModel(
+            k_n_m=k,
+            m_kg=m,
+            c_ns_m=c,
+            pin_position_m=a,
+            provenance={"source": "position map", **self.provenance},
+        )
+
+
+_COLUMNS = ("pin_position_m", "frequency_hz", "k_n_m", "m_kg", "c_ns_m")

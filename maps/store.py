@@ -1,0 +1,104 @@
+"""HDF5 store of position maps (layout: shared/design/architecture.md, "Map file").
+
+Datasets ``pin_position_m``, ``frequency_hz``, ``k_n_m``, ``m_kg``, ``c_ns_m`` (same length); root
+attributes ``schema_version``, ``software_version``, ``created_utc``, ``rig_toml``, plus any other
+provenance. Writes go to a temporary file in the same folder that is renamed into place.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from collections.abc import Callable
+from pathlib import Path
+
+import h5py
+import numpy as np
+
+from maps.build import SCHEMA_VERSION
+from maps.errors import MapError
+from maps.lookup import _COLUMNS, PositionMap
+
+REQUIRED_ATTRIBUTES = ("schema_version", "software_version", "created_utc", "rig_toml")
+
+
+def write_h5_atomically(path: str | Path, write: Callable[[h5py.File], None]) -> Path:
+    """Call ``write(h5file)`` on a temporary file beside `path`, then rename it into place.
+
+    An interrupted or failing write leaves no partial file at `path` (and removes the temporary).
+    """
+    path = Path(path)
+    folder = path.parent if str(path.parent) else Path(".")
+    if not folder.is_dir():
+        raise MapError(f"{path}: folder {folder} does not exist")
+    fd, tmp_name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)
+    os.close(fd)
+    try:
+        with h5py.File(tmp_name, "w") as h5:
+            write(h5)
+        os.replace(tmp_name, path)
+    except BaseException:
+        Path(tmp_name).unlink(missing_ok=True)
+        raise
+    return path
+
+
+def save_map(position_map: PositionMap, path: str | Path) -> Path:
+    """Write a map to HDF5 (atomically)."""
+
+    def write(h5: h5py.File) -> None:
+        for name in _COLUMNS:
+            h5.create_dataset(name, data=getattr(position_map, name))
+        for key, value in position_map.provenance.items():
+            h5.attrs[key] = str(value)
+        h5.attrs["schema_version"] = int(SCHEMA_VERSION)
+
+    return write_h5_atomically(path, write)
+
+
+def load_map(path: str | Path) -> PositionMap:
+    """Read and check a map file.
+
+    Raises
+    ------
+    MapError
+        Not an HDF5 file, a foreign schema version, a missing dataset or attribute, columns of
+        different lengths, or a table that is not monotone; the message names the file and key.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise MapError(f"{path}: no such map file")
+    try:
+        h5 = h5py.File(path, "r")
+    except OSError as exc:
+        raise MapError(f"{path}: not a readable HDF5 file ({exc})") from None
+    with h5:
+        if "schema_version" not in h5.attrs:
+            raise MapError(f"{path}: not a highrate map file (no 'schema_version' attribute)")
+        version = int(np.asarray(h5.attrs["schema_version"]).item())
+        if version != SCHEMA_VERSION:
+            raise MapError(
+                f"{path}: map schema version {version}, this software reads {SCHEMA_VERSION}"
+            )
+        for key in REQUIRED_ATTRIBUTES:
+            if key not in h5.attrs:
+                raise MapError(f"{path}: missing root attribute '{key}'")
+        columns = {}
+        for name in _COLUMNS:
+            if name not in h5 or not isinstance(h5[name], h5py.Dataset):
+                raise MapError(f"{path}: missing dataset '{name}'")
+            columns[name] = np.asarray(h5[name][()], dtype=float)
+        provenance = {k: _text(v) for k, v in h5.attrs.items()}
+    lengths = {name: c.shape for name, c in columns.items()}
+    if len(set(lengths.values())) != 1:
+        raise MapError(f"{path}: datasets differ in shape: {lengths}")
+    try:
+        return PositionMap(**columns, provenance=provenance)
+    except MapError as exc:
+        raise MapError(f"{path}: {exc}") from None
+
+
+def _text(value) -> str:
+    if isinstance(value, bytes):
+        return value.decode("utf-8", "replace")
+    return str(np.asarray(value).item()) if np.ndim(value) == 0 else str(value)

@@ -1,0 +1,116 @@
+"""Fast pin sweep against independent solves; the monotone lookup both ways."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from fem import PinSpec, TipSpec, apply_pin, assemble_beam, solve_modes
+from maps import MapError, PositionMap, build_position_map, monotone_prefix, sweep_first_mode
+from reduction import reduce_at_sensor
+
+
+@pytest.fixture
+def tipped(steel_rig):
+    return dataclasses.replace(steel_rig, tip=TipSpec(mass_kg=0.25))
+
+
+def test_sweep_equals_independent_full_solves_rigid_pin(tipped):
+    model = assemble_beam(tipped, 60)
+    a = np.linspace(0.02, 0.98, 37)
+    sweep = sweep_first_mode(model, a)
+    reference = np.array([solve_modes(apply_pin(model, x), 1).eigenvalues[0] for x in a])
+    np.testing.assert_allclose(sweep.eigenvalue, reference, rtol=1e-8)
+
+
+def test_sweep_equals_independent_full_solves_spring_pin(tipped):
+    rig = dataclasses.replace(tipped, pin=PinSpec(stiffness_n_m=3e3))
+    model = assemble_beam(rig, 60)
+    a = np.linspace(0.05, 1.0, 20)
+    sweep = sweep_first_mode(model, a)
+    reference = np.array([solve_modes(apply_pin(model, x), 1).eigenvalues[0] for x in a])
+    np.testing.assert_allclose(sweep.eigenvalue, reference, rtol=1e-8)
+
+
+def test_sweep_single_dof_models_equal_serep_at_sensor(tipped):
+    model = assemble_beam(tipped)
+    a = np.array([0.1, 0.45, 0.8])
+    sweep = sweep_first_mode(model, a)
+    for i, x in enumerate(a):
+        reduced = reduce_at_sensor(tipped, x, model)
+        assert sweep.k_n_m[i] == pytest.approx(reduced.k_n_m, rel=1e-7)
+        assert sweep.m_kg[i] == pytest.approx(reduced.m_kg, rel=1e-7)
+        assert sweep.c_ns_m[i] == pytest.approx(reduced.c_ns_m, rel=1e-7)
+
+
+def test_bare_beam_frequency_peaks_near_0_78_L(steel_rig):
+    # A clamped beam with an intermediate rigid support: f1 is largest with the support near
+    # 0.78 L (a classical result; the span ratio that balances the two sub-spans).
+    a = np.linspace(0.5, 1.0, 501)
+    f = sweep_first_mode(assemble_beam(steel_rig), a).frequency_hz
+    assert a[np.argmax(f)] == pytest.approx(0.78, abs=0.015)
+
+
+def test_monotone_prefix():
+    assert monotone_prefix(np.array([1, 2, 3, 2, 1])) == 3
+    assert monotone_prefix(np.array([3, 2, 1])) == 3
+    assert monotone_prefix(np.array([1, 1, 2])) == 1
+
+
+def test_map_over_the_peak_is_refused(steel_rig):
+    with pytest.raises(MapError, match="not monotone"):
+        build_position_map(steel_rig, 0.3, 1.0, 41)
+
+
+def test_default_range_is_invertible_and_ends_before_the_peak(steel_rig):
+    m = build_position_map(steel_rig, count=51)
+    assert m.increasing and m.position_range_m[1] < 0.8
+
+
+def test_lookup_round_trip_and_out_of_range_flags(tipped):
+    m = build_position_map(tipped, 0.05, 0.6, 61)
+    a = np.linspace(0.06, 0.59, 17)
+    back = m.position_at(m.frequency_at(a))
+    np.testing.assert_allclose(back.position_m, a, atol=1e-6)  # 1 um
+    assert back.in_range.all()
+    lo, hi = m.frequency_range_hz
+    out = m.position_at([lo * 0.9, hi * 1.1, np.nan])
+    assert out.position_m[0] == m.position_range_m[0] and out.position_m[1] == m.position_range_m[1]
+    assert not out.in_range[:2].any() and np.isnan(out.position_m[2])
+
+
+def test_pchip_lookup_between_samples_matches_fe_to_1e_4(tipped):
+    coarse = build_position_map(tipped, 0.05, 0.6, 56)
+    a = np.linspace(0.052, 0.598, 23)
+    exact = sweep_first_mode(assemble_beam(tipped), a).frequency_hz
+    assert np.max(np.abs(coarse.frequency_at(a) / exact - 1)) < 1e-4
+
+
+def test_position_map_validates_columns():
+    good = dict(
+        pin_position_m=[0.1, 0.2, 0.3],
+        frequency_hz=[10.0, 11.0, 12.0],
+        k_n_m=[1.0, 1.0, 1.0],
+        m_kg=[1.0, 1.0, 1.0],
+        c_ns_m=[0.0, 0.0, 0.0],
+    )
+    PositionMap(**good)
+    with pytest.raises(MapError, match="strictly increasing"):
+        PositionMap(**{**good, "pin_position_m": [0.1, 0.1, 0.3]})
+    with pytest.raises(MapError, match="not monotone"):
+        PositionMap(**{**good, "frequency_hz": [10.0, 12.0, 11.0]})
+    with pytest.raises(MapError, match="one length"):
+        PositionMap(**{**good, "m_kg": [1.0, 1.0]})
+
+
+def test_pin_on_the_sensor_has_a_frequency_but_no_single_dof_model(steel_rig):
+    s = steel_rig.sensor.position_m
+    sweep = sweep_first_mode(assemble_beam(steel_rig), np.array([s - 0.01, s, s + 0.01]))
+    assert np.all(np.isfinite(sweep.frequency_hz))
+    assert np.isnan(sweep.m_kg[1]) and np.all(np.isfinite(sweep.m_kg[[0, 2]]))
+    m = build_position_map(steel_rig, s - 0.1, s + 0.1, 21)  # the grid hits s exactly
+    with pytest.raises(MapError, match="on the sensor"):
+        m.model_at(s)
+    assert m.model_at(s - 0.05).k_n_m > 0
