@@ -60,6 +60,8 @@ METHODS: dict[str, MethodSpec] = {
         MethodSpec("cl-svmax", "MRAS + CL, singular-value maximising stack (paper, Algorithm 1)",
                    stack="svmax"),
         MethodSpec("cl-forget", "MRAS + CL, oldest-first (forgetting) stack", stack="fifo"),
+        MethodSpec("cl-reset", "MRAS + CL, SV-max stack emptied when new data stop fitting it",
+                   stack="svmax-reset"),
         MethodSpec("no-cl", "MRAS with the instantaneous adaptive law only (Eq. 26)",
                    concurrent_learning=False),
         MethodSpec("rls", "recursive least squares with exponential forgetting (baseline)",
@@ -225,6 +227,11 @@ class Estimator:
         """Points currently stored in the history stack."""
         return int(self._ints[K.S_COUNT])
 
+    @property
+    def stack_resets(self) -> int:
+        """Times the ``svmax-reset`` stack was emptied so far."""
+        return int(self._ints[K.S_RESETS])
+
     # -- feeding samples -----------------------------------------------------------------------
     def update(self, a: np.ndarray, v: np.ndarray, x: np.ndarray
                ) -> tuple[np.ndarray, np.ndarray]:
@@ -283,6 +290,8 @@ def _configure(ints: np.ndarray, floats: np.ndarray, vecs: np.ndarray,
         floats[K.F_PB0], floats[K.F_PB1] = pb_vector(settings.observer_gain,
                                                      settings.lyapunov_q)
     floats[K.F_RLS_LAMBDA] = settings.rls_forgetting
+    floats[K.F_RESET_THR] = settings.reset_threshold
+    ints[K.I_RESET_N] = settings.reset_samples
     # The covariance may refill by forgetting, but never beyond its initial size (no wind-up
     # during quiet stretches without excitation).
     floats[K.F_RLS_PMAX] = settings.rls_initial_covariance * p

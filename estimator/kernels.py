@@ -33,19 +33,24 @@ METHOD_RLS = 1
 STACK_NONE = 0
 STACK_SVMAX = 1
 STACK_FIFO = 2
-STACK_CODES = {"none": STACK_NONE, "svmax": STACK_SVMAX, "fifo": STACK_FIFO}
+STACK_SVMAX_RESET = 3
+STACK_CODES = {"none": STACK_NONE, "svmax": STACK_SVMAX, "fifo": STACK_FIFO,
+               "svmax-reset": STACK_SVMAX_RESET}
 
 # The state and configuration travel in five arrays (few arguments: numba's dispatcher costs
 # about 0.1 us per argument, which is what an online call per sample pays).
 # ints: integer configuration, then integer state.
 I_METHOD = 0
 I_STACK = 1
-S_COUNT = 2     # points stored in the stack
-S_LAST = 3      # column of the last stored point (sigma_p of Algorithm 1)
-S_HEAD = 4      # oldest column (fifo)
-S_INIT = 5      # observer initialised from the first finite sample
-S_SKIPPED = 6   # non-finite samples skipped
-N_INTS = 7
+I_RESET_N = 2   # svmax-reset: consecutive inconsistent samples that empty the stack
+S_COUNT = 3     # points stored in the stack
+S_LAST = 4      # column of the last stored point (sigma_p of Algorithm 1)
+S_HEAD = 5      # oldest column (fifo)
+S_INIT = 6      # observer initialised from the first finite sample
+S_SKIPPED = 7   # non-finite samples skipped
+S_RUN = 8       # svmax-reset: current run of inconsistent samples
+S_RESETS = 9    # svmax-reset: number of resets so far
+N_INTS = 10
 INT_STATE = slice(S_COUNT, N_INTS)
 # floats: scalar configuration, then scalar state.
 F_DT = 0
@@ -59,10 +64,11 @@ F_PB0 = 7       # P b
 F_PB1 = 8
 F_RLS_LAMBDA = 9
 F_RLS_PMAX = 10  # bound on the trace of the RLS covariance (no wind-up)
-T_ZHAT0 = 11    # observer state zhat = [x, v]
-T_ZHAT1 = 12
-T_LAMMIN = 13   # smallest eigenvalue of the stack's Gram matrix G
-N_FLOATS = 14
+F_RESET_THR = 11  # svmax-reset: relative prediction error that counts as inconsistent
+T_ZHAT0 = 12    # observer state zhat = [x, v]
+T_ZHAT1 = 13
+T_LAMMIN = 14   # smallest eigenvalue of the stack's Gram matrix G
+N_FLOATS = 15
 FLOAT_STATE = slice(T_ZHAT0, N_FLOATS)
 # vecs (rows of length P): configuration, state, scratch.
 R_BX = 0        # sigma = bx * x + bv * v
@@ -279,6 +285,63 @@ def _best_replacement(hy, sigma, p, jmax, g, mats, vecs):
 
 
 @njit(cache=True)
+def _check_reset(sigma, y, hy, ints, floats, vecs, mats):
+    """svmax-reset: empty the stack when new data stop fitting the stored data.
+
+    The stack's own least-squares fit theta_s = G^-1 c predicts the new point; when
+    |theta_s^T sigma - y| exceeds F_RESET_THR times the RMS of the stored targets for I_RESET_N
+    consecutive samples, the stored data describe another system (the parameters changed) and
+    the stack is emptied. A single-sample impulse (the unmeasured force) does not trigger it.
+    """
+    p = sigma.shape[0]
+    count = ints[S_COUNT]
+    g = mats[M_G]
+    trace = 0.0
+    for i in range(p):
+        trace += g[i, i]
+    if count < p or not floats[T_LAMMIN] > RANK_RTOL * trace:
+        ints[S_RUN] = 0
+        return
+    ts = vecs[W_TNEW]  # scratch here: run_kernel writes it only after the stack update
+    if p == 1:
+        ts[0] = vecs[V_CV, 0] / g[0, 0]
+    elif p == 2:
+        det = g[0, 0] * g[1, 1] - g[0, 1] * g[1, 0]
+        ts[0] = (vecs[V_CV, 0] * g[1, 1] - g[0, 1] * vecs[V_CV, 1]) / det
+        ts[1] = (g[0, 0] * vecs[V_CV, 1] - g[1, 0] * vecs[V_CV, 0]) / det
+    else:
+        m = mats[M_CAND]
+        rhs = vecs[W_EV]
+        for i in range(p):
+            rhs[i] = vecs[V_CV, i]
+            for k in range(p):
+                m[i, k] = g[i, k]
+        _solve_inplace(m, rhs, p, ts)
+    e = -y
+    for i in range(p):
+        e += ts[i] * sigma[i]
+    ms = 0.0
+    for j in range(count):
+        ms += hy[p, j] * hy[p, j]
+    ms /= count
+    thr = floats[F_RESET_THR]
+    if e * e > thr * thr * ms:
+        ints[S_RUN] += 1
+    else:
+        ints[S_RUN] = 0
+    if ints[S_RUN] >= ints[I_RESET_N]:
+        ints[S_COUNT] = 0
+        ints[S_HEAD] = 0
+        ints[S_RUN] = 0
+        ints[S_RESETS] += 1
+        floats[T_LAMMIN] = 0.0
+        for i in range(p):
+            vecs[V_CV, i] = 0.0
+            for k in range(p):
+                g[i, k] = 0.0
+
+
+@njit(cache=True)
 def stack_push(kind, eps, sigma, y, hy, ints, floats, vecs, mats):
     """Offer one point (sigma, y = a - kappa) to the history stack; return its column or -1.
 
@@ -294,6 +357,8 @@ def stack_push(kind, eps, sigma, y, hy, ints, floats, vecs, mats):
     """
     p = sigma.shape[0]
     jmax = hy.shape[1]
+    if kind == STACK_SVMAX_RESET:
+        _check_reset(sigma, y, hy, ints, floats, vecs, mats)
     count = ints[S_COUNT]
     g = mats[M_G]
     nrm2 = 0.0

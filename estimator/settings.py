@@ -31,8 +31,9 @@ from reduction.model import ReducedModel
 #: Parameters that can be estimated; each multiplies one term of the reduced model.
 PARAMETERS = ("stiffness", "damping")
 #: History stacks (see `estimator.stacks`): ``svmax`` is the paper's Algorithm 1 (corrected),
-#: ``fifo`` replaces the oldest stored point by each new novel point, so it forgets.
-STACKS = ("svmax", "fifo")
+#: ``fifo`` replaces the oldest stored point by each new novel point, so it forgets;
+#: ``svmax-reset`` is ``svmax`` emptied when new data stop fitting the stored data.
+STACKS = ("svmax", "fifo", "svmax-reset")
 #: The stack used when the settings do not name one: it tracks parameters that change back
 #: (Section 4.2), which the paper's singular-value maximising stack cannot.
 DEFAULT_STACK = "fifo"
@@ -76,6 +77,13 @@ class EstimatorSettings:
         Exponential forgetting factor lambda of the RLS baseline, 0 < lambda <= 1.
     rls_initial_covariance
         Initial covariance of the RLS baseline (times the identity), > 0.
+    reset_threshold
+        ``svmax-reset`` only: prediction error of a new point by the stack's own
+        least-squares fit, relative to the RMS of the stored targets, above which the point is
+        inconsistent with the stored data (> 0).
+    reset_samples
+        ``svmax-reset`` only: that many consecutive inconsistent samples empty the stack (>= 1;
+        more than one, so that the single sample of an impulse does not).
     """
 
     unknown: tuple[str, ...] = ("stiffness", "damping")
@@ -91,6 +99,8 @@ class EstimatorSettings:
     theta_max: tuple[float, ...] | None = None
     rls_forgetting: float = 0.999
     rls_initial_covariance: float = 100.0
+    reset_threshold: float = 0.1
+    reset_samples: int = 64
     source: str | None = field(default=None, compare=False)
 
     def __post_init__(self) -> None:
@@ -205,11 +215,12 @@ def _convert(key: str, value: Any, where: str) -> Any:
         if not isinstance(value, str):
             raise bad("a string")
         return value
-    if key == "stack_size":
+    if key in ("stack_size", "reset_samples"):
         if isinstance(value, bool) or not isinstance(value, int):
             raise bad("an integer")
         return value
-    if key in ("cl_gain", "novelty", "rls_forgetting", "rls_initial_covariance"):
+    if key in ("cl_gain", "novelty", "rls_forgetting", "rls_initial_covariance",
+               "reset_threshold"):
         return number(value)
     # Vector keys: accept a scalar for a one-parameter vector.
     if isinstance(value, int | float) and not isinstance(value, bool):
@@ -278,6 +289,10 @@ def _validate(s: EstimatorSettings) -> None:
         fail("rls_forgetting", f"must be in (0, 1], got {s.rls_forgetting!r}")
     if not (math.isfinite(s.rls_initial_covariance) and s.rls_initial_covariance > 0.0):
         fail("rls_initial_covariance", f"must be finite and > 0, got {s.rls_initial_covariance!r}")
+    if not (math.isfinite(s.reset_threshold) and s.reset_threshold > 0.0):
+        fail("reset_threshold", f"must be finite and > 0, got {s.reset_threshold!r}")
+    if s.reset_samples < 1:
+        fail("reset_samples", f"must be >= 1, got {s.reset_samples!r}")
 
 
 def nominal_from_mapping(mapping: Mapping[str, Any], source: str | None = None) -> ReducedModel:

@@ -9,8 +9,9 @@ sum_j sigma_j e_j = G theta - c costs O(P^2) per sample, independent of J).
   (2021), after Chowdhary & Johnson (2011), with one SVD per candidate; it exists to test
   `GramStack` against.
 
-Kinds: ``"svmax"`` (singular-value maximising, never forgets) and ``"fifo"`` (the oldest point
-is replaced by each new novel point; it forgets).
+Kinds: ``"svmax"`` (singular-value maximising, never forgets), ``"fifo"`` (the oldest point
+is replaced by each new novel point; it forgets) and ``"svmax-reset"`` (``svmax``, emptied when
+new points keep disagreeing with the stack's own least-squares fit: the system changed).
 """
 
 from __future__ import annotations
@@ -70,16 +71,19 @@ class GramStack:
     Parameters
     ----------
     kind
-        ``"svmax"`` or ``"fifo"``.
+        One of `estimator.settings.STACKS`.
     n_parameters
         P.
     size
         J.
     novelty
         eps of Algorithm 1.
+    reset_threshold, reset_samples
+        ``svmax-reset`` only (see `estimator.settings.EstimatorSettings`).
     """
 
-    def __init__(self, kind: str, n_parameters: int, size: int, novelty: float) -> None:
+    def __init__(self, kind: str, n_parameters: int, size: int, novelty: float,
+                 reset_threshold: float = 0.1, reset_samples: int = 64) -> None:
         _check(kind, n_parameters, size, novelty)
         self.kind = kind
         self._code = K.STACK_CODES[kind]
@@ -91,6 +95,13 @@ class GramStack:
         self._floats = np.zeros(K.N_FLOATS)
         self._vecs = np.zeros((K.N_VECS, p))
         self._mats = np.zeros((K.N_MATS, p, p))
+        self._floats[K.F_RESET_THR] = reset_threshold
+        self._ints[K.I_RESET_N] = reset_samples
+
+    @property
+    def resets(self) -> int:
+        """Times the stack was emptied (``svmax-reset``)."""
+        return int(self._ints[K.S_RESETS])
 
     def push_many(self, sigmas: np.ndarray, ys: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Offer the rows of sigmas (N x P) in order; return (columns N, lambda_min N)."""
@@ -146,10 +157,15 @@ class ReferenceStack:
     squared singular values.
     """
 
-    def __init__(self, kind: str, n_parameters: int, size: int, novelty: float) -> None:
+    def __init__(self, kind: str, n_parameters: int, size: int, novelty: float,
+                 reset_threshold: float = 0.1, reset_samples: int = 64) -> None:
         _check(kind, n_parameters, size, novelty)
         self.kind = kind
         self.novelty = float(novelty)
+        self.reset_threshold = float(reset_threshold)
+        self.reset_samples = int(reset_samples)
+        self.resets = 0
+        self._run = 0
         self._p = n_parameters
         self._size = size
         self._h = np.zeros((n_parameters, 0))
@@ -171,9 +187,33 @@ class ReferenceStack:
             return 0
         return int(np.sum(s**2 > K.RANK_RTOL * s.max() ** 2))
 
+    def _check_reset(self, sigma: np.ndarray, y: float) -> None:
+        """Empty the stack after reset_samples consecutive points its own least-squares fit
+        predicts worse than reset_threshold x RMS of the stored targets."""
+        h = self._h
+        if h.shape[1] < self._p or not (self._svmin(h) ** 2
+                                        > K.RANK_RTOL * np.trace(h @ h.T)):
+            self._run = 0
+            return
+        theta_s = np.linalg.solve(h @ h.T, h @ self._y)
+        e = theta_s @ sigma - y
+        if e * e > self.reset_threshold**2 * np.mean(self._y**2):
+            self._run += 1
+        else:
+            self._run = 0
+        if self._run >= self.reset_samples:
+            self._h = np.zeros((self._p, 0))
+            self._y = np.zeros(0)
+            self._last = -1
+            self._head = 0
+            self._run = 0
+            self.resets += 1
+
     def push(self, sigma: np.ndarray, y: float) -> int:
         """Offer one point (Algorithm 1, corrected); return its column or -1."""
         sigma = np.asarray(sigma, dtype=float).reshape(self._p)
+        if self.kind == "svmax-reset":
+            self._check_reset(sigma, y)
         norm = np.linalg.norm(sigma)
         if not norm > 0.0:
             return -1

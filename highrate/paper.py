@@ -223,7 +223,7 @@ def run_case(case: PaperCase, method: str = "cl", simulation: Simulation | None 
 
 
 #: Methods compared on each case, in the order of the table columns.
-COMPARED_METHODS = ("cl-forget", "cl-svmax", "no-cl", "rls")
+COMPARED_METHODS = ("cl-forget", "cl-reset", "cl-svmax", "no-cl", "rls")
 
 
 @dataclass(frozen=True)
@@ -260,6 +260,7 @@ def reproduce(methods: Sequence[str] = COMPARED_METHODS) -> list[CaseRun]:
 _STYLE = {
     "cl-forget": {"color": "tab:blue", "label": "CL, forgetting stack (fifo)"},
     "cl-svmax": {"color": "tab:orange", "label": "CL, SV-max stack (Algorithm 1)", "ls": "--"},
+    "cl-reset": {"color": "tab:purple", "label": "CL, SV-max stack with reset", "ls": "-."},
     "no-cl": {"color": "tab:gray", "label": "without CL"},
     "rls": {"color": "tab:green", "label": "RLS baseline"},
 }
@@ -332,17 +333,18 @@ def draw_figure_8(run: CaseRun, path: str) -> None:
     case = run.case
     t_ms = 1e3 * run.simulation.time_s
     truth = case.theta_true(run.simulation.time_s)
-    fig, axes = plt.subplots(4, 1, figsize=(7.5, 11.5), sharex=True, constrained_layout=True)
+    fig, axes = plt.subplots(5, 1, figsize=(7.5, 14.0), sharex=True, constrained_layout=True)
     panels = (("cl-forget", "(a) CL with the forgetting (oldest-first) stack"),
-              ("cl-svmax", "(b) CL with the SV-max stack (Algorithm 1): never re-converges "
+              ("cl-reset", "(b) CL with the SV-max stack, emptied when new data stop fitting it"),
+              ("cl-svmax", "(c) CL with the SV-max stack (Algorithm 1): never re-converges "
                            "after 550 ms"),
-              ("no-cl", "(c) without CL, and the RLS baseline (thin)"))
+              ("no-cl", "(d) without CL, and the RLS baseline (thin)"))
     def times(m: str) -> str:
         rows = convergence_table(case, run.results[m])
         ms = ["never" if r["converged_ms"] is None else f"{r['converged_ms']:.0f}" for r in rows]
         return ", ".join(f"{ms[i]}/{ms[i + 1]}" for i in range(0, len(ms), 2))
 
-    for ax, (m, title) in zip(axes[:3], panels, strict=True):
+    for ax, (m, title) in zip(axes[:4], panels, strict=True):
         if m.startswith("cl"):
             title += f"\nconverged {times(m)} ms after the impulses (paper 65/85, 138/82, 60/129)"
         for i, (color, name) in enumerate((("tab:blue", r"\theta_1"), ("tab:red", r"\theta_2"))):
@@ -359,12 +361,12 @@ def draw_figure_8(run: CaseRun, path: str) -> None:
         ax.set_title(title, fontsize=9.5)
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7, ncol=3, loc="upper left" if m == "no-cl" else "lower right")
-    ax = axes[3]
-    for m in ("cl-forget", "cl-svmax"):
+    ax = axes[4]
+    for m in ("cl-forget", "cl-reset", "cl-svmax"):
         ax.plot(t_ms, run.results[m].svmin, lw=1.4, **_STYLE[m])
     _impulse_lines(ax, case)
     ax.set_ylabel("min singular value")
-    ax.set_title("(d) minimum singular value of the history stack", fontsize=9.5)
+    ax.set_title("(e) minimum singular value of the history stack", fontsize=9.5)
     ax.set_xlabel("time (ms)")
     ax.set_xlim(0, 1000)
     ax.grid(alpha=0.3)

@@ -77,6 +77,22 @@ def test_section_4_2_forgetting_stack_tracks_all_three_segments(sim_4_2):
     assert np.allclose(res.theta[-1], [1.5, 1.0], rtol=1e-3)
 
 
+def test_section_4_2_resetting_svmax_stack_tracks_all_three_segments(sim_4_2):
+    # SV-max stack emptied when 64 consecutive new points miss the stack's own fit by more
+    # than 10 % of the stored targets' RMS: it keeps SV-max's fast first convergence and forgets
+    # at the changes (measured 63/82, 24/33 ms; segment 3 has converged before its impulse).
+    case = case_4_2(stack="svmax-reset")
+    res = run_case(case, "cl-reset", sim_4_2)
+    times = _times(case, res)
+    assert all(t is not None and t <= 150.0 for t in times), times
+    assert times[0] <= 70.0 and times[4:] == [0.0, 0.0]
+    from estimator import Estimator
+
+    est = Estimator(case.settings, case.nominal, sim_4_2.dt, "cl-reset")
+    est.update(sim_4_2.a, sim_4_2.v, sim_4_2.x)
+    assert est.stack_resets == 2  # one per parameter change, none at the impulses
+
+
 def test_section_4_2_svmax_stack_never_reconverges_in_segment_3(sim_4_2):
     # The paper's stack only accepts points that raise its minimum singular value, so the data of
     # segment 2 (theta = 2, 2) are never replaced: after the change back at 550 ms the estimate

@@ -18,13 +18,18 @@ def _random_points(rng, n, p):
     return sig, rng.normal(size=n)
 
 
-@pytest.mark.parametrize("kind", ["svmax", "fifo"])
+@pytest.mark.parametrize("kind", ["svmax", "fifo", "svmax-reset"])
 @pytest.mark.parametrize(("p", "j"), [(1, 5), (2, 10), (2, 30), (3, 12)])
 def test_fast_stack_chooses_the_same_columns_as_the_reference(kind, p, j):
     rng = np.random.default_rng(100 * p + j)
     sig, y = _random_points(rng, 3000 if p < 3 else 1500, p)
-    fast = GramStack(kind, p, j, novelty=0.05)
-    slow = ReferenceStack(kind, p, j, novelty=0.05)
+    if kind == "svmax-reset":
+        # Targets from a model that changes every 500 points, with small noise: resets happen.
+        sig = rng.normal(size=sig.shape) + 2.0
+        theta = np.where((np.arange(y.size) // 500 % 2 == 0)[:, None], 1.0, 3.0)
+        y = np.sum(sig * theta, axis=1) * (1.0 + 0.01 * rng.normal(size=y.size))
+    fast = GramStack(kind, p, j, novelty=0.05, reset_threshold=0.1, reset_samples=5)
+    slow = ReferenceStack(kind, p, j, novelty=0.05, reset_threshold=0.1, reset_samples=5)
     cols_fast, _ = fast.push_many(sig, y)
     cols_slow = np.array([slow.push(s, yy) for s, yy in zip(sig, y, strict=True)])
     assert np.array_equal(cols_fast, cols_slow)
@@ -34,6 +39,8 @@ def test_fast_stack_chooses_the_same_columns_as_the_reference(kind, p, j):
     assert np.allclose(fast.gram, slow.gram, rtol=1e-12, atol=1e-12)
     assert np.allclose(fast.cvec, slow.cvec, rtol=1e-12, atol=1e-12)
     assert np.isclose(fast.min_singular_value(), slow.min_singular_value(), rtol=1e-9)
+    if kind == "svmax-reset":
+        assert fast.resets == slow.resets and 2 <= fast.resets <= 20
 
 
 def test_svmax_min_singular_value_never_decreases():
