@@ -67,11 +67,12 @@ class ConditioningSettings:
 
     Why the defaults (measured on four DROPBEAR recordings, docs/data-and-conditioning.md):
 
-    * band 0.6-1.7 f_c, Butterworth order 4 each side: the roller moves f1 over about
-      0.8-1.4 times its mid value, which the band must pass; mode 2 sits at >= 6 f1, i.e.
-      >= 4.8 f_c, where the low-pass skirt gives (1.7 / 4.8)^4 = 1/64 (-36 dB). Gain and phase
-      inside the band do not matter (a, v, x see the same filter), but a narrower band rings
-      longer after every jolt and a wider one lets mode 2 in.
+    * band 0.7-1.5 f_c, Butterworth order 4 each side, with f_c the geometric middle of the
+      rig's first-mode range (sqrt(f_min f_max)): the roller moves f1 over 0.79-1.27 f_c
+      (26.2-42 Hz on DROPBEAR), which the band passes with a 10-20 % margin at both ends; mode
+      2 sits at >= 6 f_min >= 4.7 f_c, where the low-pass skirt gives (1.5 / 4.7)^4 = 1/96
+      (-40 dB). Gain and phase inside the band do not matter (a, v, x see the same filter),
+      but a narrower band rings longer after every jolt and a wider one lets mode 2 in.
     * drift corner 0.1 f_c: a decade below the mode, so D's own transient after a jolt
       (time constant 1 / (2 pi 0.1 f_c), about 50 ms at 30 Hz) dies within the 100 ms the
       evaluation skips, while an offset after the jolt cannot pile up in v and x.
@@ -106,8 +107,8 @@ class ConditioningSettings:
     """
 
     center_hz: float | None = None
-    band_low_ratio: float = 0.6
-    band_high_ratio: float = 1.7
+    band_low_ratio: float = 0.7
+    band_high_ratio: float = 1.5
     band_order: int = 4
     drift_ratio: float = 0.1
     track: bool = False

@@ -121,13 +121,17 @@ def _steady_gain(settings: ConditioningSettings, f_hz: float) -> float:
 
 @pytest.mark.parametrize("order", [2, 4])
 def test_mode_two_rejection(order: int) -> None:
-    # Mode 2 of a cantilever sits near 6 f1. The low-pass corner is at 1.7 f_c, so the
-    # Butterworth skirt attenuates mode 2 by about (6 / 1.7)^order relative to mode 1.
+    # Mode 2 of a cantilever sits near 6 f1. The low-pass corner is at 1.5 f_c, so the
+    # Butterworth skirt attenuates mode 2 by about (6 / 1.5)^order relative to mode 1.
     s = ConditioningSettings(band_order=order, normalise=False)
     rejection = _steady_gain(s, 180.0) / _steady_gain(s, 30.0)
-    expected = (1.7 / 6.0) ** order
-    assert rejection == pytest.approx(expected, rel=0.15)
-    assert rejection < 0.1 if order == 2 else rejection < 0.008
+    def gain(f: float) -> float:  # analog Butterworth LP x HP, times the two drift high-passes
+        lp = 1 / math.sqrt(1 + (f / (1.5 * 30.0)) ** (2 * order))
+        hp = 1 / math.sqrt(1 + (0.7 * 30.0 / f) ** (2 * order))
+        return lp * hp / (1 + (0.1 * 30.0 / f) ** 2)
+
+    assert rejection == pytest.approx(gain(180.0) / gain(30.0), rel=0.03)
+    assert rejection < 0.08 if order == 2 else rejection < 0.005
 
 
 def test_mode_two_biases_frequency_less_with_higher_order() -> None:
@@ -186,4 +190,4 @@ def test_settings_from_mapping_and_errors() -> None:
     with pytest.raises(SettingsError, match="no centre frequency"):
         Conditioner(ConditioningSettings(), FS)
     with pytest.raises(SettingsError, match="Nyquist"):
-        Conditioner(ConditioningSettings(), FS, center_hz=1500.0)
+        Conditioner(ConditioningSettings(), FS, center_hz=2000.0)
