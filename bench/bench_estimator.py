@@ -56,6 +56,9 @@ def bench(repeat: int = 5, method: str = "cl-svmax") -> list[dict[str, float]]:
         forget = _median_us(
             lambda s=settings: estimate(a, v, x, sim.dt, s, case.nominal, "cl-forget"),
             n, repeat)
+        reset = _median_us(
+            lambda s=settings: estimate(a, v, x, sim.dt, s, case.nominal, "cl-reset"),
+            n, repeat)
 
         def online_steps(s=settings):
             est = Estimator(s, case.nominal, sim.dt, method)
@@ -75,7 +78,8 @@ def bench(repeat: int = 5, method: str = "cl-svmax") -> list[dict[str, float]]:
                                                   sim.dt, s, case.nominal, method),
             n_online, 1)
         rows.append({"J": j, "paper_us": PAPER_US[j], "batch_us": batch,
-                     "batch_forget_us": forget, "online_step_us": step_us,
+                     "batch_forget_us": forget, "batch_reset_us": reset,
+                     "online_step_us": step_us,
                      "online_block_us": block_us, "reference_us": ref_us,
                      "reference_over_batch": ref_us / batch})
     no_cl = _median_us(lambda: estimate(a, v, x, sim.dt, case.settings, case.nominal, "no-cl"),
@@ -98,11 +102,12 @@ def main() -> None:
     print(f"estimator step cost, microseconds per sample ({platform.machine()}, "
           f"{platform.python_implementation()} {platform.python_version()}); "
           "method cl-svmax unless noted")
-    print(f"{'J':>3} {'paper':>7} {'batch':>7} {'batch fifo':>10} {'online step':>11} "
-          f"{'online blk256':>13} {'reference':>10} {'ref/batch':>9}")
+    print(f"{'J':>3} {'paper':>7} {'batch':>7} {'batch fifo':>10} {'batch reset':>11} "
+          f"{'online step':>11} {'online blk256':>13} {'reference':>10} {'ref/batch':>9}")
     for r in rows[:-1]:
         print(f"{r['J']:>3} {r['paper_us']:>7.0f} {r['batch_us']:>7.3f} "
-              f"{r['batch_forget_us']:>10.3f} {r['online_step_us']:>11.3f} "
+              f"{r['batch_forget_us']:>10.3f} {r['batch_reset_us']:>11.3f} "
+              f"{r['online_step_us']:>11.3f} "
               f"{r['online_block_us']:>13.3f} {r['reference_us']:>10.1f} "
               f"{r['reference_over_batch']:>9.0f}")
     last = rows[-1]

@@ -62,6 +62,8 @@ METHODS: dict[str, MethodSpec] = {
         MethodSpec("cl-forget", "MRAS + CL, oldest-first (forgetting) stack", stack="fifo"),
         MethodSpec("cl-reset", "MRAS + CL, SV-max stack emptied when new data stop fitting it",
                    stack="svmax-reset"),
+        MethodSpec("cl-exp", "MRAS + CL, exponentially forgetting history (memory_s)",
+                   stack="exponential"),
         MethodSpec("no-cl", "MRAS with the instantaneous adaptive law only (Eq. 26)",
                    concurrent_learning=False),
         MethodSpec("rls", "recursive least squares with exponential forgetting (baseline)",
@@ -291,6 +293,7 @@ def _configure(ints: np.ndarray, floats: np.ndarray, vecs: np.ndarray,
                                                      settings.lyapunov_q)
     floats[K.F_RLS_LAMBDA] = settings.rls_forgetting
     floats[K.F_RESET_THR] = settings.reset_threshold
+    floats[K.F_MEM_LAMBDA] = math.exp(-dt / settings.memory_s)
     ints[K.I_RESET_N] = settings.reset_samples
     # The covariance may refill by forgetting, but never beyond its initial size (no wind-up
     # during quiet stretches without excitation).

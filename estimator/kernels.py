@@ -34,8 +34,9 @@ STACK_NONE = 0
 STACK_SVMAX = 1
 STACK_FIFO = 2
 STACK_SVMAX_RESET = 3
+STACK_EXPONENTIAL = 4
 STACK_CODES = {"none": STACK_NONE, "svmax": STACK_SVMAX, "fifo": STACK_FIFO,
-               "svmax-reset": STACK_SVMAX_RESET}
+               "svmax-reset": STACK_SVMAX_RESET, "exponential": STACK_EXPONENTIAL}
 
 # The state and configuration travel in five arrays (few arguments: numba's dispatcher costs
 # about 0.1 us per argument, which is what an online call per sample pays).
@@ -65,10 +66,11 @@ F_PB1 = 8
 F_RLS_LAMBDA = 9
 F_RLS_PMAX = 10  # bound on the trace of the RLS covariance (no wind-up)
 F_RESET_THR = 11  # svmax-reset: relative prediction error that counts as inconsistent
-T_ZHAT0 = 12    # observer state zhat = [x, v]
-T_ZHAT1 = 13
-T_LAMMIN = 14   # smallest eigenvalue of the stack's Gram matrix G
-N_FLOATS = 15
+F_MEM_LAMBDA = 12  # exponential: per-sample forgetting factor of G and c
+T_ZHAT0 = 13    # observer state zhat = [x, v]
+T_ZHAT1 = 14
+T_LAMMIN = 15   # smallest eigenvalue of the stack's Gram matrix G
+N_FLOATS = 16
 FLOAT_STATE = slice(T_ZHAT0, N_FLOATS)
 # vecs (rows of length P): configuration, state, scratch.
 R_BX = 0        # sigma = bx * x + bv * v
@@ -342,6 +344,29 @@ def _check_reset(sigma, y, hy, ints, floats, vecs, mats):
 
 
 @njit(cache=True)
+def _exponential_push(sigma, y, ints, floats, vecs, mats):
+    """Exponentially forgetting history: G <- lambda G + sigma sigma^T, c <- lambda c + sigma y.
+
+    No columns are stored: every sample enters (the novelty test does not apply) and the past
+    fades with the time constant T = -dt / ln(lambda), whether or not the signal is excited.
+    Returns 0 (the point is always taken in).
+    """
+    p = sigma.shape[0]
+    lam = floats[F_MEM_LAMBDA]
+    g = mats[M_G]
+    cv = vecs[V_CV]
+    for i in range(p):
+        cv[i] = lam * cv[i] + sigma[i] * y
+        for k in range(p):
+            g[i, k] = lam * g[i, k] + sigma[i] * sigma[k]
+    if ints[S_COUNT] < p:
+        ints[S_COUNT] += 1
+    lmin, _ = _eig_extremes(g, p, mats[M_SCRATCH], vecs[W_EV])
+    floats[T_LAMMIN] = lmin
+    return 0
+
+
+@njit(cache=True)
 def stack_push(kind, eps, sigma, y, hy, ints, floats, vecs, mats):
     """Offer one point (sigma, y = a - kappa) to the history stack; return its column or -1.
 
@@ -357,6 +382,8 @@ def stack_push(kind, eps, sigma, y, hy, ints, floats, vecs, mats):
     """
     p = sigma.shape[0]
     jmax = hy.shape[1]
+    if kind == STACK_EXPONENTIAL:
+        return _exponential_push(sigma, y, ints, floats, vecs, mats)
     if kind == STACK_SVMAX_RESET:
         _check_reset(sigma, y, hy, ints, floats, vecs, mats)
     count = ints[S_COUNT]

@@ -9,6 +9,8 @@ to test the kernel against and to measure what compiling buys (``bench/bench_est
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from estimator.core import method_spec
@@ -24,7 +26,8 @@ def reference_estimate(a: np.ndarray, v: np.ndarray, x: np.ndarray, dt: float,
                        method: str = "cl") -> tuple[np.ndarray, np.ndarray]:
     """Run the estimator sample by sample in Python; return (theta N x P, svmin N).
 
-    MRAS methods only (``cl``, ``cl-svmax``, ``cl-forget``, ``cl-reset``, ``no-cl``); see
+    MRAS methods only (``cl``, ``cl-svmax``, ``cl-forget``, ``cl-reset``, ``cl-exp``, ``no-cl``);
+    see
     `estimator.kernels.run_kernel` for the equations.
     """
     spec = method_spec(method)
@@ -37,7 +40,7 @@ def reference_estimate(a: np.ndarray, v: np.ndarray, x: np.ndarray, dt: float,
     if cl > 0.0:
         stack = ReferenceStack(spec.stack or settings.stack, p, settings.stack_size,
                                settings.novelty, settings.reset_threshold,
-                               settings.reset_samples)
+                               settings.reset_samples, math.exp(-dt / settings.memory_s))
     gamma = np.asarray(settings.learning_rate, dtype=float)
     gain = np.asarray(settings.observer_gain, dtype=float)
     pb = pb_vector(settings.observer_gain, settings.lyapunov_q)

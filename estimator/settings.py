@@ -32,8 +32,9 @@ from reduction.model import ReducedModel
 PARAMETERS = ("stiffness", "damping")
 #: History stacks (see `estimator.stacks`): ``svmax`` is the paper's Algorithm 1 (corrected),
 #: ``fifo`` replaces the oldest stored point by each new novel point, so it forgets;
-#: ``svmax-reset`` is ``svmax`` emptied when new data stop fitting the stored data.
-STACKS = ("svmax", "fifo", "svmax-reset")
+#: ``svmax-reset`` is ``svmax`` emptied when new data stop fitting the stored data;
+#: ``exponential`` keeps no columns, only G and c with exponential forgetting (memory_s).
+STACKS = ("svmax", "fifo", "svmax-reset", "exponential")
 #: The stack used when the settings do not name one: it tracks parameters that change back
 #: (Section 4.2), which the paper's singular-value maximising stack cannot.
 DEFAULT_STACK = "fifo"
@@ -84,6 +85,9 @@ class EstimatorSettings:
     reset_samples
         ``svmax-reset`` only: that many consecutive inconsistent samples empty the stack (>= 1;
         more than one, so that the single sample of an impulse does not).
+    memory_s
+        ``exponential`` only: time constant T (s) of the exponentially forgetting history,
+        lambda = exp(-dt / T) per sample (> 0).
     """
 
     unknown: tuple[str, ...] = ("stiffness", "damping")
@@ -101,6 +105,7 @@ class EstimatorSettings:
     rls_initial_covariance: float = 100.0
     reset_threshold: float = 0.1
     reset_samples: int = 64
+    memory_s: float = 0.067
     source: str | None = field(default=None, compare=False)
 
     def __post_init__(self) -> None:
@@ -220,7 +225,7 @@ def _convert(key: str, value: Any, where: str) -> Any:
             raise bad("an integer")
         return value
     if key in ("cl_gain", "novelty", "rls_forgetting", "rls_initial_covariance",
-               "reset_threshold"):
+               "reset_threshold", "memory_s"):
         return number(value)
     # Vector keys: accept a scalar for a one-parameter vector.
     if isinstance(value, int | float) and not isinstance(value, bool):
@@ -293,6 +298,8 @@ def _validate(s: EstimatorSettings) -> None:
         fail("reset_threshold", f"must be finite and > 0, got {s.reset_threshold!r}")
     if s.reset_samples < 1:
         fail("reset_samples", f"must be >= 1, got {s.reset_samples!r}")
+    if not (math.isfinite(s.memory_s) and s.memory_s > 0.0):
+        fail("memory_s", f"must be finite and > 0, got {s.memory_s!r}")
 
 
 def nominal_from_mapping(mapping: Mapping[str, Any], source: str | None = None) -> ReducedModel:

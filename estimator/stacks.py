@@ -11,7 +11,8 @@ sum_j sigma_j e_j = G theta - c costs O(P^2) per sample, independent of J).
 
 Kinds: ``"svmax"`` (singular-value maximising, never forgets), ``"fifo"`` (the oldest point
 is replaced by each new novel point; it forgets) and ``"svmax-reset"`` (``svmax``, emptied when
-new points keep disagreeing with the stack's own least-squares fit: the system changed).
+new points keep disagreeing with the stack's own least-squares fit: the system changed), and
+``"exponential"`` (no columns: G and c forget exponentially, every sample enters).
 """
 
 from __future__ import annotations
@@ -80,10 +81,13 @@ class GramStack:
         eps of Algorithm 1.
     reset_threshold, reset_samples
         ``svmax-reset`` only (see `estimator.settings.EstimatorSettings`).
+    forgetting
+        ``exponential`` only: the per-sample factor lambda = exp(-dt / memory_s).
     """
 
     def __init__(self, kind: str, n_parameters: int, size: int, novelty: float,
-                 reset_threshold: float = 0.1, reset_samples: int = 64) -> None:
+                 reset_threshold: float = 0.1, reset_samples: int = 64,
+                 forgetting: float = 0.999) -> None:
         _check(kind, n_parameters, size, novelty)
         self.kind = kind
         self._code = K.STACK_CODES[kind]
@@ -96,6 +100,7 @@ class GramStack:
         self._vecs = np.zeros((K.N_VECS, p))
         self._mats = np.zeros((K.N_MATS, p, p))
         self._floats[K.F_RESET_THR] = reset_threshold
+        self._floats[K.F_MEM_LAMBDA] = forgetting
         self._ints[K.I_RESET_N] = reset_samples
 
     @property
@@ -158,9 +163,14 @@ class ReferenceStack:
     """
 
     def __init__(self, kind: str, n_parameters: int, size: int, novelty: float,
-                 reset_threshold: float = 0.1, reset_samples: int = 64) -> None:
+                 reset_threshold: float = 0.1, reset_samples: int = 64,
+                 forgetting: float = 0.999) -> None:
         _check(kind, n_parameters, size, novelty)
         self.kind = kind
+        self.forgetting = float(forgetting)
+        self._g = np.zeros((n_parameters, n_parameters))
+        self._c = np.zeros(n_parameters)
+        self._seen = 0
         self.novelty = float(novelty)
         self.reset_threshold = float(reset_threshold)
         self.reset_samples = int(reset_samples)
@@ -212,6 +222,11 @@ class ReferenceStack:
     def push(self, sigma: np.ndarray, y: float) -> int:
         """Offer one point (Algorithm 1, corrected); return its column or -1."""
         sigma = np.asarray(sigma, dtype=float).reshape(self._p)
+        if self.kind == "exponential":
+            self._g = self.forgetting * self._g + np.outer(sigma, sigma)
+            self._c = self.forgetting * self._c + sigma * y
+            self._seen += 1
+            return 0
         if self.kind == "svmax-reset":
             self._check_reset(sigma, y)
         norm = np.linalg.norm(sigma)
@@ -262,13 +277,17 @@ class ReferenceStack:
     @property
     def gram(self) -> np.ndarray:
         """G (P x P)."""
-        return self._h @ self._h.T
+        return self._g.copy() if self.kind == "exponential" else self._h @ self._h.T
 
     @property
     def cvec(self) -> np.ndarray:
         """c (P)."""
-        return self._h @ self._y
+        return self._c.copy() if self.kind == "exponential" else self._h @ self._y
 
     def min_singular_value(self) -> float:
         """Smallest singular value of the stack (0 while fewer than P points are stored)."""
+        if self.kind == "exponential":
+            if self._seen < self._p:
+                return 0.0
+            return float(np.sqrt(max(np.linalg.eigvalsh(self._g).min(), 0.0)))
         return self._svmin(self._h)

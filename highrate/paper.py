@@ -148,7 +148,7 @@ def case_4_1(novelty: float = 0.05, stack: str = "svmax", stack_size: int = 30) 
     settings = EstimatorSettings(
         unknown=("stiffness",), observer_gain=(500.0, 1.0), lyapunov_q=(1.0, 1.0),
         learning_rate=(100.0,), cl_gain=0.5, stack=stack, stack_size=stack_size,
-        novelty=novelty, initial_theta=(0.0,),
+        novelty=novelty, initial_theta=(0.0,), memory_s=0.01,
     )
     return PaperCase(
         name="4.1", segments=(Segment(0.0, 400.0, 1.0, 1.0),), impulses=((0.05, 100 * G_N),),
@@ -167,6 +167,8 @@ def case_4_2(novelty: float = 0.05, stack: str = "fifo", stack_size: int = 30) -
         # RLS baseline: forgetting time constant 1 / (1 - lambda) = 200 samples (7.8 ms); the
         # default 0.999 (39 ms) also converges in every window here, but only after 340 ms.
         rls_forgetting=0.995,
+        # cl-exp: a 10 ms memory; 67 ms (the real-data setting) keeps segment 1's data too long.
+        memory_s=0.01,
     )
     return PaperCase(
         name="4.2",
@@ -223,7 +225,7 @@ def run_case(case: PaperCase, method: str = "cl", simulation: Simulation | None 
 
 
 #: Methods compared on each case, in the order of the table columns.
-COMPARED_METHODS = ("cl-forget", "cl-reset", "cl-svmax", "no-cl", "rls")
+COMPARED_METHODS = ("cl-forget", "cl-reset", "cl-exp", "cl-svmax", "no-cl", "rls")
 
 
 @dataclass(frozen=True)

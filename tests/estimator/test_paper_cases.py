@@ -9,6 +9,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from estimator import estimate
 from highrate.paper import case_4_1, case_4_2, convergence_table, run_case
 
 
@@ -91,6 +92,19 @@ def test_section_4_2_resetting_svmax_stack_tracks_all_three_segments(sim_4_2):
     est = Estimator(case.settings, case.nominal, sim_4_2.dt, "cl-reset")
     est.update(sim_4_2.a, sim_4_2.v, sim_4_2.x)
     assert est.stack_resets == 2  # one per parameter change, none at the impulses
+
+
+def test_section_4_2_exponential_history_tracks_with_a_short_memory(sim_4_2):
+    # G and c forget with T = 10 ms: measured 35/64, 35/77, 90/110 ms. With T = 67 ms (the
+    # real-data setting) the old segment's data bias theta_2 for longer than segment 2 lasts.
+    case = case_4_2(stack="exponential")
+    short = case.settings.with_changes(memory_s=0.01)
+    res = estimate(sim_4_2.a, sim_4_2.v, sim_4_2.x, sim_4_2.dt, short, case.nominal, "cl-exp")
+    times = _times(case, res)
+    assert all(t is not None and t <= 150.0 for t in times), times
+    long = case.settings.with_changes(memory_s=0.067)
+    res = estimate(sim_4_2.a, sim_4_2.v, sim_4_2.x, sim_4_2.dt, long, case.nominal, "cl-exp")
+    assert _times(case, res)[3] is None
 
 
 def test_section_4_2_svmax_stack_never_reconverges_in_segment_3(sim_4_2):

@@ -10,7 +10,7 @@ from estimator.reference import reference_estimate
 from highrate.paper import case_4_2
 
 
-@pytest.mark.parametrize("method", ["cl-svmax", "cl-forget", "cl-reset", "no-cl"])
+@pytest.mark.parametrize("method", ["cl-svmax", "cl-forget", "cl-reset", "cl-exp", "no-cl"])
 def test_kernel_matches_reference(method):
     case = case_4_2()
     sim = case.simulate()

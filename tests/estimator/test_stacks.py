@@ -70,3 +70,20 @@ def test_novelty_rule_of_algorithm_1():
     assert stack.push(np.array([1.0, 0.3]), 1.0) == 2  # novel
     assert np.allclose(stack.gram, stack.columns @ stack.columns.T)
     assert np.allclose(stack.cvec, stack.columns @ stack.targets)
+
+
+def test_exponential_history_is_the_discounted_sum():
+    rng = np.random.default_rng(3)
+    sig, y = rng.normal(size=(400, 2)), rng.normal(size=400)
+    lam = 0.99
+    fast = GramStack("exponential", 2, 2, novelty=0.05, forgetting=lam)
+    slow = ReferenceStack("exponential", 2, 2, novelty=0.05, forgetting=lam)
+    cols, _ = fast.push_many(sig, y)
+    for s_, y_ in zip(sig, y, strict=True):
+        slow.push(s_, y_)
+    w = lam ** np.arange(399, -1, -1)  # every sample enters, the oldest weighs lam^399
+    assert np.all(cols == 0)
+    assert np.allclose(fast.gram, (sig * w[:, None]).T @ sig, rtol=1e-12)
+    assert np.allclose(fast.cvec, (sig * w[:, None]).T @ y, rtol=1e-12)
+    assert np.allclose(slow.gram, fast.gram, rtol=1e-12)
+    assert np.isclose(fast.min_singular_value(), slow.min_singular_value(), rtol=1e-9)
