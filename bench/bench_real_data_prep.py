@@ -1,12 +1,14 @@
-"""Measure the dwells of the shipped DROPBEAR trials and write the dwell table.
+"""Measure the dwells of the shipped DROPBEAR trials; score the online chain against them.
 
 For every trial: dwells from PinLoc (offline detector), mean PinLoc volts per dwell and the
 first-mode reference frequency from the FFT of the raw `Low G Accel` signal over the dwell. The
 table feeds the least-squares calibration of the beam model (PinLoc volts -> metres, clamp).
 
-Run:  python bench/bench_real_data_prep.py [DATA_DIR] [--out CSV]
+Run:  python bench/bench_real_data_prep.py [DATA_DIR] [--out CSV] [--chain]
 It prints the table, the trial-to-trial repeatability, and writes
-highrate/rigs/ds8_dwell_measurements.csv by default.
+highrate/rigs/ds8_dwell_measurements.csv by default. With ``--chain`` it also runs the causal
+chain (conditioning defaults -> estimator) with the recommended settings and prints the accuracy
+figures of docs/data-and-conditioning.md, section 5.
 """
 
 from __future__ import annotations
@@ -17,13 +19,22 @@ from pathlib import Path
 
 import numpy as np
 
-from highrate.evaluation import detect_dwells_reference, reference_frequencies_hz
-from highrate.readers import read_time_series
+from highrate.evaluation import accuracy, detect_dwells_reference, reference_frequencies_hz
+from highrate.readers import STANDARD_GRAVITY_M_S2, acceleration_from_volts, read_time_series
 
 ROOT = Path(__file__).resolve().parents[1]
 DEFAULT_DATA = ROOT.parent / "shared/data/dropbear-ds8"
 DEFAULT_OUT = ROOT / "highrate/rigs/ds8_dwell_measurements.csv"
 TRIALS = ("steps10_test0", "steps10_test1", "randdwell_set0_test0", "randdwell_set0_test1")
+# The rig's first-mode range (home 26.2 Hz, top plateau 42.0 Hz): the band centre is its
+# geometric middle, and the nominal model sits there too.
+F1_RANGE_HZ = (26.2, 42.0)
+NOMINAL_ZETA = 0.005
+# Recommended estimator settings: stiffness only, memory 67 ms (two periods of f1).
+CHAIN_METHODS = {
+    "rls": {"unknown": ["stiffness"], "rls_forgetting": 0.997, "rls_initial_covariance": 1e3},
+    "cl-exp": {"unknown": ["stiffness"], "memory_s": 0.067, "cl_gain": 1.0, "learning_rate": [1.0]},
+}
 
 
 def measure(data_dir: Path) -> list[dict[str, object]]:
@@ -71,11 +82,44 @@ def repeatability(rows: list[dict[str, object]]) -> None:
         )
 
 
+def chain(data_dir: Path) -> None:
+    """Condition `Low G Accel`, estimate online, print median / p90 / settle / never per trial."""
+    import math
+
+    from estimator import EstimatorSettings, estimate
+    from estimator.conditioning import ConditioningSettings, condition, unwarp_frequency_hz
+    from reduction.model import ReducedModel
+
+    f_c = math.sqrt(F1_RANGE_HZ[0] * F1_RANGE_HZ[1])
+    w0 = 2 * math.pi * f_c
+    nominal = ReducedModel(k_n_m=w0**2, m_kg=1.0, c_ns_m=2 * NOMINAL_ZETA * w0)
+    print(f"chain: f_c = {f_c:.1f} Hz; median / p90 (%) / settle (ms) / never settled")
+    for method, keys in CHAIN_METHODS.items():
+        settings = EstimatorSettings.from_mapping(keys)
+        cells = []
+        for trial in TRIALS:
+            ts = read_time_series(data_dir / f"{trial}.txt")
+            dwells = detect_dwells_reference(ts.channel("PinLoc"), ts.fs_hz)
+            refs = reference_frequencies_hz(ts.channel("Low G Accel"), dwells)
+            acc = acceleration_from_volts(ts.channel("Low G Accel"), 2.0 / STANDARD_GRAVITY_M_S2)
+            out = condition(acc, ts.fs_hz, ConditioningSettings(), center_hz=f_c)
+            result = estimate(out.acceleration, out.velocity, out.displacement,
+                              1.0 / ts.fs_hz, settings, nominal, method=method)  # fmt: skip
+            f = unwarp_frequency_hz(result.frequency_hz, ts.fs_hz)
+            s = accuracy(f, dwells, refs)
+            cells.append(
+                f"{100 * s.median_error:.2f} / {100 * s.p90_error:.2f} / "
+                f"{1e3 * s.median_settle_s:.0f} / {s.never_settled}"
+            )
+        print(f"{method:8s} " + " | ".join(cells))
+
+
 def main() -> None:
     """Command line entry."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("data_dir", nargs="?", type=Path, default=DEFAULT_DATA)
     parser.add_argument("--out", type=Path, default=DEFAULT_OUT)
+    parser.add_argument("--chain", action="store_true", help="also score the online chain")
     args = parser.parse_args()
     rows = measure(args.data_dir)
     with open(args.out, "w", newline="") as handle:
@@ -89,6 +133,8 @@ def main() -> None:
         )
     repeatability(rows)
     print(f"wrote {args.out}")
+    if args.chain:
+        chain(args.data_dir)
 
 
 if __name__ == "__main__":
