@@ -126,6 +126,25 @@ class EstimationResult:
         """N, the number of samples processed (skipped ones included)."""
         return int(self.theta.shape[0])
 
+    def attributes(self) -> dict[str, object]:
+        """Flat, HDF5-attribute-ready description of the run (settings as a JSON string)."""
+        import json
+
+        settings = {k: (None if isinstance(v, float) and not math.isfinite(v) else v)
+                    for k, v in self.settings.to_dict().items()}
+        for key in ("theta_min", "theta_max"):
+            settings[key] = [None if not math.isfinite(v) else v for v in settings[key]]
+        return {
+            "method": self.method,
+            "parameters": json.dumps(list(self.parameters)),
+            "estimator_settings": json.dumps(settings),
+            "nominal_k_n_m": self.nominal.k_n_m,
+            "nominal_m_kg": self.nominal.m_kg,
+            "nominal_c_ns_m": self.nominal.c_ns_m,
+            "dt_s": self.dt_s,
+            "skipped": self.skipped,
+        }
+
 
 # Named pieces of the state (views into the kernel's arrays), saved by `Estimator.state_dict`.
 _STATE_KEYS = ("theta", "cvec", "gram", "covariance", "stack", "ints", "floats")
@@ -154,11 +173,15 @@ class Estimator:
 
     def __init__(self, settings: EstimatorSettings, nominal: ReducedModel, dt: float,
                  method: str = DEFAULT_METHOD) -> None:
-        if not (isinstance(dt, int | float) and math.isfinite(dt) and dt > 0.0):
+        try:
+            dt_value = float(dt)
+        except (TypeError, ValueError):
+            dt_value = math.nan
+        if not (math.isfinite(dt_value) and dt_value > 0.0):
             raise SettingsError(f"estimator: sample period dt must be finite and > 0, got {dt!r}")
         self.settings = settings
         self.nominal = nominal
-        self.dt = float(dt)
+        self.dt = dt_value
         self.spec = method_spec(method)
         self.method = self.spec.name
         self.regression: Regression = regression_for(nominal, settings.unknown)

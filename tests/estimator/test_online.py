@@ -104,3 +104,10 @@ def test_run_method_and_result_fields(short_signal):
         estimate(a, v[:-1], x, dt, CASE.settings, CASE.nominal)
     with pytest.raises(ValueError, match="dt"):
         Estimator(EstimatorSettings(), CASE.nominal, dt=0.0)
+    est = Estimator(EstimatorSettings(), CASE.nominal, dt=np.float32(1e-3))
+    assert est.dt == pytest.approx(1e-3)
+    attrs = res.attributes()
+    assert attrs["method"] == "rls" and attrs["skipped"] == 0
+    import json
+
+    assert json.loads(attrs["estimator_settings"])["unknown"] == ["stiffness", "damping"]
