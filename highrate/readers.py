@@ -121,6 +121,10 @@ def detect_format(path: str | Path) -> str:
     text = _read_bytes(path)[:4096].decode("utf-8", errors="replace").splitlines()
     if len(text) >= 4 and _DROPBEAR_RATE.match(text[3]):
         return "dropbear"
+    # A DROPBEAR file whose rate line is damaged still has tab-separated names on line 6 and
+    # "Voltage (unscaled)"/"Sec" units on line 7: read it as such, so the error names line 4.
+    if len(text) >= 7 and "\t" in text[5] and ("Voltage" in text[6] or "Sec" in text[6]):
+        return "dropbear"
     return "csv"
 
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -16,6 +17,7 @@ from highrate.evaluation import (
 )
 
 FS = 5000.0
+DATA = Path(__file__).parents[3] / "shared/data/dropbear-ds8"
 
 
 def _fake_pinloc(rng: np.random.Generator) -> tuple[np.ndarray, list[tuple[float, float]]]:
@@ -128,3 +130,30 @@ def test_reference_frequencies_per_dwell() -> None:
     a = np.concatenate([_ringing(28.0, 3000), _ringing(37.5, 3000)])
     dwells = [Dwell(0, 0, 3000, FS, 0.0), Dwell(1, 3000, 6000, FS, 0.0)]
     np.testing.assert_allclose(reference_frequencies_hz(a, dwells, (15, 60)), [28, 37.5], rtol=3e-4)
+
+
+def test_transducer_spikes_do_not_split_a_dwell() -> None:
+    p, truth = _fake_pinloc(np.random.default_rng(6))
+    spikes = np.random.default_rng(7).choice(p.size, 20, replace=False)
+    p[spikes] += 0.5  # single-sample glitches of 0.5 V, a quarter of a whole step
+    dwells = detect_dwells_reference(p, FS, min_duration_s=0.3)
+    assert len(dwells) == 2
+    assert dwells[0].start_s == pytest.approx(truth[0][0], abs=0.015)
+
+
+@pytest.mark.skipif(not (DATA / "steps10_test0.txt").exists(), reason="DROPBEAR sample not present")
+def test_shipped_steps_trial_dwells_and_frequencies() -> None:
+    from highrate.readers import read_time_series
+
+    ts = read_time_series(DATA / "steps10_test0.txt")
+    dwells = detect_dwells_reference(ts.channel("PinLoc"), ts.fs_hz)
+    f = reference_frequencies_hz(ts.channel("Low G Accel"), dwells)
+    # 5 steps up and 5 down; the initial rest (no stop observed) is not a dwell
+    assert len(dwells) == 10
+    levels = np.array([d.level for d in dwells])
+    assert np.all(np.diff(levels[:5]) > 0.3) and np.all(np.diff(levels[4:]) < -0.3)
+    # the roller moving out along the beam (higher PinLoc) stiffens mode 1: f1 rises with it
+    assert np.all(np.diff(f[:5]) > 1.0) and np.all(np.diff(f[4:]) < -1.0)
+    assert f[4] == pytest.approx(42.0, abs=0.1) and f[-1] == pytest.approx(26.2, abs=0.15)
+    # the same plateau reached going up and coming down agrees to 0.1 Hz
+    np.testing.assert_allclose(f[1:4], f[7:4:-1], atol=0.1)

@@ -101,6 +101,16 @@ def test_dropbear_bad_or_contradicted_rate(tmp_path: Path) -> None:
         read_time_series(good, fs_hz=4000.0)
 
 
+def test_dropbear_missing_rate_line_is_named(tmp_path: Path) -> None:
+    lines = _dropbear_text().splitlines()
+    lines[3] = "Sampling Frequency -"
+    path = tmp_path / "norate.txt"
+    path.write_text("\n".join(lines) + "\n")
+    assert detect_format(path) == "dropbear"
+    with pytest.raises(UserError, match=r"norate\.txt: line 4 should read 'Sampling Frequency"):
+        read_time_series(path)
+
+
 def test_dropbear_time_tolerance_follows_printed_precision(tmp_path: Path) -> None:
     # At t ~ 14 s, %.5E rounds time to 1e-4 s (half a sample): that must not be "non-uniform".
     fs = 5000.0
