@@ -48,6 +48,7 @@ from numba import njit
 from estimator.errors import SettingsError
 
 __all__ = [
+    "CONDITIONING_KEYS",
     "ConditioningSettings",
     "ConditionedSignals",
     "Conditioner",
@@ -155,6 +156,12 @@ class ConditioningSettings:
             del out["center_hz"]
         return out
 
+
+#: The keys of a ``[conditioning]`` section. They may also sit in the ``[estimator]`` section
+#: (architecture contract); pass them as ``ignore_keys`` to the estimator settings there.
+CONDITIONING_KEYS: frozenset[str] = frozenset(
+    f.name for f in fields(ConditioningSettings) if f.name != "source"
+)
 
 _BOOL_KEYS = ("track", "normalise")
 _INT_KEYS = ("band_order",)

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from estimator.conditioning import (
+    CONDITIONING_KEYS,
     Conditioner,
     ConditioningSettings,
     butterworth_q,
@@ -191,3 +192,13 @@ def test_settings_from_mapping_and_errors() -> None:
         Conditioner(ConditioningSettings(), FS)
     with pytest.raises(SettingsError, match="Nyquist"):
         Conditioner(ConditioningSettings(), FS, center_hz=2000.0)
+
+
+def test_conditioning_keys_can_share_the_estimator_section() -> None:
+    from dataclasses import fields
+
+    from estimator.settings import EstimatorSettings
+
+    estimator_keys = {f.name for f in fields(EstimatorSettings)} - {"source"}
+    assert not CONDITIONING_KEYS & estimator_keys
+    assert {"band_order", "drift_ratio", "normalise"} <= CONDITIONING_KEYS
