@@ -87,3 +87,24 @@ def test_exponential_history_is_the_discounted_sum():
     assert np.allclose(fast.cvec, (sig * w[:, None]).T @ y, rtol=1e-12)
     assert np.allclose(slow.gram, fast.gram, rtol=1e-12)
     assert np.isclose(fast.min_singular_value(), slow.min_singular_value(), rtol=1e-9)
+
+
+@pytest.mark.parametrize("kind", ["svmax", "svmax-reset", "fifo"])
+def test_fast_stack_matches_reference_on_a_real_regression_stream(kind):
+    # Smooth, strongly correlated sigma from the paper's Sec. 4.2 (impulse at 50 ms, change at
+    # 300 ms): the stream the estimator actually sees, not just random points.
+    from estimator import regression_for
+    from highrate.paper import case_4_2
+
+    case = case_4_2()
+    sim = case.simulate()
+    reg = regression_for(case.nominal, case.settings.unknown)
+    rows = np.r_[1270:3400, 7670:8400]
+    sigma, kappa = reg.basis(sim.x[rows], sim.v[rows])
+    y = sim.a[rows] - kappa
+    fast = GramStack(kind, 2, 30, novelty=0.05)
+    slow = ReferenceStack(kind, 2, 30, novelty=0.05)
+    cols_fast, _ = fast.push_many(sigma, y)
+    cols_slow = np.array([slow.push(s, yy) for s, yy in zip(sigma, y, strict=True)])
+    assert np.array_equal(cols_fast, cols_slow)
+    assert np.sum(cols_fast >= 0) > 40
