@@ -396,6 +396,11 @@ class Conditioner:
         self._n_state = 2 * (self._q_hp.size + self._q_lp.size) + _N_FIXED
         self.reset()
 
+        # One-sample buffers for `step`, so that a call allocates nothing but its result.
+        self._in1 = np.zeros(1)
+        self._fc1 = np.full(1, self.center_hz)
+        self._out1 = [np.zeros(1) for _ in range(4)]
+
     def reset(self) -> None:
         """Back to rest (all filter and integrator states zero)."""
         self._state = np.zeros(self._n_state)
@@ -412,6 +417,36 @@ class Conditioner:
                 f"conditioner state has shape {value.shape}, expected {self._state.shape}"
             )
         self._state = value.copy()
+
+    def step(
+        self, acceleration: float, center_hz: float | None = None
+    ) -> tuple[float, float, float]:
+        """Condition one sample; return (a', v', x') (normalised when ``normalise``).
+
+        The same computation as `process` on a block of one, without its per-call allocations
+        (for sample-by-sample use in a real-time loop).
+        """
+        self._in1[0] = acceleration
+        if center_hz is None:
+            self._fc1[0] = self.center_hz
+        else:
+            if not self.settings.track:
+                raise ValueError("center_hz given but [conditioning] track is false")
+            s = self.settings
+            fc = float(center_hz)
+            if math.isfinite(fc):
+                self._fc1[0] = min(max(fc, s.track_min_hz), s.track_max_hz)
+            else:
+                self._fc1[0] = self.center_hz
+        self._run(self._in1, self._fc1, self._out1)
+        return float(self._out1[0][0]), float(self._out1[1][0]), float(self._out1[2][0])
+
+    def _run(self, a: np.ndarray, fc: np.ndarray, out: list[np.ndarray]) -> None:
+        _condition_kernel(
+            a, fc, self._q_hp, self._q_lp, self._ratios, self.fs_hz, 1.0 / self.fs_hz,
+            self._g_drift, self._pow_alpha, self._floor2, self.settings.normalise, self._state,
+            *out,
+        )  # fmt: skip
 
     def process(
         self, acceleration: np.ndarray, center_hz: float | np.ndarray | None = None
@@ -440,10 +475,7 @@ class Conditioner:
             clipped = np.clip(fc, s.track_min_hz, s.track_max_hz)
             fc = np.where(np.isfinite(fc), clipped, self.center_hz)
         out = [np.empty(n) for _ in range(4)]
-        _condition_kernel(
-            a, fc, self._q_hp, self._q_lp, self._ratios, self.fs_hz, 1.0 / self.fs_hz,
-            self._g_drift, self._pow_alpha, self._floor2, s.normalise, self._state, *out,
-        )  # fmt: skip
+        self._run(a, fc, out)
         return ConditionedSignals(*out)
 
 

@@ -94,6 +94,17 @@ def test_blocks_are_bit_identical_to_one_call(track: bool) -> None:
         np.testing.assert_array_equal(joined, getattr(whole, name))
 
 
+def test_step_matches_process() -> None:
+    rng = np.random.default_rng(8)
+    raw = rng.standard_normal(300)
+    whole = Conditioner(ConditioningSettings(), FS, 30.0).process(raw)
+    cond = Conditioner(ConditioningSettings(), FS, 30.0)
+    steps = np.array([cond.step(float(v)) for v in raw])
+    np.testing.assert_array_equal(steps[:, 0], whole.acceleration)
+    np.testing.assert_array_equal(steps[:, 1], whole.velocity)
+    np.testing.assert_array_equal(steps[:, 2], whole.displacement)
+
+
 def test_velocity_and_displacement_are_trapezoid_integrals_of_the_output() -> None:
     # The same total filtering on a, v, x: v' must be exactly the trapezoidal integral of a'
     # (and x' of v'), whatever the band does -- even when it moves every sample (tracking).
