@@ -133,3 +133,21 @@ def test_rls_baseline_converges_on_noise_free_signals(sim_4_1, sim_4_2):
     res = run_case(case, "rls", sim_4_2)
     times = _times(case, res)
     assert all(t is not None and t <= 150.0 for t in times), times
+
+
+def test_semi_implicit_cl_step_is_stable_where_explicit_euler_is_not(sim_4_1):
+    # With gamma = 500, dt gamma lambda_max(Gamma G) exceeds 2 once the stack is filled: an
+    # explicit Euler step of the CL term would oscillate and diverge. The semi-implicit step
+    # converges (monotonically in the CL term) to the true value.
+    from estimator import Estimator
+
+    case = case_4_1()
+    strong = case.settings.with_changes(cl_gain=500.0)
+    est = Estimator(strong, case.nominal, sim_4_1.dt, "cl-svmax")
+    theta, _ = est.update(sim_4_1.a, sim_4_1.v, sim_4_1.x)
+    gram = est.state_dict()["gram"]
+    stiff = sim_4_1.dt * 500.0 * np.max(np.linalg.eigvals(np.diag([100.0]) @ gram).real)
+    assert stiff > 2.0
+    assert np.all(np.isfinite(theta))
+    assert abs(theta[-1, 0] - 0.8) < 1e-3
+    assert np.all(theta[:, 0] < 0.8 * 1.05)  # no overshoot from the CL term
