@@ -90,10 +90,11 @@ def detect_dwells_reference(
     """Offline reference: the intervals where the roller stands still, from its position signal.
 
     1. The position is smoothed by a centred moving average over ``smoothing_s`` and its speed
-       is the difference of two smoothed values ``smoothing_s`` apart. The transducer rides on
-       the vibrating beam: besides white noise and 1-2 kHz tones it carries the beam's first
-       mode (24-42 Hz, +-5 mV); 50 ms spans more than one period of any first mode above 20 Hz,
-       so the vibration averages out.
+       is the difference of two smoothed values ``smoothing_s`` apart. On DROPBEAR the PinLoc
+       signal carries about 2 mV RMS of white noise and 1-2 kHz tones (averaged down to well
+       under 1 mV over 50 ms, a speed resolution near 0.02 V/s against travel speeds of
+       3-5 V/s), under 0.5 mV of beam vibration, and at times a slow 2-15 Hz wander of a few mV
+       (the cart settling or rocking), which is real motion and delays the dwell start.
     2. The roller counts as stationary while ``|speed|`` stays below the larger of
        ``speed_fraction`` of the fastest move in the record (scale-free, so volts or metres both
        work; a move slowed to 3 % of its travel speed has practically arrived) and
