@@ -26,3 +26,10 @@ def test_paper_text_summary(capsys, tmp_path):
     assert main(["paper", "--out", str(tmp_path / "figs")]) == 0
     text = capsys.readouterr().out
     assert "paper" in text and "never" in text and "figure-8.png" in text
+
+
+def test_paper_out_must_be_a_directory(capsys, tmp_path):
+    path = tmp_path / "file.png"
+    path.write_text("x")
+    assert main(["paper", "--out", str(path)]) == 2
+    assert "not a directory" in capsys.readouterr().err
