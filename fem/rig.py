@@ -60,9 +60,14 @@ class ClampSpec:
 
 @dataclass(frozen=True)
 class PinSpec:
-    """The roller: a rigid support (w(a) = 0) or a translational spring of stiffness k_pin."""
+    """The roller: a rigid support (w(a) = 0) or a translational spring of stiffness k_pin.
+
+    `range_m` is the roller's travel (start, stop) from the clamp, when known: the default range
+    of position maps and the band the estimator is centred on.
+    """
 
     stiffness_n_m: float = RIGID
+    range_m: tuple[float, float] | None = None
 
     @property
     def rigid(self) -> bool:
@@ -161,6 +166,13 @@ def _stiffness_value(value: Any) -> float:
     return _float(value)
 
 
+def _range(value: Any) -> tuple[float, float]:
+    if not isinstance(value, (list, tuple)) or len(value) != 2:
+        raise ValueError(f"must be a list [start, stop] of two numbers, got {value!r}")
+    start, stop = (_float(v) for v in value)
+    return (start, stop)
+
+
 def _int(value: Any) -> int:
     if isinstance(value, bool) or not isinstance(value, int):
         raise ValueError(f"must be a whole number, got {value!r}")
@@ -188,7 +200,14 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "rotary_inertia_kg_m2": (_float, False, _non_negative),
     },
     "clamp": {"rotational_stiffness_n_m_per_rad": (_stiffness_value, False, _stiffness)},
-    "pin": {"stiffness_n_m": (_stiffness_value, False, _stiffness)},
+    "pin": {
+        "stiffness_n_m": (_stiffness_value, False, _stiffness),
+        "range_m": (
+            _range,
+            False,
+            lambda r: None if 0.0 < r[0] < r[1] else "needs 0 < start < stop",
+        ),
+    },
     "sensor": {"position_m": (_float, True, _positive)},
     "damping": {"stiffness_proportional_s": (_float, False, _non_negative)},
     "mesh": {"elements": (_int, False, lambda n: None if n >= 2 else "must be >= 2")},
@@ -240,6 +259,11 @@ def _parse_section(name: str, table: Any, source: str) -> Any:
 def check_rig(rig: Rig) -> None:
     """Cross-field checks that the per-key schema cannot express. Raises `RigError`."""
     length = rig.beam.length_m
+    if rig.pin.range_m is not None and rig.pin.range_m[1] > length:
+        raise RigError(
+            f"{rig.source}: 'pin.range_m' = {list(rig.pin.range_m)} ends outside the beam "
+            f"(0, {length}] m"
+        )
     if not 0.0 < rig.sensor.position_m <= length:
         raise RigError(
             f"{rig.source}: 'sensor.position_m' = {rig.sensor.position_m} is outside the beam "

@@ -49,6 +49,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except FileNotFoundError as exc:
         print(f"highrate {args.command}: error: no such file: {exc.filename}", file=sys.stderr)
         return 2
+    except BrokenPipeError:  # output piped into `head` and the like: not an error
+        sys.stderr.close()
+        return 0
     except KeyboardInterrupt:
         print(f"highrate {args.command}: interrupted", file=sys.stderr)
         return 130

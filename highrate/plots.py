@@ -54,3 +54,48 @@ def plot_position_map(position_map, path: str | Path, title: str = "") -> Path:
     ax2.grid(True, alpha=0.3)
     fig.align_ylabels()
     return save_figure(fig, path)
+
+
+def plot_estimate(path, signals, result, dwells=None, references=None, title: str = "") -> Path:
+    """Estimated vs reference frequency, and estimated vs measured position, over time."""
+    plt = _pyplot()
+    t = result.time_s
+    has_position = result.position is not None
+    fig, axes = plt.subplots(
+        2 if has_position else 1,
+        1,
+        figsize=(9.0, 6.0 if has_position else 3.6),
+        sharex=True,
+        squeeze=False,
+    )
+    ax = axes[0, 0]
+    ax.plot(t, result.frequency_hz, color="C0", lw=0.8, label="online estimate")
+    if dwells:
+        for i, (d, f) in enumerate(zip(dwells, references, strict=True)):
+            ax.hlines(
+                f,
+                d.start_s,
+                d.stop_s,
+                color="k",
+                lw=1.6,
+                label="dwell reference (offline FFT)" if i == 0 else None,
+            )
+    finite = result.frequency_hz[np.isfinite(result.frequency_hz)]
+    if finite.size:
+        lo, hi = np.percentile(finite, [1, 99])
+        pad = 0.15 * (hi - lo) + 0.5
+        ax.set_ylim(lo - pad, hi + pad)
+    ax.set_ylabel("first-mode frequency (Hz)")
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc="upper right", fontsize=8)
+    ax.set_title(title or "Online estimate")
+    if has_position:
+        ax2 = axes[1, 0]
+        ax2.plot(t, 1e3 * result.position.position_m, color="C0", lw=0.8, label="estimated")
+        if signals.true_position_m is not None:
+            ax2.plot(t, 1e3 * signals.true_position_m, color="k", lw=1.0, label="measured (PinLoc)")
+        ax2.set_ylabel("roller position (mm)")
+        ax2.grid(True, alpha=0.3)
+        ax2.legend(loc="upper right", fontsize=8)
+    axes[-1, 0].set_xlabel("time (s)")
+    return save_figure(fig, path)

@@ -37,7 +37,9 @@ def rising_branch_end(rig: Rig, model: BeamModel | None = None, samples: int = 4
 
 
 def default_range(rig: Rig, model: BeamModel | None = None) -> tuple[float, float]:
-    """Default map range: from 5 % of L to just before the peak of f_1(a)."""
+    """Default map range: the rig's `[pin] range_m`, else 5 % of L to before the peak of f_1."""
+    if rig.pin.range_m is not None:
+        return rig.pin.range_m
     length = rig.beam.length_m
     peak = rising_branch_end(rig, model)
     return 0.05 * length, max(0.05 * length + 1e-6, peak - 0.01 * length)
@@ -58,7 +60,8 @@ def build_position_map(
     rig
         The rig (beam, tip, pin stiffness, sensor, damping, mesh).
     start_m, stop_m
-        Pin range in metres; defaults from `default_range` (5 % of L to the peak of f_1).
+        Pin range in metres; defaults from `default_range` (the rig's roller travel, else 5 %
+        of L to the peak of f_1).
     count
         Number of pin positions (>= 2), evenly spaced.
 

@@ -52,3 +52,12 @@ def test_pin_outside_the_beam_is_rejected(steel_rig):
     for bad in (0.0, -0.1, 1.2, float("nan")):
         with pytest.raises(RigError, match="outside the beam"):
             apply_pin(model, bad)
+
+
+def test_pin_range_is_checked():
+    rig = rig_from_toml(STEEL_BEAM_TOML + "[pin]\nrange_m = [0.1, 0.4]\n", source="a.toml")
+    assert rig.pin.range_m == (0.1, 0.4)
+    for bad, message in (("[0.4, 0.1]", "start < stop"), ("[0.1, 2.0]", "outside the beam"),
+                         ("0.3", "two numbers")):
+        with pytest.raises(RigError, match=message):
+            rig_from_toml(STEEL_BEAM_TOML + f"[pin]\nrange_m = {bad}\n", source="a.toml")

@@ -1,0 +1,245 @@
+"""`highrate estimate` as a job: read, set up, run the pipeline, evaluate, write, plot.
+
+This is the I/O edge around `highrate.pipeline`; `highrate demo` runs it too.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from highrate.errors import UserError
+from highrate.pipeline import (
+    MeasuredSignals,
+    ModelSetup,
+    PipelineResult,
+    PipelineSettings,
+    resolve_settings,
+    run_pipeline,
+    setup_from_map,
+    setup_from_rig,
+    signals_from_series,
+)
+
+
+@dataclass(frozen=True)
+class EstimateRequest:
+    """What `highrate estimate` was asked to do (paths and names, as typed)."""
+
+    data: str
+    rig: str | None = None
+    map: str | None = None
+    config: str | None = None
+    method: str | None = None
+    channel: str | None = None
+    fs_hz: float | None = None
+    out: str | None = None
+    plot: str | None = None
+
+
+@dataclass(frozen=True)
+class EstimateSummary:
+    """What a run reports: the JSON contract of `highrate estimate --json`."""
+
+    fields_: dict[str, Any] = field(default_factory=dict)
+
+    def as_dict(self) -> dict[str, Any]:
+        return dict(self.fields_)
+
+    def lines(self) -> list[str]:
+        s = self.fields_
+        out = [
+            f"{s['data']}: {s['samples']} samples at {s['fs_hz']:g} Hz, channel '{s['channel']}'",
+            f"  model: {s['model']}",
+            f"  method {s['method']}: {s['wall_s']:.3f} s, {s['us_per_sample']:.3f} us per "
+            f"sample, {s['skipped']} non-finite samples skipped",
+            f"  final frequency {s['final_frequency_hz']:.3f} Hz"
+            + (
+                f", position {1e3 * s['final_position_m']:.1f} mm"
+                if s.get("final_position_m") is not None
+                else ""
+            ),
+        ]
+        acc = s.get("accuracy")
+        if acc:
+            out.append(
+                f"  accuracy over {acc['dwells']} dwells: median {100 * acc['median_error']:.3f} "
+                f"%, p90 {100 * acc['p90_error']:.3f} %, settle {1e3 * acc['median_settle_s']:.0f}"
+                f" ms, never settled {acc['never_settled']}, position "
+                f"{acc['median_position_error_mm']:.2f} mm"
+            )
+        for key in ("out", "plot"):
+            if s.get(key):
+                out.append(f"  wrote {s[key]}")
+        return out
+
+
+def _read_config(path: str | None) -> tuple[dict[str, Any] | None, str | None]:
+    if path is None:
+        return None, None
+    try:
+        with Path(path).open("rb") as handle:
+            return tomllib.load(handle), path
+    except FileNotFoundError:
+        raise UserError(f"{path}: no such settings file") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise UserError(f"{path}: not valid TOML: {exc}") from None
+
+
+def resolve_setup(request: EstimateRequest, config: dict[str, Any] | None) -> ModelSetup:
+    """The nominal model and map from --rig, --map or the config's [nominal]."""
+    from estimator import nominal_from_mapping
+    from fem.rig import InstrumentationSpec
+
+    if request.map:
+        from maps import load_map
+
+        return setup_from_map(load_map(request.map), request.map)
+    if request.rig:
+        from highrate.rigs import resolve_rig
+
+        return setup_from_rig(resolve_rig(request.rig))
+    if config and "nominal" in config:
+        nominal = nominal_from_mapping(config["nominal"], request.config)
+        return ModelSetup(
+            nominal=nominal,
+            position_map=None,
+            instrumentation=InstrumentationSpec(),
+            description=f"[nominal] of {request.config}: k = {nominal.k_n_m:g} "
+            f"N/m, m = {nominal.m_kg:g} kg, c = {nominal.c_ns_m:g} N s/m",
+        )
+    raise UserError("no model: give --rig RIG, --map MAP.h5, or a --config with [nominal]")
+
+
+def evaluate(signals: MeasuredSignals, result: PipelineResult):
+    """Accuracy figures against dwell references, when the recording has the roller position."""
+    if signals.true_position_m is None:
+        return None, None, None
+    from highrate.evaluation import accuracy, detect_dwells_reference, reference_frequencies_hz
+
+    dwells = detect_dwells_reference(signals.true_position_m, signals.fs_hz)
+    if not dwells:
+        return None, None, None
+    references = reference_frequencies_hz(signals.acceleration_m_s2, dwells)
+    summary = accuracy(
+        result.frequency_hz,
+        dwells,
+        references,
+        position_m=None if result.position is None else result.position.position_m,
+        true_position_m=signals.true_position_m,
+    )
+    return summary, dwells, references
+
+
+def run_estimate_job(request: EstimateRequest) -> EstimateSummary:
+    """Read the recording, run the chain, evaluate, and write what was asked for."""
+    from highrate.readers import read_time_series
+
+    config, config_source = _read_config(request.config)
+    setup = resolve_setup(request, config)
+    settings = resolve_settings(
+        setup.sections,
+        config,
+        request.method,
+        base_source=request.rig or request.map,
+        override_source=config_source,
+    )
+    series = read_time_series(request.data, fs_hz=request.fs_hz)
+    signals = signals_from_series(series, setup.instrumentation, request.channel)
+    result = run_pipeline(signals, setup, settings)
+    acc, dwells, references = evaluate(signals, result)
+    if request.out:
+        write_result_file(request, signals, setup, settings, result)
+    if request.plot:
+        from highrate.plots import plot_estimate
+
+        plot_estimate(
+            request.plot,
+            signals,
+            result,
+            dwells,
+            references,
+            title=f"{Path(request.data).name}: {settings.method}",
+        )
+    final_f = _last_finite(result.frequency_hz)
+    final_a = None if result.position is None else _last_finite(result.position.position_m)
+    fields_ = {
+        "data": request.data,
+        "channel": signals.channel,
+        "fs_hz": signals.fs_hz,
+        "samples": result.samples,
+        "method": settings.method,
+        "model": setup.description,
+        "nominal": setup.nominal.to_dict(),
+        "conditioned": result.conditioned,
+        "wall_s": result.wall_s,
+        "us_per_sample": result.us_per_sample,
+        "skipped": result.estimation.skipped,
+        "final_theta": result.theta[-1].tolist() if result.samples else [],
+        "final_frequency_hz": final_f,
+        "final_position_m": final_a,
+        "estimator_settings": settings.estimator.to_dict(),
+        "conditioning_settings": settings.conditioning.to_dict(),
+        "notes": list(signals.notes),
+        "out": request.out,
+        "plot": request.plot,
+    }
+    if acc is not None:
+        fields_["accuracy"] = acc.as_dict()
+    return EstimateSummary(fields_)
+
+
+def _last_finite(values: np.ndarray) -> float | None:
+    finite = np.flatnonzero(np.isfinite(values))
+    return float(values[finite[-1]]) if finite.size else None
+
+
+def write_result_file(
+    request: EstimateRequest,
+    signals: MeasuredSignals,
+    setup: ModelSetup,
+    settings: PipelineSettings,
+    result: PipelineResult,
+) -> Path:
+    """The result file of the architecture note, plus flags and the ground truth if known."""
+    from highrate import __version__
+    from highrate.timeseries_io import write_result
+
+    datasets: dict[str, np.ndarray] = {
+        "time_s": result.time_s,
+        "theta": result.theta,
+        "frequency_hz": result.frequency_hz,
+        "svmin": result.svmin,
+        "converged": result.converged.astype(np.uint8),
+    }
+    nan = np.full(result.samples, math.nan)
+    datasets["pin_position_m"] = nan if result.position is None else result.position.position_m
+    if result.position is not None:
+        datasets["position_in_range"] = result.position.in_range.astype(np.uint8)
+    if signals.true_position_m is not None:
+        datasets["true_pin_position_m"] = signals.true_position_m
+    provenance = setup.position_map.provenance if setup.position_map else {}
+    attributes = {
+        "schema_version": 1,
+        "software_version": __version__,
+        "data_source": signals.source,
+        "channel": signals.channel,
+        "fs_hz": signals.fs_hz,
+        "method": settings.method,
+        "parameters": list(settings.estimator.unknown),
+        "estimator_settings": settings.estimator.to_dict(),
+        "conditioning_settings": settings.conditioning.to_dict() if result.conditioned else None,
+        "nominal_model": setup.nominal.to_dict(),
+        "model_source": setup.description,
+        "map_created_utc": provenance.get("created_utc"),
+        "map_software_version": provenance.get("software_version"),
+        "map_rig_toml": provenance.get("rig_toml"),
+        "us_per_sample": result.us_per_sample,
+        "skipped_samples": result.estimation.skipped,
+    }
+    return write_result(request.out, datasets, attributes)

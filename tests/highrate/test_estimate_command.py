@@ -1,0 +1,198 @@
+"""`highrate estimate`: HDF5 series with measured states, real DROPBEAR files, errors."""
+
+from __future__ import annotations
+
+import gzip
+import json
+
+import h5py
+import numpy as np
+import pytest
+
+from estimator import estimate
+from highrate.cli import main
+from highrate.paper import case_4_1
+from highrate.pipeline import convergence_flag, resolve_settings
+from highrate.timeseries_io import write_time_series
+from tests.conftest import SHARED_DATA
+
+CONFIG_4_1 = """
+[nominal]
+k_n_m = 500.0
+m_kg = 1.0
+c_ns_m = 1.0
+[estimator]
+unknown = ["stiffness"]
+observer_gain = [500.0, 1.0]
+lyapunov_q = [1.0, 1.0]
+learning_rate = [100.0]
+cl_gain = 0.5
+stack = "svmax"
+stack_size = 30
+novelty = 0.05
+initial_theta = [0.0]
+"""
+
+
+@pytest.fixture(scope="module")
+def paper_series(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("paper")
+    case = case_4_1()
+    sim = case.simulate()
+    path = write_time_series(
+        folder / "case41.h5",
+        {"acceleration": sim.a, "velocity": sim.v, "displacement": sim.x},
+        sim.fs_hz,
+        {"acceleration": "m/s^2", "velocity": "m/s", "displacement": "m"},
+    )
+    config = folder / "est.toml"
+    config.write_text(CONFIG_4_1)
+    return case, sim, path, config
+
+
+def test_hdf5_series_with_measured_states_equals_direct_estimator(paper_series, tmp_path, capsys):
+    case, sim, path, config = paper_series
+    out = tmp_path / "result.h5"
+    assert (
+        main(
+            [
+                "estimate",
+                str(path),
+                "--config",
+                str(config),
+                "--method",
+                "cl-svmax",
+                "--out",
+                str(out),
+                "--json",
+            ]
+        )
+        == 0
+    )
+    info = json.loads(capsys.readouterr().out)
+    assert info["samples"] == sim.a.size and info["conditioned"] is False
+    assert info["us_per_sample"] > 0 and info["wall_s"] > 0
+    direct = estimate(sim.a, sim.v, sim.x, sim.dt, case.settings, case.nominal, "cl-svmax")
+    with h5py.File(out) as h5:
+        np.testing.assert_array_equal(h5["theta"][()], direct.theta)
+        np.testing.assert_array_equal(h5["frequency_hz"][()], direct.frequency_hz)
+        assert h5["time_s"].shape == (sim.a.size,)
+        assert np.all(np.isnan(h5["pin_position_m"][()]))  # no map: no position
+        assert json.loads(h5.attrs["estimator_settings"])["stack"] == "svmax"
+        assert h5.attrs["method"] == "cl-svmax"
+    # the paper's result: theta_1 -> 0.8 (true k 400 against nominal 500)
+    assert info["final_theta"][0] == pytest.approx(0.8, rel=0.01)
+    assert info["final_frequency_hz"] == pytest.approx(np.sqrt(400.0) / (2 * np.pi), rel=0.01)
+
+
+@pytest.fixture(scope="module")
+def dropbear_file(tmp_path_factory):
+    source = SHARED_DATA / "steps10_test0.txt"
+    if not source.exists():
+        pytest.skip("shared DROPBEAR data not present")
+    # a 4 s excerpt keeps the test fast; the reader must take gzip too
+    path = tmp_path_factory.mktemp("db") / "steps10_head.txt.gz"
+    lines = source.read_text().splitlines(keepends=True)
+    with gzip.open(path, "wt") as handle:
+        handle.writelines(lines[: 9 + 20000])
+    return path
+
+
+def test_dropbear_file_with_rig_gives_frequency_and_position_per_sample(
+    dropbear_file, tmp_path, capsys
+):
+    out, png = tmp_path / "r.h5", tmp_path / "r.png"
+    assert (
+        main(
+            [
+                "estimate",
+                str(dropbear_file),
+                "--rig",
+                "dropbear-ds8",
+                "--out",
+                str(out),
+                "--plot",
+                str(png),
+                "--json",
+            ]
+        )
+        == 0
+    )
+    info = json.loads(capsys.readouterr().out)
+    assert info["samples"] == 20000 and info["conditioned"] is True
+    assert info["channel"] == "Low G Accel"
+    assert "accuracy" in info and info["accuracy"]["dwells"] >= 2
+    with h5py.File(out) as h5:
+        f = h5["frequency_hz"][()]
+        a = h5["pin_position_m"][()]
+        assert f.shape == a.shape == (20000,)
+        # first dwells of this trial: 28.2 and 30.8 Hz (FFT references), roller 50-200 mm
+        assert 25.0 < np.nanmedian(f[-4000:]) < 36.0
+        assert 0.05 <= np.nanmedian(a[-4000:]) <= 0.2
+        assert "map_rig_toml" in h5.attrs
+    assert png.stat().st_size > 20_000
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--rig", "dropbear-ds8", "--channel", "Nope"], 'select channel "Nope"'),
+        ([], "no model"),
+        (["--rig", "dropbear-ds8", "--method", "magic"], "unknown estimator method 'magic'"),
+    ],
+)
+def test_bad_requests_exit_2_with_one_line(dropbear_file, capsys, args, message):
+    assert main(["estimate", str(dropbear_file), *args]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and message in err[0]
+
+
+def test_bad_config_key_names_file_and_key(paper_series, tmp_path, capsys):
+    _, _, path, _ = paper_series
+    bad = tmp_path / "bad.toml"
+    bad.write_text(CONFIG_4_1.replace("cl_gain", "cl_gian"))
+    assert main(["estimate", str(path), "--config", str(bad)]) == 2
+    err = capsys.readouterr().err
+    assert "cl_gian" in err and str(bad) in err
+
+
+def test_truncated_file_is_exit_2(dropbear_file, tmp_path, capsys):
+    broken = tmp_path / "broken.txt"
+    with gzip.open(dropbear_file, "rt") as src:
+        text = src.read()
+    broken.write_text(text[: len(text) // 2].rsplit("\t", 1)[0])
+    assert main(["estimate", str(broken), "--rig", "dropbear-ds8"]) == 2
+    assert "broken.txt" in capsys.readouterr().err
+
+
+def test_settings_layering():
+    rig_sections = {
+        "estimator": {"unknown": ["stiffness", "damping"], "cl_gain": 0.25, "band_order": 2},
+        "conditioning": {"normalise": False},
+    }
+    config = {"estimator": {"cl_gain": 0.75}, "conditioning": {"band_low_ratio": 0.6}}
+    s = resolve_settings(rig_sections, config, "rls")
+    assert s.method == "rls" and s.estimator.cl_gain == 0.75
+    assert s.conditioning.band_order == 2 and s.conditioning.normalise is False
+    assert s.conditioning.band_low_ratio == 0.6
+
+
+def test_convergence_flag_is_causal_and_correct():
+    fs = 1000.0
+    f = np.concatenate([np.linspace(10, 30, 500), np.full(500, 30.0)])
+    flag = convergence_flag(f, fs, window_s=0.05, tolerance=0.01)
+    assert not flag[:500].any() and flag[560:].all()
+    g = f.copy()
+    g[800:] = 40.0  # changing the future must not change the past
+    np.testing.assert_array_equal(convergence_flag(g, fs)[:800], flag[:800])
+
+
+def test_shipped_demo_recording_is_byte_identical_to_the_dataset():
+    from importlib import resources
+
+    source = SHARED_DATA / "steps10_test0.txt"
+    if not source.exists():
+        pytest.skip("shared DROPBEAR data not present")
+    shipped = resources.files("highrate") / "data" / "dropbear-ds8" / "steps10_test0.txt.gz"
+    with gzip.open(shipped) as handle:
+        assert handle.read() == source.read_bytes()
