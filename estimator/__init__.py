@@ -35,6 +35,7 @@ from estimator.settings import (
     load_config,
     nominal_from_mapping,
 )
+from estimator.stacks import GramStack, HistoryStack, ReferenceStack
 
 __all__ = [
     "DEFAULT_METHOD",
@@ -45,7 +46,10 @@ __all__ = [
     "Estimator",
     "EstimatorConfig",
     "EstimatorSettings",
+    "GramStack",
+    "HistoryStack",
     "MethodSpec",
+    "ReferenceStack",
     "Regression",
     "SettingsError",
     "config_from_mapping",
