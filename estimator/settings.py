@@ -21,12 +21,14 @@ import math
 from collections.abc import Collection, Mapping
 from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from estimator.errors import SettingsError
-from reduction.model import ReducedModel
+
+if TYPE_CHECKING:  # the type only: importing `reduction` would pull in `fem`
+    from reduction.model import ReducedModel
 
 #: Parameters that can be estimated; each multiplies one term of the reduced model.
 PARAMETERS = ("stiffness", "damping")
@@ -327,6 +329,8 @@ def nominal_from_mapping(mapping: Mapping[str, Any], source: str | None = None) 
             raise SettingsError(f"estimator settings{where}: [nominal] {key} must be a number, "
                                 f"got {v!r}")
         values[key] = float(v)
+    from reduction.model import ReducedModel  # lazily: `reduction` imports `fem`
+
     try:
         return ReducedModel(**values, provenance={"source": source or "[nominal]"})
     except ValueError as exc:
