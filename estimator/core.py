@@ -16,7 +16,6 @@ import math
 import time
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -25,9 +24,7 @@ from estimator.errors import SettingsError
 from estimator.observer import pb_vector
 from estimator.regression import Regression, regression_for
 from estimator.settings import EstimatorSettings
-
-if TYPE_CHECKING:  # the type only: importing `reduction` would pull in `fem`
-    from reduction.model import ReducedModel
+from reduction.model import ReducedModel
 
 
 @dataclass(frozen=True)

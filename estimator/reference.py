@@ -10,7 +10,6 @@ to test the kernel against and to measure what compiling buys (``bench/bench_est
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -19,9 +18,7 @@ from estimator.observer import pb_vector
 from estimator.regression import regression_for
 from estimator.settings import EstimatorSettings
 from estimator.stacks import ReferenceStack
-
-if TYPE_CHECKING:  # the type only: importing `reduction` would pull in `fem`
-    from reduction.model import ReducedModel
+from reduction.model import ReducedModel
 
 
 def reference_estimate(a: np.ndarray, v: np.ndarray, x: np.ndarray, dt: float,

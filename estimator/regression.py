@@ -16,13 +16,10 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
 
 import numpy as np
 
-if TYPE_CHECKING:  # the type only: importing `reduction` would pull in `fem`
-    from reduction.model import ReducedModel
-
+from reduction.model import ReducedModel
 
 
 @dataclass(frozen=True)
@@ -74,7 +71,6 @@ class Regression:
 
     def model_for(self, theta: Sequence[float]) -> ReducedModel:
         """The reduced model (k, m0, c) that theta describes (mass held at the nominal m0)."""
-        from reduction.model import ReducedModel  # lazily: `reduction` imports `fem`
 
         theta = list(theta)
         tk = theta[self.unknown.index("stiffness")] if "stiffness" in self.unknown else 1.0

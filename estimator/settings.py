@@ -21,14 +21,12 @@ import math
 from collections.abc import Collection, Mapping
 from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
 from estimator.errors import SettingsError
-
-if TYPE_CHECKING:  # the type only: importing `reduction` would pull in `fem`
-    from reduction.model import ReducedModel
+from reduction.model import ReducedModel
 
 #: Parameters that can be estimated; each multiplies one term of the reduced model.
 PARAMETERS = ("stiffness", "damping")
@@ -329,7 +327,6 @@ def nominal_from_mapping(mapping: Mapping[str, Any], source: str | None = None) 
             raise SettingsError(f"estimator settings{where}: [nominal] {key} must be a number, "
                                 f"got {v!r}")
         values[key] = float(v)
-    from reduction.model import ReducedModel  # lazily: `reduction` imports `fem`
 
     try:
         return ReducedModel(**values, provenance={"source": source or "[nominal]"})

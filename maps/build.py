@@ -11,9 +11,8 @@ import numpy as np
 from fem import BeamModel, Rig, assemble_beam
 from maps.errors import MapError
 from maps.lookup import PositionMap, monotone_prefix
+from maps.store import SCHEMA_VERSION
 from maps.sweep import sweep_first_mode
-
-SCHEMA_VERSION = 1
 
 
 def software_version() -> str:

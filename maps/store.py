@@ -15,9 +15,11 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-from maps.build import SCHEMA_VERSION
 from maps.errors import MapError
 from maps.lookup import _COLUMNS, PositionMap
+
+SCHEMA_VERSION = 1
+"""Version of the map-file layout written and read here."""
 
 REQUIRED_ATTRIBUTES = ("schema_version", "software_version", "created_utc", "rig_toml")
 
