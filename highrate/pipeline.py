@@ -19,11 +19,11 @@ from dataclasses import dataclass, field, fields
 from typing import Any
 
 import numpy as np
-from scipy.ndimage import maximum_filter1d, minimum_filter1d
 
 from estimator import EstimatorSettings, method_spec
 from estimator.conditioning import Conditioner, ConditioningSettings, unwarp_frequency_hz
 from estimator.core import EstimationResult, Estimator
+from estimator.position import convergence_flag, position_from_frequency
 from fem import Rig
 from fem.rig import InstrumentationSpec, rig_from_toml
 from highrate.errors import UserError
@@ -244,26 +244,6 @@ class PipelineResult:
         return 1e6 * self.wall_s / max(self.samples, 1)
 
 
-def convergence_flag(
-    frequency_hz: np.ndarray, fs_hz: float, window_s: float = 0.05, tolerance: float = 0.01
-) -> np.ndarray:
-    """Causal flag: the estimate has stayed within +-tolerance of its current value for window_s.
-
-    Sample n looks at samples n - w + 1 .. n only (w = window_s fs).
-    """
-    f = np.asarray(frequency_hz, dtype=float)
-    w = max(1, int(round(window_s * fs_hz)))
-    filled = np.where(np.isfinite(f), f, np.inf)
-    # origin shifts the window to end at the current sample (causal)
-    high = maximum_filter1d(filled, size=w, origin=(w - 1) // 2, mode="nearest")
-    low = minimum_filter1d(
-        np.where(np.isfinite(f), f, -np.inf), size=w, origin=(w - 1) // 2, mode="nearest"
-    )
-    flag = (high - low) <= tolerance * np.abs(f)
-    flag[: w - 1] = False
-    return flag & np.isfinite(f)
-
-
 def run_pipeline(
     signals: MeasuredSignals,
     setup: ModelSetup,
@@ -321,7 +301,9 @@ def run_pipeline(
         wall_s=wall,
         parameters=tuple(settings.estimator.unknown),
     )
-    position = setup.position_map.position_at(frequency) if setup.position_map else None
+    position = (
+        position_from_frequency(setup.position_map, frequency) if setup.position_map else None
+    )
     return PipelineResult(
         time_s=np.arange(n) * dt,
         theta=theta,

@@ -1,15 +1,17 @@
 """Frequency <-> pin-position maps: fast pin sweeps, monotone lookup, calibration, HDF5 store.
 
-The map type and its lookup (`PositionMap`, `PositionLookup`) and the store need no beam model;
-building maps and sweeping the pin do, so those names (and `fem`) load on first use. That keeps
-``import maps`` light for the estimator, which may use map types but never `fem`.
+The map type and its lookup (`PositionMap`, `PositionLookup`) need only numpy and scipy; the
+HDF5 store, building maps and sweeping the pin load on first use (with h5py and `fem`). That
+keeps ``import maps`` light for the estimator, which may use map types but never `fem`.
 """
 
 from maps.errors import MapError
 from maps.lookup import PositionLookup, PositionMap, monotone_prefix
-from maps.store import load_map, save_map, write_h5_atomically
 
 _LAZY = {
+    "load_map": "maps.store",
+    "save_map": "maps.store",
+    "write_h5_atomically": "maps.store",
     "FirstModeSweep": "maps.sweep",
     "sweep_first_mode": "maps.sweep",
     "build_position_map": "maps.build",
@@ -21,10 +23,7 @@ __all__ = [
     "MapError",
     "PositionLookup",
     "PositionMap",
-    "load_map",
     "monotone_prefix",
-    "save_map",
-    "write_h5_atomically",
     *_LAZY,
 ]
 

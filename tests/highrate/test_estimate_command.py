@@ -12,7 +12,7 @@ import pytest
 from estimator import estimate
 from highrate.cli import main
 from highrate.paper import case_4_1
-from highrate.pipeline import convergence_flag, resolve_settings
+from highrate.pipeline import resolve_settings
 from highrate.timeseries_io import write_time_series
 from tests.conftest import SHARED_DATA
 
@@ -175,16 +175,6 @@ def test_settings_layering():
     assert s.method == "rls" and s.estimator.cl_gain == 0.75
     assert s.conditioning.band_order == 2 and s.conditioning.normalise is False
     assert s.conditioning.band_low_ratio == 0.6
-
-
-def test_convergence_flag_is_causal_and_correct():
-    fs = 1000.0
-    f = np.concatenate([np.linspace(10, 30, 500), np.full(500, 30.0)])
-    flag = convergence_flag(f, fs, window_s=0.05, tolerance=0.01)
-    assert not flag[:500].any() and flag[560:].all()
-    g = f.copy()
-    g[800:] = 40.0  # changing the future must not change the past
-    np.testing.assert_array_equal(convergence_flag(g, fs)[:800], flag[:800])
 
 
 def test_shipped_demo_recording_is_byte_identical_to_the_dataset():
