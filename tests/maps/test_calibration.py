@@ -72,3 +72,15 @@ def test_bad_requests(steel_rig, tmp_path):
     bad.write_text("where,frequency_hz\n0.1,3\n")
     with pytest.raises(MapError, match="position_m"):
         read_measurements(bad)
+
+
+def test_shipped_table_1_file_recalibrates_the_builtin_rig():
+    from importlib import resources
+
+    path = resources.files("highrate") / "rigs" / "paper_table1.csv"
+    data = read_measurements(str(path))
+    np.testing.assert_array_equal(data.frequency_hz, TABLE_1.frequency_hz)
+    result = calibrate(resolve_rig("dropbear"), data, ["thickness", "tip_mass"])
+    rig = resolve_rig("dropbear")
+    assert result.values[0] == pytest.approx(rig.beam.thickness_m, rel=1e-3)
+    assert result.values[1] == pytest.approx(rig.tip.mass_kg, rel=1e-2)
