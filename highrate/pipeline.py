@@ -244,6 +244,15 @@ class PipelineResult:
         return 1e6 * self.wall_s / max(self.samples, 1)
 
 
+def _warm_up(settings: PipelineSettings, setup: ModelSetup, fs_hz: float) -> None:
+    """Load (or compile) the numba kernels on throw-away instances, so the timing is the chain's."""
+    zeros = np.zeros(2)
+    Estimator(settings.estimator, setup.nominal, 1.0 / fs_hz, settings.method).update(
+        zeros, zeros, zeros
+    )
+    Conditioner(settings.conditioning, fs_hz, center_hz=setup.nominal.frequency_hz).process(zeros)
+
+
 def run_pipeline(
     signals: MeasuredSignals,
     setup: ModelSetup,
@@ -259,6 +268,7 @@ def run_pipeline(
     dt = 1.0 / signals.fs_hz
     est = Estimator(settings.estimator, setup.nominal, dt, settings.method)
     n = signals.samples
+    _warm_up(settings, setup, signals.fs_hz, condition=signals.velocity_m_s is None)
     started = time.perf_counter()
     if signals.velocity_m_s is not None:
         theta, svmin = est.update(
