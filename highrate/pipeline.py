@@ -244,13 +244,13 @@ class PipelineResult:
         return 1e6 * self.wall_s / max(self.samples, 1)
 
 
-def _warm_up(settings: PipelineSettings, setup: ModelSetup, fs_hz: float) -> None:
+def _warm_up(settings: PipelineSettings, setup: ModelSetup, fs_hz: float, condition: bool) -> None:
     """Load (or compile) the numba kernels on throw-away instances, so the timing is the chain's."""
     zeros = np.zeros(2)
-    Estimator(settings.estimator, setup.nominal, 1.0 / fs_hz, settings.method).update(
-        zeros, zeros, zeros
-    )
-    Conditioner(settings.conditioning, fs_hz, center_hz=setup.nominal.frequency_hz).process(zeros)
+    estimator = Estimator(settings.estimator, setup.nominal, 1.0 / fs_hz, settings.method)
+    estimator.update(zeros, zeros, zeros)
+    if condition:
+        Conditioner(settings.conditioning, fs_hz, setup.nominal.frequency_hz).process(zeros)
 
 
 def run_pipeline(
