@@ -21,7 +21,7 @@ from skfem import Basis, BilinearForm, ElementLineHermite, MeshLine, asm
 from skfem.helpers import dd, ddot
 
 from fem.errors import RigError
-from fem.rig import Rig, check_pin_position
+from fem.rig import Rig, _element_count_problem, check_pin_position
 
 
 @BilinearForm
@@ -94,8 +94,9 @@ def assemble_beam(rig: Rig, elements: int | None = None) -> BeamModel:
         Number of elements; default ``rig.mesh.elements``.
     """
     n_el = rig.mesh.elements if elements is None else int(elements)
-    if n_el < 2:
-        raise RigError(f"{rig.source}: 'mesh.elements' must be >= 2, got {n_el}")
+    problem = _element_count_problem(n_el)
+    if problem:
+        raise RigError(f"{rig.source}: element count {problem}, got {n_el}")
     beam = rig.beam
     mesh = MeshLine(np.linspace(0.0, beam.length_m, n_el + 1))
     basis = Basis(mesh, ElementLineHermite())

@@ -185,6 +185,20 @@ def _str(value: Any) -> str:
     return value
 
 
+MAX_ELEMENTS = 1000
+"""Finest mesh allowed. cond(K) grows as (L/h)^4 and round-off overtakes discretisation error
+near 1,000 Hermite elements: f_1 moves by 1e-7 from 500 to 1,000 elements but by 1.3e-6 from
+1,000 to 2,000, and is 3 % wrong at 10,000 (measured on a 1 m strip). 1,000 is plenty."""
+
+
+def _element_count_problem(n: int) -> str | None:
+    if n < 2:
+        return "must be >= 2"
+    if n > MAX_ELEMENTS:
+        return f"must be <= {MAX_ELEMENTS} (finer meshes lose accuracy to round-off)"
+    return None
+
+
 Field = tuple[Callable[[Any], Any], bool, Callable[[Any], str | None] | None]
 
 SCHEMA: dict[str, dict[str, Field]] = {
@@ -210,7 +224,7 @@ SCHEMA: dict[str, dict[str, Field]] = {
     },
     "sensor": {"position_m": (_float, True, _positive)},
     "damping": {"stiffness_proportional_s": (_float, False, _non_negative)},
-    "mesh": {"elements": (_int, False, lambda n: None if n >= 2 else "must be >= 2")},
+    "mesh": {"elements": (_int, False, lambda n: _element_count_problem(n))},
     "instrumentation": {
         "accelerometer_v_per_m_s2": (_float, False, _positive),
         "position_m_per_v": (_float, False, lambda v: None if v != 0.0 else "must not be 0"),
@@ -366,8 +380,16 @@ def rig_to_toml(rig: Rig, header: str = "") -> str:
                 continue
             lines.append(f"{key} = {_toml_value(value)}")
     for section, table in rig.extra.items():
-        lines.append("")
-        lines.append(f"[{section}]")
-        for key, value in table.items():
-            lines.append(f"{key} = {_toml_value(value)}")
+        _write_table(lines, section, table)
     return "\n".join(lines) + "\n"
+
+
+def _write_table(lines: list[str], name: str, table: Mapping[str, Any]) -> None:
+    lines.append("")
+    lines.append(f"[{name}]")
+    nested = {k: v for k, v in table.items() if isinstance(v, Mapping)}
+    for key, value in table.items():
+        if key not in nested:
+            lines.append(f"{key} = {_toml_value(value)}")
+    for key, value in nested.items():
+        _write_table(lines, f"{name}.{key}", value)
