@@ -28,7 +28,7 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from fem import Rig, RigError, assemble_beam
-from fem.rig import ClampSpec, InstrumentationSpec, PinSpec
+from fem.rig import InstrumentationSpec
 from maps.errors import MapError
 from maps.sweep import sweep_first_mode
 
@@ -115,16 +115,34 @@ class Parameter:
     unit: str
     log10: bool
     default_bounds: tuple[float, float]
+    physical_minimum: float = -math.inf
+    strictly_above_minimum: bool = False
+
+    def check_bounds(self, low: float, high: float) -> None:
+        """Bounds must be ordered and physical (a negative mass, a zero stiffness in log10...)."""
+        if not (math.isfinite(low) or math.isinf(low)) or not low < high:
+            raise MapError(f"bounds of {self.name} must satisfy low < high, got ({low}, {high})")
+        too_low = (
+            low <= self.physical_minimum
+            if self.strictly_above_minimum
+            else (low < self.physical_minimum)
+        )
+        if too_low:
+            sign = ">" if self.strictly_above_minimum else ">="
+            raise MapError(
+                f"lower bound of {self.name} must be {sign} {self.physical_minimum:g} "
+                f"{self.unit}, got {low:g}"
+            )
 
 
 PARAMETERS: dict[str, Parameter] = {
     p.name: p
     for p in (
-        Parameter("tip_mass", "kg", False, (0.0, 5.0)),
-        Parameter("thickness", "m", False, (1e-4, 0.1)),
-        Parameter("youngs_modulus", "Pa", False, (1e9, 1e12)),
-        Parameter("pin_stiffness", "N/m", True, (1e2, 1e10)),
-        Parameter("clamp_stiffness", "N m/rad", True, (1e0, 1e8)),
+        Parameter("tip_mass", "kg", False, (0.0, 5.0), 0.0),
+        Parameter("thickness", "m", False, (1e-4, 0.1), 0.0, True),
+        Parameter("youngs_modulus", "Pa", False, (1e9, 1e12), 0.0, True),
+        Parameter("pin_stiffness", "N/m", True, (1e2, 1e10), 0.0, True),
+        Parameter("clamp_stiffness", "N m/rad", True, (1e0, 1e8), 0.0, True),
         Parameter("position_scale", "m per reading unit", False, (-math.inf, math.inf)),
         Parameter("position_offset", "m", False, (-math.inf, math.inf)),
     )
@@ -179,9 +197,11 @@ def apply_parameters(
     if "tip_mass" in values:
         tip = dataclasses.replace(tip, mass_kg=values["tip_mass"])
     if "pin_stiffness" in values:
-        pin = PinSpec(stiffness_n_m=values["pin_stiffness"])
+        pin = dataclasses.replace(pin, stiffness_n_m=values["pin_stiffness"])
     if "clamp_stiffness" in values:
-        clamp = ClampSpec(rotational_stiffness_n_m_per_rad=values["clamp_stiffness"])
+        clamp = dataclasses.replace(
+            clamp, rotational_stiffness_n_m_per_rad=values["clamp_stiffness"]
+        )
     axis = PositionAxis(
         values.get("position_scale", axis.scale), values.get("position_offset", axis.offset_m)
     )
@@ -210,6 +230,8 @@ class CalibrationResult:
         Fitted parameters, in the units of `PARAMETERS`, with 1-sigma standard errors.
     positions_m, measured_hz, model_hz
         Per point: model pin position, measured and fitted frequency.
+    at_bound
+        Per parameter: the optimum sits on a bound (its standard error then means little).
     """
 
     rig: Rig
@@ -221,6 +243,10 @@ class CalibrationResult:
     measured_hz: np.ndarray
     model_hz: np.ndarray
     unit: str
+    at_bound: tuple[bool, ...] = ()
+
+    #: An rms residual above this (percent) means the model does not describe the data.
+    POOR_FIT_PERCENT = 2.0
 
     @property
     def relative_residuals(self) -> np.ndarray:
@@ -236,8 +262,17 @@ class CalibrationResult:
             f"fit of {len(self.names)} parameter(s) to {self.measured_hz.size} points, "
             f"rms residual {self.rms_percent:.3f} %"
         ]
-        for name, value, err in zip(self.names, self.values, self.standard_errors, strict=True):
-            lines.append(f"  {name:16s} = {value:.6g} +- {err:.2g} {PARAMETERS[name].unit}")
+        flags = self.at_bound or (False,) * len(self.names)
+        for name, value, err, bound in zip(
+            self.names, self.values, self.standard_errors, flags, strict=True
+        ):
+            note = "   (at its bound: the uncertainty is not meaningful)" if bound else ""
+            lines.append(f"  {name:16s} = {value:.6g} +- {err:.2g} {PARAMETERS[name].unit}{note}")
+        if self.rms_percent > self.POOR_FIT_PERCENT:
+            lines.append(
+                f"  warning: rms residual above {self.POOR_FIT_PERCENT} %: the model "
+                "does not describe these data; check the points and the fitted names"
+            )
         lines.append("  position_m  measured_hz  model_hz  residual_%")
         for a, fm, fc in zip(self.positions_m, self.measured_hz, self.model_hz, strict=True):
             lines.append(f"  {a:10.5f}  {fm:11.4f}  {fc:8.4f}  {100 * (fc / fm - 1):+10.3f}")
@@ -283,17 +318,20 @@ def calibrate(
     params = [PARAMETERS[n] for n in names]
     bounds = dict(bounds or {})
     lo, hi, x0 = [], [], []
+    unknown_bounds = sorted(set(bounds) - set(names))
+    if unknown_bounds:
+        raise MapError(f"bounds given for parameters that are not fitted: {unknown_bounds}")
     for p in params:
         low, high = bounds.get(p.name, p.default_bounds)
+        p.check_bounds(low, high)
         start = _get(rig, axis0, p.name)
         if p.log10:
             if math.isinf(start):  # a rigid support: start from the stiff end of the range
                 start = high / 10.0
             low, high, start = math.log10(low), math.log10(high), math.log10(start)
-        if not low < high:
-            raise MapError(f"bounds of {p.name} must satisfy low < high, got ({low}, {high})")
         lo.append(low), hi.append(high), x0.append(min(max(start, low), high))
     length = rig.beam.length_m
+    _check_on_beam(axis0(measurements.reading), length, measurements, "the starting")
 
     def unpack(x: np.ndarray) -> dict[str, float]:
         return {p.name: (10.0**v if p.log10 else float(v)) for p, v in zip(params, x, strict=True)}
@@ -316,8 +354,15 @@ def calibrate(
         ftol=1e-12,
         gtol=1e-12,
     )
+    rank = np.linalg.matrix_rank(solution.jac)
+    if rank < len(names):
+        raise MapError(
+            f"the data do not determine all of {', '.join(names)} (the Jacobian has rank {rank} "
+            f"< {len(names)}): measure at more distinct positions or fit fewer parameters"
+        )
     values = unpack(solution.x)
     fitted_rig, axis = apply_parameters(rig, axis0, values)
+    _check_on_beam(axis(measurements.reading), length, measurements, "the fitted")
     if measurements.unit == "V":
         fitted_rig = dataclasses.replace(
             fitted_rig,
@@ -346,7 +391,21 @@ def calibrate(
         measured_hz=measurements.frequency_hz,
         model_hz=model_frequencies(fitted_rig, positions),
         unit=measurements.unit,
+        at_bound=tuple(bool(m != 0) for m in solution.active_mask),
     )
+
+
+def _check_on_beam(
+    positions: np.ndarray, length: float, measurements: Measurements, which: str
+) -> None:
+    off = np.flatnonzero((positions <= 0.0) | (positions > length))
+    if off.size:
+        i = int(off[0])
+        raise MapError(
+            f"{measurements.source}: point {i + 1} (reading {measurements.reading[i]:g} "
+            f"{measurements.unit}) is at {positions[i]:.4g} m with {which} position axis, off "
+            f"the beam (0, {length}] m; {off.size} point(s) in all"
+        )
 
 
 def _standard_errors(jacobian: np.ndarray, residuals: np.ndarray, p: int) -> np.ndarray:

@@ -24,25 +24,52 @@ SCHEMA_VERSION = 1
 REQUIRED_ATTRIBUTES = ("schema_version", "software_version", "created_utc", "rig_toml")
 
 
-def write_h5_atomically(path: str | Path, write: Callable[[h5py.File], None]) -> Path:
-    """Call ``write(h5file)`` on a temporary file beside `path`, then rename it into place.
-
-    An interrupted or failing write leaves no partial file at `path` (and removes the temporary).
-    """
+def check_output_path(path: str | Path) -> Path:
+    """An output path whose folder exists and which is not a folder itself (else MapError)."""
     path = Path(path)
     folder = path.parent if str(path.parent) else Path(".")
     if not folder.is_dir():
-        raise MapError(f"{path}: folder {folder} does not exist")
-    fd, tmp_name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)
+        raise MapError(f"{path}: cannot write: folder {folder} does not exist")
+    if path.is_dir():
+        raise MapError(f"{path}: cannot write: it is a folder")
+    return path
+
+
+def write_atomically(path: str | Path, write: Callable[[str], None]) -> Path:
+    """Call ``write(temporary_path)``, then rename the temporary file to `path`.
+
+    The temporary sits beside `path`, so the rename is atomic: an interrupted or failing write
+    leaves no partial file at `path` (and removes the temporary). The file gets the usual
+    permissions (0666 less the umask), not mkstemp's private 0600.
+    """
+    path = check_output_path(path)
+    fd, tmp_name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     os.close(fd)
     try:
-        with h5py.File(tmp_name, "w") as h5:
-            write(h5)
+        write(tmp_name)
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp_name, 0o666 & ~umask)
         os.replace(tmp_name, path)
     except BaseException:
         Path(tmp_name).unlink(missing_ok=True)
         raise
     return path
+
+
+def write_h5_atomically(path: str | Path, write: Callable[[h5py.File], None]) -> Path:
+    """Call ``write(h5file)`` on a new HDF5 file that appears at `path` only when complete."""
+
+    def write_file(tmp_name: str) -> None:
+        with h5py.File(tmp_name, "w") as h5:
+            write(h5)
+
+    return write_atomically(path, write_file)
+
+
+def write_text_atomically(path: str | Path, text: str) -> Path:
+    """Write a UTF-8 text file that appears at `path` only when complete."""
+    return write_atomically(path, lambda tmp: Path(tmp).write_text(text, encoding="utf-8"))
 
 
 def save_map(position_map: PositionMap, path: str | Path) -> Path:

@@ -49,15 +49,15 @@ def _parse_bounds(items: list[str]) -> dict[str, tuple[float, float]]:
 
 
 def run(args: argparse.Namespace) -> int:
-    import os
-    import tempfile
-    from pathlib import Path
+    import sys
 
     from fem.rig import rig_to_toml
     from highrate.output import print_json
     from highrate.rigs import resolve_rig
+    from maps import check_output_path, write_text_atomically
     from maps.calibration import calibrate, read_measurements
 
+    out = check_output_path(args.out)
     rig = resolve_rig(args.rig)
     measurements = read_measurements(args.measurements)
     names = [n.strip() for n in args.fit.split(",") if n.strip()]
@@ -76,11 +76,11 @@ def run(args: argparse.Namespace) -> int:
             f"\nPosition axis (not stored in the rig): a = {result.axis.offset_m:.6g} m + "
             f"{result.axis.scale:.6g} x reading"
         )
-    out = Path(args.out)
-    fd, tmp = tempfile.mkstemp(prefix=f".{out.name}.", dir=out.parent if str(out.parent) else ".")
-    with os.fdopen(fd, "w", encoding="utf-8") as handle:
-        handle.write(rig_to_toml(result.rig, header))
-    os.replace(tmp, out)
+    write_text_atomically(out, rig_to_toml(result.rig, header))
+    if result.rms_percent > result.POOR_FIT_PERCENT:
+        print(
+            f"highrate calibrate: warning: rms residual {result.rms_percent:.2f} %", file=sys.stderr
+        )
     if args.json:
         print_json(
             {
@@ -89,6 +89,7 @@ def run(args: argparse.Namespace) -> int:
                 "standard_errors": {
                     n: e for n, e in zip(result.names, result.standard_errors, strict=True)
                 },
+                "at_bound": {n: b for n, b in zip(result.names, result.at_bound, strict=True)},
                 "rms_percent": result.rms_percent,
                 "residuals_percent": 100 * result.relative_residuals,
                 "positions_m": result.positions_m,

@@ -43,8 +43,9 @@ def test_recovers_volt_axis_and_reports_uncertainty(steel_rig):
     result = calibrate(rig, Measurements(volts, freqs, "V"), ["position_scale", "position_offset"])
     assert result.axis.scale == pytest.approx(0.1, rel=1e-2)
     assert result.axis.offset_m == pytest.approx(0.04, abs=1e-3)
-    # the fitted values lie within a few standard errors of the truth
+    # the fitted values lie within a few standard errors of the truth, and those are sensible
     assert abs(result.axis.scale - 0.1) < 4 * result.standard_errors[0]
+    assert 1e-6 < result.standard_errors[0] < 1e-2
     assert result.rig.instrumentation.position_m_per_v == result.axis.scale
 
 
@@ -84,3 +85,53 @@ def test_shipped_table_1_file_recalibrates_the_builtin_rig():
     rig = resolve_rig("dropbear")
     assert result.values[0] == pytest.approx(rig.beam.thickness_m, rel=1e-3)
     assert result.values[1] == pytest.approx(rig.tip.mass_kg, rel=1e-2)
+
+
+@pytest.mark.parametrize(
+    ("name", "true_value", "start_value"),
+    [("pin_stiffness", 3.0e3, 1.0e5), ("clamp_stiffness", 2.0e2, 1.0e4),
+     ("youngs_modulus", 180e9, 200e9)],
+)
+def test_recovers_stiffness_parameters(steel_rig, name, true_value, start_value):
+    from maps.calibration import PositionAxis, apply_parameters
+
+    def with_value(value):
+        return apply_parameters(steel_rig, PositionAxis(1.0, 0.0), {name: value})[0]
+
+    a = np.linspace(0.15, 0.7, 7)
+    data = Measurements(a, model_frequencies(with_value(true_value), a), "m")
+    result = calibrate(with_value(start_value), data, [name])
+    assert result.values[0] == pytest.approx(true_value, rel=1e-4)
+    assert 0 < result.standard_errors[0] < 0.01 * true_value
+    assert not any(result.at_bound)
+
+
+def test_recovers_a_position_offset_in_metres(steel_rig):
+    a_true = np.linspace(0.15, 0.6, 6)
+    data = Measurements(a_true - 0.012, model_frequencies(steel_rig, a_true), "m")
+    result = calibrate(steel_rig, data, ["position_offset"])
+    assert result.axis.offset_m == pytest.approx(0.012, abs=1e-6)
+
+
+def test_unfitted_fields_survive(steel_rig):
+    from fem import PinSpec
+    from maps.calibration import PositionAxis, apply_parameters
+
+    rig = dataclasses.replace(steel_rig, pin=PinSpec(stiffness_n_m=1e4, range_m=(0.1, 0.5)))
+    new, _ = apply_parameters(rig, PositionAxis(1.0, 0.0), {"pin_stiffness": 2e4})
+    assert new.pin.range_m == (0.1, 0.5) and new.pin.stiffness_n_m == 2e4
+
+
+def test_unphysical_bounds_off_beam_points_and_undetermined_fits_are_refused(steel_rig):
+    with pytest.raises(MapError, match="lower bound of pin_stiffness must be > 0"):
+        calibrate(steel_rig, TABLE_1, ["pin_stiffness"], {"pin_stiffness": (0.0, 1e6)})
+    with pytest.raises(MapError, match="lower bound of tip_mass must be >= 0"):
+        calibrate(steel_rig, TABLE_1, ["tip_mass"], {"tip_mass": (-1.0, 1.0)})
+    with pytest.raises(MapError, match="not fitted"):
+        calibrate(steel_rig, TABLE_1, ["tip_mass"], {"thickness": (0.001, 0.01)})
+    off = Measurements(np.array([0.2, 1.4]), np.array([10.0, 12.0]), "m", "pts.csv")
+    with pytest.raises(MapError, match="pts.csv: point 2 .* off the beam"):
+        calibrate(steel_rig, off, ["tip_mass"])
+    same = Measurements(np.array([0.3, 0.3]), np.array([12.0, 12.0]), "m")
+    with pytest.raises(MapError, match="do not determine"):
+        calibrate(steel_rig, same, ["thickness", "youngs_modulus"])
