@@ -49,6 +49,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     except FileNotFoundError as exc:
         print(f"highrate {args.command}: error: no such file: {exc.filename}", file=sys.stderr)
         return 2
+    except IsADirectoryError as exc:
+        print(
+            f"highrate {args.command}: error: {exc.filename}: is a folder, not a file",
+            file=sys.stderr,
+        )
+        return 2
+    except OSError as exc:  # permissions, full disk...: the file and the reason, no traceback
+        where = f"{exc.filename}: " if exc.filename else ""
+        print(f"highrate {args.command}: error: {where}{exc.strerror or exc}", file=sys.stderr)
+        return 2
     except BrokenPipeError:  # output piped into `head` and the like: not an error
         sys.stderr.close()
         return 0

@@ -36,6 +36,8 @@ def run_demo(out_dir: str | Path, echo: Callable[[str], None] | None = print) ->
 
     say = echo or (lambda _line: None)
     out = Path(out_dir)
+    if out.exists() and not out.is_dir():
+        raise UserError(f"{out}: exists and is not a folder; give --out a folder")
     out.mkdir(parents=True, exist_ok=True)
     started = time.perf_counter()
     rig = resolve_rig(DEMO_RIG)

@@ -87,6 +87,8 @@ def _read_config(path: str | None) -> tuple[dict[str, Any] | None, str | None]:
             return tomllib.load(handle), path
     except FileNotFoundError:
         raise UserError(f"{path}: no such settings file") from None
+    except IsADirectoryError:
+        raise UserError(f"{path}: is a folder, not a settings file") from None
     except tomllib.TOMLDecodeError as exc:
         raise UserError(f"{path}: not valid TOML: {exc}") from None
 
@@ -139,9 +141,19 @@ def evaluate(signals: MeasuredSignals, result: PipelineResult):
 def run_estimate_job(request: EstimateRequest) -> EstimateSummary:
     """Read the recording, run the chain, evaluate, and write what was asked for."""
     from highrate.readers import read_time_series
+    from maps import check_output_path
 
+    for path in (request.out, request.plot):  # fail before the work, not after it
+        if path:
+            check_output_path(path)
     config, config_source = _read_config(request.config)
     setup = resolve_setup(request, config)
+    ignored = []
+    if config and "nominal" in config and (request.rig or request.map):
+        ignored.append(
+            f"[nominal] of {request.config} ignored: the model comes from "
+            f"{'--rig' if request.rig else '--map'}"
+        )
     settings = resolve_settings(
         setup.sections,
         config,
@@ -185,7 +197,7 @@ def run_estimate_job(request: EstimateRequest) -> EstimateSummary:
         "final_position_m": final_a,
         "estimator_settings": settings.estimator.to_dict(),
         "conditioning_settings": settings.conditioning.to_dict(),
-        "notes": list(signals.notes),
+        "notes": list(signals.notes) + ignored,
         "out": request.out,
         "plot": request.plot,
     }

@@ -51,8 +51,12 @@ class Simulation:
         return 1.0 / self.fs_hz
 
 
-def simulate(segments: Sequence[Segment], impulses: Sequence[tuple[float, float]],
-             fs_hz: float, duration_s: float) -> Simulation:
+def simulate(
+    segments: Sequence[Segment],
+    impulses: Sequence[tuple[float, float]],
+    fs_hz: float,
+    duration_s: float,
+) -> Simulation:
     """Exact sampled response of a piecewise-constant single-DOF system from rest.
 
     Parameters
@@ -138,22 +142,36 @@ class PaperCase:
         for seg in self.segments:
             rows = time_s >= seg.start_s - 0.5 / self.fs_hz
             for i, name in enumerate(self.settings.unknown):
-                out[rows, i] = (seg.k_n_m / seg.m_kg / k0m0 if name == "stiffness"
-                                else seg.c_ns_m / seg.m_kg / c0m0)
+                out[rows, i] = (
+                    seg.k_n_m / seg.m_kg / k0m0
+                    if name == "stiffness"
+                    else seg.c_ns_m / seg.m_kg / c0m0
+                )
         return out
 
 
 def case_4_1(novelty: float = 0.05, stack: str = "svmax", stack_size: int = 30) -> PaperCase:
     """Section 4.1: one unknown (stiffness), true k = 400 N/m against nominal 500 N/m."""
     settings = EstimatorSettings(
-        unknown=("stiffness",), observer_gain=(500.0, 1.0), lyapunov_q=(1.0, 1.0),
-        learning_rate=(100.0,), cl_gain=0.5, stack=stack, stack_size=stack_size,
-        novelty=novelty, initial_theta=(0.0,), memory_s=0.01,
+        unknown=("stiffness",),
+        observer_gain=(500.0, 1.0),
+        lyapunov_q=(1.0, 1.0),
+        learning_rate=(100.0,),
+        cl_gain=0.5,
+        stack=stack,
+        stack_size=stack_size,
+        novelty=novelty,
+        initial_theta=(0.0,),
+        memory_s=0.01,
     )
     return PaperCase(
-        name="4.1", segments=(Segment(0.0, 400.0, 1.0, 1.0),), impulses=((0.05, 100 * G_N),),
+        name="4.1",
+        segments=(Segment(0.0, 400.0, 1.0, 1.0),),
+        impulses=((0.05, 100 * G_N),),
         nominal=ReducedModel(500.0, 1.0, 1.0, provenance={"paper": "Section 4.1"}),
-        settings=settings, windows=(Window(0.05, 1.0, (0.8,), (59.0,)),), figure="5",
+        settings=settings,
+        windows=(Window(0.05, 1.0, (0.8,), (59.0,)),),
+        figure="5",
     )
 
 
@@ -161,9 +179,15 @@ def case_4_2(novelty: float = 0.05, stack: str = "fifo", stack_size: int = 30) -
     """Section 4.2: stiffness and damping terms; k, m = 750, 1 -> 500, 0.5 at 300 ms -> back
     at 550 ms; impulses of 100, 150, 150 g_n at 50, 300, 600 ms."""
     settings = EstimatorSettings(
-        unknown=("stiffness", "damping"), observer_gain=(100.0, 5.0), lyapunov_q=(1.0, 1.0),
-        learning_rate=(1.0e2, 1.0e4), cl_gain=0.5, stack=stack, stack_size=stack_size,
-        novelty=novelty, initial_theta=(0.0, 0.0),
+        unknown=("stiffness", "damping"),
+        observer_gain=(100.0, 5.0),
+        lyapunov_q=(1.0, 1.0),
+        learning_rate=(1.0e2, 1.0e4),
+        cl_gain=0.5,
+        stack=stack,
+        stack_size=stack_size,
+        novelty=novelty,
+        initial_theta=(0.0, 0.0),
         # RLS baseline: forgetting time constant 1 / (1 - lambda) = 200 samples (7.8 ms); the
         # default 0.999 (39 ms) also converges in every window here, but only after 340 ms.
         rls_forgetting=0.995,
@@ -172,20 +196,31 @@ def case_4_2(novelty: float = 0.05, stack: str = "fifo", stack_size: int = 30) -
     )
     return PaperCase(
         name="4.2",
-        segments=(Segment(0.0, 750.0, 1.0, 1.0), Segment(0.3, 500.0, 0.5, 1.0),
-                  Segment(0.55, 750.0, 1.0, 1.0)),
+        segments=(
+            Segment(0.0, 750.0, 1.0, 1.0),
+            Segment(0.3, 500.0, 0.5, 1.0),
+            Segment(0.55, 750.0, 1.0, 1.0),
+        ),
         impulses=((0.05, 100 * G_N), (0.3, 150 * G_N), (0.6, 150 * G_N)),
         nominal=ReducedModel(500.0, 1.0, 1.0, provenance={"paper": "Section 4.2"}),
         settings=settings,
-        windows=(Window(0.05, 0.3, (1.5, 1.0), (65.0, 85.0)),
-                 Window(0.3, 0.55, (2.0, 2.0), (138.0, 82.0)),
-                 Window(0.6, 1.0, (1.5, 1.0), (60.0, 129.0))),
+        windows=(
+            Window(0.05, 0.3, (1.5, 1.0), (65.0, 85.0)),
+            Window(0.3, 0.55, (2.0, 2.0), (138.0, 82.0)),
+            Window(0.6, 1.0, (1.5, 1.0), (60.0, 129.0)),
+        ),
         figure="8",
     )
 
 
-def convergence_time_s(time_s: np.ndarray, estimate_: np.ndarray, true_value: float,
-                       start_s: float, end_s: float, tolerance: float = 0.05) -> float | None:
+def convergence_time_s(
+    time_s: np.ndarray,
+    estimate_: np.ndarray,
+    true_value: float,
+    start_s: float,
+    end_s: float,
+    tolerance: float = 0.05,
+) -> float | None:
     """Time after ``start_s`` from which the estimate stays within ``tolerance`` (relative) of
     ``true_value`` until ``end_s`` (the paper's definition, Sec. 4.1); None if it is outside the
     band at the end of the window."""
@@ -208,17 +243,24 @@ def convergence_table(case: PaperCase, result: EstimationResult) -> list[dict[st
     for w_index, w in enumerate(case.windows):
         for i, name in enumerate(case.settings.unknown):
             tc = convergence_time_s(t, result.theta[:, i], w.theta_true[i], w.impulse_s, w.end_s)
-            rows.append({
-                "case": case.name, "window": w_index + 1, "parameter": f"theta_{i + 1}",
-                "unknown": name, "impulse_s": w.impulse_s, "true": w.theta_true[i],
-                "converged_ms": None if tc is None else 1e3 * tc,
-                "paper_ms": w.paper_ms[i],
-            })
+            rows.append(
+                {
+                    "case": case.name,
+                    "window": w_index + 1,
+                    "parameter": f"theta_{i + 1}",
+                    "unknown": name,
+                    "impulse_s": w.impulse_s,
+                    "true": w.theta_true[i],
+                    "converged_ms": None if tc is None else 1e3 * tc,
+                    "paper_ms": w.paper_ms[i],
+                }
+            )
     return rows
 
 
-def run_case(case: PaperCase, method: str = "cl", simulation: Simulation | None = None
-             ) -> EstimationResult:
+def run_case(
+    case: PaperCase, method: str = "cl", simulation: Simulation | None = None
+) -> EstimationResult:
     """Simulate (unless given) and run one estimator method on a case."""
     sim = simulation or case.simulate()
     return estimate(sim.a, sim.v, sim.x, sim.dt, case.settings, case.nominal, method=method)
@@ -242,8 +284,9 @@ class CaseRun:
         per_method = {m: convergence_table(self.case, r) for m, r in self.results.items()}
         first = next(iter(per_method.values()))
         for i, base in enumerate(first):
-            row = {k: base[k] for k in ("case", "window", "parameter", "impulse_s", "true",
-                                        "paper_ms")}
+            row = {
+                k: base[k] for k in ("case", "window", "parameter", "impulse_s", "true", "paper_ms")
+            }
             row["converged_ms"] = {m: per_method[m][i]["converged_ms"] for m in per_method}
             rows.append(row)
         return rows
@@ -275,26 +318,25 @@ def _impulse_lines(ax, case: PaperCase) -> None:
 
 def draw_figure_5(run: CaseRun, path: str) -> None:
     """Fig. 5 of the paper: theta_1 with and without CL; the stack's minimum singular value."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from highrate.plots import new_figure
 
     case = run.case
     t_ms = 1e3 * run.simulation.time_s
     truth = case.theta_true(run.simulation.time_s)
-    fig, (ax_a, ax_b) = plt.subplots(2, 1, figsize=(7.5, 6.5), constrained_layout=True)
+    fig = new_figure(figsize=(7.5, 6.5), constrained_layout=True)
+    ax_a, ax_b = fig.subplots(2, 1)
     ax_a.plot(t_ms, truth[:, 0], "k--", lw=1.2, label=r"true $\theta_1$ = 0.8")
-    ax_a.fill_between(t_ms, 0.95 * truth[:, 0], 1.05 * truth[:, 0], color="0.85",
-                      label="5 % band")
+    ax_a.fill_between(t_ms, 0.95 * truth[:, 0], 1.05 * truth[:, 0], color="0.85", label="5 % band")
     for m in ("cl-forget", "cl-svmax", "no-cl", "rls"):
         if m in run.results:
             ax_a.plot(t_ms, run.results[m].theta[:, 0], lw=1.4, **_STYLE[m])
     _impulse_lines(ax_a, case)
     tc = convergence_table(case, run.results["cl-svmax"])[0]["converged_ms"]
-    ax_a.set_title(r"(a) Section 4.1: $\theta_1$ with and without concurrent learning"
-                   + (f" (CL converges {tc:.0f} ms after the impulse; paper 59 ms)" if tc else ""),
-                   fontsize=9.5)
+    ax_a.set_title(
+        r"(a) Section 4.1: $\theta_1$ with and without concurrent learning"
+        + (f" (CL converges {tc:.0f} ms after the impulse; paper 59 ms)" if tc else ""),
+        fontsize=9.5,
+    )
     ax_a.set_xlim(0, 1000)
     ax_a.set_ylim(-0.1, 1.3)
     ax_a.set_xlabel("time (ms)")
@@ -316,31 +358,31 @@ def draw_figure_5(run: CaseRun, path: str) -> None:
     ax_b.set_xlim(0, 150)
     ax_b.set_xlabel("time (ms)")
     ax_b.set_ylabel("minimum singular value of the stack")
-    ax_b.set_title(r"(b) minimum singular value of the history stack vs $\theta_1$, first 150 ms",
-                   fontsize=9.5)
+    ax_b.set_title(
+        r"(b) minimum singular value of the history stack vs $\theta_1$, first 150 ms", fontsize=9.5
+    )
     ax_b.legend(fontsize=8, loc="upper left")
     ax_b.grid(alpha=0.3)
     fig.savefig(path, dpi=150)
-    plt.close(fig)
 
 
 def draw_figure_8(run: CaseRun, path: str) -> None:
     """Fig. 8 of the paper: theta_1, theta_2 with CL (both stacks), without CL, and the stacks'
     minimum singular values."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from highrate.plots import new_figure
 
     case = run.case
     t_ms = 1e3 * run.simulation.time_s
     truth = case.theta_true(run.simulation.time_s)
-    fig, axes = plt.subplots(5, 1, figsize=(7.5, 14.0), sharex=True, constrained_layout=True)
-    panels = (("cl-forget", "(a) CL with the forgetting (oldest-first) stack"),
-              ("cl-reset", "(b) CL with the SV-max stack, emptied when new data stop fitting it"),
-              ("cl-svmax", "(c) CL with the SV-max stack (Algorithm 1): never re-converges "
-                           "after 550 ms"),
-              ("no-cl", "(d) without CL, and the RLS baseline (thin)"))
+    fig = new_figure(figsize=(7.5, 14.0), constrained_layout=True)
+    axes = fig.subplots(5, 1, sharex=True)
+    panels = (
+        ("cl-forget", "(a) CL with the forgetting (oldest-first) stack"),
+        ("cl-reset", "(b) CL with the SV-max stack, emptied when new data stop fitting it"),
+        ("cl-svmax", "(c) CL with the SV-max stack (Algorithm 1): never re-converges after 550 ms"),
+        ("no-cl", "(d) without CL, and the RLS baseline (thin)"),
+    )
+
     def times(m: str) -> str:
         rows = convergence_table(case, run.results[m])
         ms = ["never" if r["converged_ms"] is None else f"{r['converged_ms']:.0f}" for r in rows]
@@ -350,13 +392,26 @@ def draw_figure_8(run: CaseRun, path: str) -> None:
         if m.startswith("cl"):
             title += f"\nconverged {times(m)} ms after the impulses (paper 65/85, 138/82, 60/129)"
         for i, (color, name) in enumerate((("tab:blue", r"\theta_1"), ("tab:red", r"\theta_2"))):
-            ax.plot(t_ms, truth[:, i], color="k", ls="--" if i == 0 else "-.", lw=1.0,
-                    label=f"true ${name}$")
-            ax.plot(t_ms, run.results[m].theta[:, i], color=color, lw=1.2,
-                    label=f"estimated ${name}$")
+            ax.plot(
+                t_ms,
+                truth[:, i],
+                color="k",
+                ls="--" if i == 0 else "-.",
+                lw=1.0,
+                label=f"true ${name}$",
+            )
+            ax.plot(
+                t_ms, run.results[m].theta[:, i], color=color, lw=1.2, label=f"estimated ${name}$"
+            )
             if m == "no-cl" and "rls" in run.results:
-                ax.plot(t_ms, run.results["rls"].theta[:, i], color=color, lw=0.6, alpha=0.6,
-                        label=f"RLS ${name}$")
+                ax.plot(
+                    t_ms,
+                    run.results["rls"].theta[:, i],
+                    color=color,
+                    lw=0.6,
+                    alpha=0.6,
+                    label=f"RLS ${name}$",
+                )
         _impulse_lines(ax, case)
         ax.set_ylim(-1.0, 4.0)
         ax.set_ylabel(r"$\theta$")
@@ -374,4 +429,3 @@ def draw_figure_8(run: CaseRun, path: str) -> None:
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8, loc="upper left")
     fig.savefig(path, dpi=150)
-    plt.close(fig)

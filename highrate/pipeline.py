@@ -15,13 +15,18 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Mapping
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
 from estimator import EstimatorSettings, method_spec
-from estimator.conditioning import Conditioner, ConditioningSettings, unwarp_frequency_hz
+from estimator.conditioning import (
+    CONDITIONING_KEYS,
+    Conditioner,
+    ConditioningSettings,
+    unwarp_frequency_hz,
+)
 from estimator.core import EstimationResult, Estimator
 from estimator.position import convergence_flag, position_from_frequency
 from fem import Rig
@@ -36,7 +41,6 @@ ACCELERATION_CHANNELS = ("acceleration", "Low G Accel")
 #: Ground-truth position channels: metres (HDF5 contract), or transducer volts (DROPBEAR).
 POSITION_CHANNELS = ("pin_position", "PinLoc")
 _VOLT_UNITS = {"v", "volt", "volts", "voltage", "voltage (unscaled)"}
-_CONDITIONING_KEYS = {f.name for f in fields(ConditioningSettings)} - {"source"}
 
 
 @dataclass(frozen=True)
@@ -207,9 +211,12 @@ def resolve_settings(
         if not document:
             continue
         sources.append(source or "")
-        for key, value in dict(document.get("estimator", {})).items():
-            (conditioning_keys if key in _CONDITIONING_KEYS else estimator_keys)[key] = value
-        conditioning_keys.update(dict(document.get("conditioning", {})))
+        for section in ("estimator", "conditioning"):
+            if not isinstance(document.get(section, {}), Mapping):
+                raise UserError(f"{source or 'settings'}: [{section}] must be a table of keys")
+        for key, value in document.get("estimator", {}).items():
+            (conditioning_keys if key in CONDITIONING_KEYS else estimator_keys)[key] = value
+        conditioning_keys.update(document.get("conditioning", {}))
     where = " + ".join(s for s in sources if s) or None
     estimator_keys.setdefault("unknown", ["stiffness", "damping"])
     settings = EstimatorSettings.from_mapping(estimator_keys, where)

@@ -7,33 +7,31 @@ from pathlib import Path
 import numpy as np
 
 
-def _pyplot():
-    import matplotlib
+def new_figure(**kwargs):
+    """A matplotlib Figure that draws off-screen, without pyplot's global state or backend switch.
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    Safe to call from a notebook or a GUI program: nothing is registered with pyplot.
+    """
+    from matplotlib.figure import Figure
 
-    return plt
+    return Figure(**kwargs)
 
 
 def save_figure(fig, path: str | Path) -> Path:
-    """Save a figure (PNG by extension) and close it."""
+    """Save a figure (format by extension, PNG at 150 dpi)."""
     path = Path(path)
     fig.savefig(path, dpi=150, bbox_inches="tight")
-    _pyplot().close(fig)
     return path
 
 
 def plot_position_map(position_map, path: str | Path, title: str = "") -> Path:
     """f_1(a) and df_1/da of a position map, two stacked panels sharing the position axis."""
-    plt = _pyplot()
     a_mm = position_map.pin_position_m * 1e3
     fine = np.linspace(*position_map.position_range_m, 1000)
     f_fine = position_map.frequency_at(fine)
     slope = np.gradient(f_fine, fine * 1e3)  # Hz per mm
-    fig, (ax1, ax2) = plt.subplots(
-        2, 1, figsize=(6.4, 5.6), sharex=True, gridspec_kw={"height_ratios": [2, 1]}
-    )
+    fig = new_figure(figsize=(6.4, 5.6))
+    (ax1, ax2) = fig.subplots(2, 1, sharex=True, gridspec_kw={"height_ratios": [2, 1]})
     ax1.plot(fine * 1e3, f_fine, color="C0", lw=1.5, label="PCHIP lookup")
     ax1.plot(
         a_mm,
@@ -58,16 +56,10 @@ def plot_position_map(position_map, path: str | Path, title: str = "") -> Path:
 
 def plot_estimate(path, signals, result, dwells=None, references=None, title: str = "") -> Path:
     """Estimated vs reference frequency, and estimated vs measured position, over time."""
-    plt = _pyplot()
     t = result.time_s
     has_position = result.position is not None
-    fig, axes = plt.subplots(
-        2 if has_position else 1,
-        1,
-        figsize=(9.0, 6.0 if has_position else 3.6),
-        sharex=True,
-        squeeze=False,
-    )
+    fig = new_figure(figsize=(9.0, 6.0 if has_position else 3.6))
+    axes = fig.subplots(2 if has_position else 1, 1, sharex=True, squeeze=False)
     ax = axes[0, 0]
     ax.plot(t, result.frequency_hz, color="C0", lw=0.8, label="online estimate")
     if dwells:

@@ -16,13 +16,16 @@ from maps.sweep import sweep_first_mode
 
 
 def software_version() -> str:
-    """Installed version of the highrate distribution (the maps package ships inside it)."""
+    """Installed version of the highrate distribution (the maps package ships inside it).
+
+    The same value as ``highrate.__version__``, without importing the application package.
+    """
     from importlib.metadata import PackageNotFoundError, version
 
     try:
         return version("highrate")
-    except PackageNotFoundError:
-        return "unknown"
+    except PackageNotFoundError:  # a checkout that was not installed
+        return "0.0.0+local"
 
 
 def rising_branch_end(rig: Rig, model: BeamModel | None = None, samples: int = 400) -> float:

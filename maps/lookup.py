@@ -133,12 +133,17 @@ class PositionMap:
         if not ok[nearest]:
             raise MapError(f"no single-DOF model with the pin at {a} m: it is on the sensor")
         k, m, c = values
+        sensor = self.provenance.get("sensor_position_m")
         return ReducedModel(
             k_n_m=k,
             m_kg=m,
             c_ns_m=c,
+            sensor_position_m=float(sensor) if sensor not in (None, "") else None,
             pin_position_m=a,
-            provenance={"source": "position map", **self.provenance},
+            provenance={
+                "source": "position map",
+                **{k: v for k, v in self.provenance.items() if k != "rig_toml"},
+            },
         )
 
 

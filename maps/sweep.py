@@ -9,7 +9,7 @@ stiffness (symmetric positive definite thanks to the clamp) and g_a the probe ro
 * spring pin: ``(K + k_p g g^T) y = M u`` by Sherman-Morrison,
   ``y <- y - z k_p (g^T y) / (1 + k_p g^T z)``.
 
-So K is factorised once (sparse LU, `fem.linalg.RefinedSolver`) and all positions
+So K is factorised once (banded Cholesky, `fem.linalg.RefinedSolver`) and all positions
 iterate together as the columns of one block: each iteration is one multi-right-hand-side banded
 solve. The convergence factor per iteration is lambda_1 / lambda_2 (about 1/36 for a pinned
 cantilever). The eigenvalue estimate ``(u^T M u) / (u^T M y)`` uses only mass products, so it has
@@ -138,10 +138,12 @@ def sweep_first_mode(
         y = pinned_solve(mu, refine=refine)
         eigenvalue = np.einsum("ij,ij->j", u, mu) / np.einsum("ij,ij->j", y, mu)
         u = y / np.sqrt(np.einsum("ij,ij->j", y, np.asarray(mass @ y)))
+        if refine:
+            if progress:
+                progress(max_iterations, max_iterations, "inverse iteration")
+            break
         if progress:
             progress(iteration, max_iterations, "inverse iteration")
-        if refine:
-            break
         change = np.max(np.abs(eigenvalue - previous) / np.abs(eigenvalue))
         if converged_at is None and change <= tolerance:
             # lambda is converged, the vector only to about sqrt(tolerance): a few more steps

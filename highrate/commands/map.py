@@ -36,8 +36,11 @@ def run(args: argparse.Namespace) -> int:
 
     from highrate.output import print_json, progress
     from highrate.rigs import resolve_rig
-    from maps import build_position_map, save_map
+    from maps import build_position_map, check_output_path, save_map
 
+    for path in (args.out, args.plot):  # fail before the work, not after it
+        if path:
+            check_output_path(path)
     rig = resolve_rig(args.rig)
     started = time.perf_counter()
     position_map = build_position_map(rig, args.start, args.stop, args.count, progress=progress())

@@ -41,8 +41,11 @@ def run(args: argparse.Namespace) -> int:
             }
         )
         return 0
-    where = "no pin" if args.pin_position is None else f"pin at {args.pin_position * 1e3:.1f} mm"
-    pin_kind = "rigid" if rig.pin.rigid else f"{rig.pin.stiffness_n_m:g} N/m"
-    print(f"{rig.name}: {where} ({pin_kind}), {args.elements or rig.mesh.elements} elements")
+    if args.pin_position is None:
+        where = "no pin"
+    else:
+        kind = "rigid" if rig.pin.rigid else f"spring {rig.pin.stiffness_n_m:g} N/m"
+        where = f"pin at {args.pin_position * 1e3:.1f} mm ({kind})"
+    print(f"{rig.name}: {where}, {args.elements or rig.mesh.elements} elements")
     print_table(["mode", "frequency_hz"], [[str(i + 1), f"{f:.4f}"] for i, f in enumerate(freqs)])
     return 0
