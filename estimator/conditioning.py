@@ -33,6 +33,13 @@ kinematic relations between a', v', x' stay exact.
 All of it is causal (sample n uses samples 0..n only) and keeps its state between calls, so
 processing a signal in blocks gives bit-identical results to one call on the whole signal.
 The per-sample loop is compiled with numba.
+
+A non-finite input sample (NaN or +-inf: a dropped or missing reading) gives NaN for a', v',
+x' and the scale at that sample and leaves every filter, integrator and normaliser state as it
+was: the estimator skips NaN samples (and counts them), and the chain goes on from the last
+good sample instead of carrying the NaN forever. The gap is closed up, not bridged: the samples
+after it are filtered as if they followed the last good one directly, so a long gap in a
+ringing signal leaves a phase jump that the band-pass turns into a short transient.
 """
 
 from __future__ import annotations
@@ -246,7 +253,7 @@ class ConditionedSignals:
 
     ``acceleration`` (m/s^2), ``velocity`` (m/s), ``displacement`` (m) are divided by ``scale``
     (m/s^2 per unit) when normalising; ``scale`` is all ones otherwise. Multiply by ``scale``
-    to get SI units back.
+    to get SI units back. A non-finite input sample gives NaN in all four at that sample.
     """
 
     acceleration: np.ndarray
@@ -310,6 +317,14 @@ def _condition_kernel(
             g_lp = math.tan(math.pi * min(f * ratios[1], 0.49 * fs) / fs)
             last_fc = f
         y = a[n]
+        if not math.isfinite(y):
+            # A missing sample (NaN/inf from the reader or the ADC): NaN out, state untouched,
+            # so the estimator skips it and the filters go on from the last good sample.
+            out_a[n] = math.nan
+            out_v[n] = math.nan
+            out_x[n] = math.nan
+            out_s[n] = math.nan
+            continue
         for j in range(n_lp):
             if q_lp[j] == 0.0:
                 y = _one_pole(y, g_lp, state, 2 * j, False)
@@ -456,7 +471,8 @@ class Conditioner:
         Parameters
         ----------
         acceleration
-            Raw acceleration samples, continuing the previous block.
+            Raw acceleration samples, continuing the previous block. A NaN or inf sample gives
+            NaN outputs (and scale) for that sample and does not touch the state.
         center_hz
             With ``track``: the band centre for this block (scalar) or per sample (array of
             the block's length), normally the estimate available before each sample; clipped

@@ -47,10 +47,13 @@ def test_regression_recovers_sdof_after_conditioning(normalise: bool, order: int
     out = condition(raw, FS, settings, center_hz=30.0)
     w2, c = _fit(out, int(1.0 * FS))  # after the filters' start-up transient
     w = 2 * math.pi * f0
-    # trapezoidal warping makes the fitted w the bilinear-warped one; unwarp it
-    f_fit = unwarp_frequency_hz(math.sqrt(w2) / (2 * math.pi), FS)
-    assert f_fit == pytest.approx(f0, rel=1e-4)
-    assert w2 == pytest.approx(w**2, rel=1e-3)  # < 0.1 % even without unwarping
+    f_warped = math.sqrt(w2) / (2 * math.pi)
+    # trapezoidal warping makes the fitted w the bilinear-warped one, (pi f0 / fs)^2 / 3 =
+    # 1.26e-4 high at 31 Hz; the filtering itself adds nothing measurable (about 4e-9)
+    assert f_warped / f0 - 1 == pytest.approx((math.pi * f0 / FS) ** 2 / 3, rel=0.02)
+    assert f_warped / f0 - 1 > 1e-4  # without unwarping: off by more than 1e-4 ...
+    # ... unwarped: on the truth to 2e-6 (a missing or wrong-way unwarp is 60-120 times that)
+    assert unwarp_frequency_hz(f_warped, FS) == pytest.approx(f0, rel=2e-6)
     assert c == pytest.approx(2 * zeta * w, rel=1e-3)
 
 
@@ -76,11 +79,16 @@ def test_causal_future_samples_do_not_change_the_past() -> None:
         assert not np.array_equal(a1[2500:], a2[2500:])
 
 
+@pytest.mark.parametrize("gaps", [False, True])
 @pytest.mark.parametrize("track", [False, True])
-def test_blocks_are_bit_identical_to_one_call(track: bool) -> None:
+def test_blocks_are_bit_identical_to_one_call(track: bool, gaps: bool) -> None:
     rng = np.random.default_rng(4)
     a, _ = _free_response(28.0, 0.005, 3000)
     raw = a + 0.01 * rng.standard_normal(a.size)
+    if gaps:  # missing samples, some on block edges (cuts below)
+        raw[[0, 6, 7, 500, 1200, 1998, 1999, 2999]] = np.nan
+        raw[1201:1230] = np.nan
+        raw[1230] = -np.inf
     s = ConditioningSettings(track=track, band_low_ratio=0.7, band_high_ratio=1.4)
     centre = 30.0 + 5.0 * np.sin(np.arange(a.size) / 500.0) if track else None
     whole = Conditioner(s, FS, 30.0).process(raw, centre)
@@ -92,6 +100,72 @@ def test_blocks_are_bit_identical_to_one_call(track: bool) -> None:
     for name in ("acceleration", "velocity", "displacement", "scale"):
         joined = np.concatenate([getattr(p, name) for p in parts])
         np.testing.assert_array_equal(joined, getattr(whole, name))
+        assert np.array_equal(np.isnan(joined), ~np.isfinite(raw))  # NaN exactly at the gaps
+
+
+def test_non_finite_sample_gives_nan_and_leaves_the_state_alone() -> None:
+    rng = np.random.default_rng(9)
+    raw = rng.standard_normal(1000)
+    s = ConditioningSettings(normalise=True)
+    gaps = np.array([0, 10, 11, 12, 400, 999])
+    dirty = raw.copy()
+    dirty[gaps] = [np.nan, np.inf, -np.inf, np.nan, np.nan, np.nan]
+    keep = np.setdiff1d(np.arange(raw.size), gaps)
+    out = Conditioner(s, FS, 30.0).process(dirty)
+    # a gap is closed up: the good samples come out as if the bad ones were never there
+    closed = Conditioner(s, FS, 30.0).process(raw[keep])
+    for name in ("acceleration", "velocity", "displacement", "scale"):
+        values = getattr(out, name)
+        assert np.all(np.isnan(values[gaps]))
+        np.testing.assert_array_equal(values[keep], getattr(closed, name))
+    # state untouched, and `step` agrees
+    cond = Conditioner(s, FS, 30.0)
+    cond.process(raw[:50])
+    before = cond.state_dict()["conditioner"]
+    assert all(math.isnan(v) for v in cond.step(math.nan))
+    assert all(math.isnan(v) for v in cond.step(math.inf))
+    np.testing.assert_array_equal(cond.state_dict()["conditioner"], before)
+    assert np.all(np.isfinite(cond.process(raw[50:60]).displacement))
+
+
+@pytest.mark.parametrize("method", ["cl", "rls"])
+def test_nan_burst_in_the_chain_is_skipped_and_the_estimate_recovers(method: str) -> None:
+    # conditioner + estimator on a ringing 33 Hz mode with a 10 ms burst of missing samples:
+    # the conditioner passes NaN, the estimator skips (and counts) them and holds; the closed-up
+    # gap is a phase jump whose transient dies out, and the estimate comes back to the truth.
+    from estimator import Estimator, EstimatorSettings
+    from reduction.model import ReducedModel
+
+    f_true, zeta = 33.0, 0.004
+    n = int(3.0 * FS)
+    a, _ = _free_response(f_true, zeta, n)
+    rng = np.random.default_rng(11)
+    raw = 2.0 * a + 0.2 + 0.002 * rng.standard_normal(n)
+    start, stop = int(1.5 * FS), int(1.5 * FS) + 50
+    raw[start:stop] = np.nan
+    raw[start + 10] = np.inf
+    w = 2 * math.pi * f_true
+    # nominal 30 Hz, damping known (the rig's defaults: stiffness only, 67 ms memory)
+    nominal = ReducedModel((2 * math.pi * 30.0) ** 2, 1.0, 2 * zeta * w)
+    settings = EstimatorSettings(
+        unknown=("stiffness",), stack="exponential", memory_s=0.067, cl_gain=1.0,
+        learning_rate=(1.0,), rls_forgetting=0.99702,
+    )  # fmt: skip
+    cond = Conditioner(ConditioningSettings(), FS, 30.0)
+    est = Estimator(settings, nominal, DT, method)
+    thetas = []
+    for lo in range(0, n, 1000):  # online, in blocks, as the pipeline runs it
+        out = cond.process(raw[lo : lo + 1000])
+        theta, _ = est.update(out.acceleration, out.velocity, out.displacement)
+        thetas.append(theta)
+    theta = np.vstack(thetas)
+    assert est.skipped == stop - start
+    assert np.all(np.isfinite(theta))
+    f = unwarp_frequency_hz(est.frequency_hz(theta), FS)
+    assert f[start - 1] == pytest.approx(f_true, rel=1e-3)  # converged before the burst
+    np.testing.assert_array_equal(theta[start:stop], np.repeat(theta[start - 1 : start], 50, 0))
+    after = int(0.5 * FS)  # the phase-jump transient (a few % for ~0.25 s) has died out
+    assert np.all(np.abs(f[stop + after :] / f_true - 1) < 5e-3)
 
 
 def test_step_matches_process() -> None:
