@@ -5,7 +5,8 @@ With the nominal model (k0, m0, c0), the reduced model's acceleration under free
 parameter that multiplies its nominal value:
 
 * stiffness: sigma_k = -(k0/m0) x,  theta_k = (k/m) / (k0/m0)
-* damping:   sigma_c = -(c0/m0) v,  theta_c = (c/m) / (c0/m0)
+* damping:   sigma_c = -(c0/m0) v,  theta_c = (c/m) / (c0/m0)  (needs c0 > 0: with c0 = 0
+  the term vanishes and damping cannot be estimated, a `SettingsError`)
 
 A term that is not estimated is known (theta = 1) and goes into kappa. The unmeasured force r is
 left out: it is the disturbance concurrent learning must survive.
@@ -19,6 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from estimator.errors import SettingsError
 from reduction.model import ReducedModel
 
 
@@ -79,11 +81,34 @@ class Regression:
                             provenance={"from": "theta", "theta": theta})
 
 
+#: Why ``unknown = [..., "damping"]`` is refused with a nominal c0 = 0 (see `regression_for`).
+DAMPING_NEEDS_C0 = (
+    "[estimator] unknown: damping cannot be estimated when the nominal damping c0 is 0 (the "
+    'basis term -(c0/m0) v vanishes); estimate unknown = ["stiffness"] or give a nominal '
+    "c_ns_m > 0"
+)
+
+
+def damping_is_estimable(nominal: ReducedModel, unknown: Sequence[str]) -> bool:
+    """False when damping is among ``unknown`` but the nominal c0 is 0 (its regressor is 0)."""
+    return not ("damping" in tuple(unknown) and nominal.c_ns_m == 0.0)
+
+
 def regression_for(nominal: ReducedModel, unknown: Sequence[str]) -> Regression:
-    """The regression for a nominal model and a list of unknowns (see the module docstring)."""
+    """The regression for a nominal model and a list of unknowns (see the module docstring).
+
+    Raises
+    ------
+    SettingsError
+        Damping is unknown but the nominal damping c0 is 0: its basis term -(c0/m0) v is
+        identically zero, so theta_c would never be excited (the history stack could never
+        reach full rank). Estimate stiffness only, or give a non-zero nominal c0.
+    """
+    unknown = tuple(unknown)
+    if not damping_is_estimable(nominal, unknown):
+        raise SettingsError(f"estimator settings: {DAMPING_NEEDS_C0}")
     k_over_m = nominal.k_n_m / nominal.m_kg
     c_over_m = nominal.c_ns_m / nominal.m_kg
-    unknown = tuple(unknown)
     p = len(unknown)
     bx = np.zeros(p)
     bv = np.zeros(p)

@@ -359,6 +359,17 @@ def config_from_mapping(
         settings = EstimatorSettings.from_mapping(document["estimator"], source, ignore_keys)
     else:
         settings = EstimatorSettings(source=source)
+    # Caught here too (the estimator raises it again when it builds the regression) so that the
+    # message names the file; only when this document itself names the unknowns, since other
+    # layers (a rig) may still set them.
+    names_unknown = isinstance(document.get("estimator"), Mapping) and (
+        "unknown" in document["estimator"]
+    )
+    if nominal is not None and names_unknown:
+        from estimator.regression import DAMPING_NEEDS_C0, damping_is_estimable
+
+        if not damping_is_estimable(nominal, settings.unknown):
+            raise SettingsError(f"estimator settings{_where(source)}: {DAMPING_NEEDS_C0}")
     return EstimatorConfig(settings=settings, nominal=nominal)
 
 

@@ -5,8 +5,10 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 
-from estimator import regression_for
+from estimator import Estimator, EstimatorSettings, regression_for
+from estimator.errors import SettingsError
 from reduction.model import ReducedModel
 
 NOMINAL = ReducedModel(500.0, 1.0, 1.0)
@@ -40,3 +42,23 @@ def test_frequency_from_theta():
     assert np.isnan(f[2]) and np.isnan(f[3])  # no real frequency: NaN, never 0 Hz
     only_damping = regression_for(NOMINAL, ("damping",))
     assert math.isclose(only_damping.frequency_hz(np.array([5.0])), NOMINAL.frequency_hz)
+
+
+def test_damping_with_zero_nominal_damping_is_a_settings_error():
+    # c0 = 0: sigma_c = -(c0/m0) v is identically zero, the stack could never reach rank 2
+    undamped = ReducedModel(500.0, 1.0, 0.0)
+    message = (
+        r"damping cannot be estimated when the nominal damping c0 is 0 \(the basis term "
+        r"-\(c0/m0\) v vanishes\)"
+    )
+    for unknown in (("stiffness", "damping"), ("damping",)):
+        with pytest.raises(SettingsError, match=message):
+            regression_for(undamped, unknown)
+    with pytest.raises(SettingsError, match=message):  # where the estimator builds it
+        Estimator(EstimatorSettings(), undamped, 1e-4)
+    assert EstimatorSettings().unknown == ("stiffness", "damping")
+    # stiffness alone is fine (damping known, zero): kappa carries no damping term
+    reg = regression_for(undamped, ("stiffness",))
+    assert reg.bx[0] == -500.0 and reg.kv == 0.0
+    est = Estimator(EstimatorSettings(unknown=("stiffness",), learning_rate=(1.0,)), undamped, 1e-4)
+    assert est.theta.shape == (1,)

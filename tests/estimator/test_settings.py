@@ -133,3 +133,22 @@ def test_settings_round_trip_through_dict():
     d = {k: v for k, v in d.items() if not (isinstance(v, list) and any(
         isinstance(e, float) and math.isinf(e) for e in v))}
     assert EstimatorSettings.from_mapping(d) == s
+
+
+def test_damping_with_zero_nominal_damping_names_the_file(tmp_path):
+    path = tmp_path / "c0.toml"
+    path.write_text(
+        '[nominal]\nk_n_m = 500.0\nm_kg = 1.0\nc_ns_m = 0.0\n'
+        '[estimator]\nunknown = ["stiffness", "damping"]\n'
+    )
+    with pytest.raises(SettingsError) as info:
+        load_config(path)
+    message = str(info.value)
+    assert str(path) in message and "[estimator] unknown" in message
+    assert "damping cannot be estimated when the nominal damping c0 is 0" in message
+    # stiffness alone with c0 = 0 is fine; so is a file that leaves unknown to another layer
+    path.write_text('[nominal]\nk_n_m = 500.0\nm_kg = 1.0\nc_ns_m = 0.0\n'
+                    '[estimator]\nunknown = ["stiffness"]\n')
+    assert load_config(path).nominal.c_ns_m == 0.0
+    path.write_text('[nominal]\nk_n_m = 500.0\nm_kg = 1.0\nc_ns_m = 0.0\n')
+    assert load_config(path).settings.unknown == ("stiffness", "damping")
