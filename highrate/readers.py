@@ -4,6 +4,10 @@ Every reader returns a :class:`TimeSeries`: uniformly sampled channels, one samp
 per channel and the path it came from. Bad input raises :class:`highrate.errors.UserError` with one
 line that names the file and, where it helps, the line or the column.
 
+Missing samples: a CSV cell that is empty or reads ``nan`` and a NaN in an HDF5 channel come
+through as NaN (the conditioner and the estimator skip non-finite samples, count them and
+recover); a time value must never be missing, and DROPBEAR text files must be all finite.
+
 The volts -> SI helpers at the end take plain floats (the rig's ``[instrumentation]`` numbers),
 not a rig object, so that this module does not depend on how rigs are parsed.
 """
@@ -13,6 +17,7 @@ from __future__ import annotations
 import csv
 import gzip
 import io
+import math
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -196,11 +201,22 @@ def _check_time_column(
         )
 
 
-def _parse_numbers(lines: list[str], first_line: int, ncol: int, where: str, sep: str | None):
+def _parse_numbers(
+    lines: list[str],
+    first_line: int,
+    ncol: int,
+    where: str,
+    sep: str | None,
+    missing_as_nan: bool = False,
+) -> np.ndarray:
     """Parse rows of numbers fast; on failure, find and name the bad line.
 
     The fast path hands the whole block to numpy in one call; only when that fails are the rows
     walked one by one, to report the first bad line (truncated last row, junk, wrong width).
+
+    With ``missing_as_nan`` (CSV), an empty cell and the text ``nan`` (any case) are a missing
+    sample and read as NaN; anything else that is not a number is still an error, and so is
+    an infinite value. Without it (DROPBEAR files), every value must be finite.
     """
     body = list(lines)
     # Strip trailing empty lines only: an empty line inside the data is malformed.
@@ -216,26 +232,48 @@ def _parse_numbers(lines: list[str], first_line: int, ncol: int, where: str, sep
             flat = np.array(text.replace("\n", sep).split(sep), dtype=float)
         if flat.size == len(body) * ncol:
             data = flat.reshape(len(body), ncol)
-            if np.all(np.isfinite(data)):
+            bad = np.isinf(data) if missing_as_nan else ~np.isfinite(data)
+            if not bad.any():
                 return data
     except ValueError:
         pass
+    data = np.empty((len(body), ncol))
     for i, line in enumerate(body):
+        number = first_line + i
+        if not line.strip():
+            hint = " (write nan for a missing value)" if missing_as_nan else ""
+            raise UserError(f"{where}: line {number} is empty{hint}")
         fields = line.split() if sep is None else line.split(sep)
         if len(fields) != ncol:
             raise UserError(
-                f"{where}: line {first_line + i} has {len(fields)} values, expected {ncol} "
+                f"{where}: line {number} has {len(fields)} values, expected {ncol} "
                 "(truncated or malformed file)"
             )
-        try:
-            values = [float(f) for f in fields]
-        except ValueError:
-            raise UserError(
-                f"{where}: line {first_line + i} is not numeric: {line.strip()[:60]!r}"
-            ) from None
-        if not all(np.isfinite(values)):
-            raise UserError(f"{where}: line {first_line + i} holds a non-finite value")
-    raise UserError(f"{where}: could not parse the data rows")  # pragma: no cover
+        for j, raw in enumerate(fields):
+            item = raw.strip()
+            if missing_as_nan and (not item or item.lower() == "nan"):
+                data[i, j] = np.nan
+                continue
+            try:
+                value = float(item)
+            except ValueError:
+                raise UserError(
+                    f"{where}: line {number} is not numeric: {line.strip()[:60]!r}"
+                ) from None
+            if math.isinf(value) or (math.isnan(value) and not missing_as_nan):
+                raise UserError(f"{where}: line {number} holds a non-finite value ({item})")
+            data[i, j] = value
+    return data
+
+
+def _check_time_finite(time: np.ndarray, where: str, first_line: int, column: str) -> None:
+    """A time column must have a finite value on every line (a missing time is an error)."""
+    bad = np.flatnonzero(~np.isfinite(time))
+    if bad.size:
+        raise UserError(
+            f"{where}: column {column!r} has no finite time on line {first_line + int(bad[0])} "
+            "(missing samples may be NaN, their times may not)"
+        )
 
 
 # --------------------------------------------------------------------------------------------
@@ -301,6 +339,7 @@ def _assemble(
     for j, name in enumerate(names):
         if name.lower() in _TIME_NAMES:
             time = np.ascontiguousarray(data[:, j])
+            _check_time_finite(time, where, first_line, name)
             _check_time_column(time, fs, where, first_line, name)
             t0 = float(time[0])
             continue
@@ -324,6 +363,10 @@ def read_csv(path: str | Path, fs_hz: float | None = None) -> TimeSeries:
     A column named ``time``/``time_s``/``t`` (any case, optionally ``time [s]``) gives the
     sample times; it must be uniform, and the rate is taken from it. Without a time column
     ``fs_hz`` is required. A unit may follow a column name in brackets: ``acceleration [m/s^2]``.
+
+    A missing sample, an empty cell or ``nan``, reads as NaN (the conditioner and the estimator
+    skip it); other text that is not a number, an infinite value, and a missing or non-finite
+    time are errors naming the line.
     """
     path = Path(path)
     where = str(path)
@@ -348,10 +391,11 @@ def read_csv(path: str | Path, fs_hz: float | None = None) -> TimeSeries:
         raise UserError(f"{where}: line 1 names a column twice: {names}")
     if _is_number(names[0]):
         raise UserError(f"{where}: line 1 should be a header row of column names, got numbers")
-    data = _parse_numbers(lines[1:], 2, len(names), where, ",")
+    data = _parse_numbers(lines[1:], 2, len(names), where, ",", missing_as_nan=True)
     time_cols = [j for j, n in enumerate(names) if n.lower() in _TIME_NAMES]
     if time_cols:
         time = data[:, time_cols[0]]
+        _check_time_finite(time, where, 2, names[time_cols[0]])
         if time.size < 2:
             raise UserError(f"{where}: one row only: cannot tell the sample rate from the time")
         step = float(np.median(np.diff(time)))
@@ -392,7 +436,8 @@ def _is_number(text: str) -> bool:
 def read_hdf5(path: str | Path, fs_hz: float | None = None) -> TimeSeries:
     """Read the HDF5 time-series layout: ``/channels/NAME/data``, attributes ``fs``, ``unit_str``.
 
-    All channels must share one rate and one length.
+    All channels must share one rate and one length. NaN in a channel is a missing sample and
+    is kept (the conditioner and the estimator skip it); an infinite value is an error.
     """
     import h5py  # imported here: only this reader needs it
 
@@ -426,8 +471,12 @@ def read_hdf5(path: str | Path, fs_hz: float | None = None) -> TimeSeries:
                 raise UserError(
                     f"{where}: /channels/{name}/data must be 1-D, has shape {values.shape}"
                 )
-            if not np.all(np.isfinite(values)):
-                raise UserError(f"{where}: /channels/{name}/data holds non-finite values")
+            if np.any(np.isinf(values)):
+                i = int(np.flatnonzero(np.isinf(values))[0])
+                raise UserError(
+                    f"{where}: /channels/{name}/data holds an infinite value (sample {i}); "
+                    "mark a missing sample with NaN"
+                )
             unit = item.attrs.get("unit_str", "")
             units[name] = unit.decode() if isinstance(unit, bytes) else str(unit)
             channels[name] = values

@@ -2,12 +2,47 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable, Iterator
+from contextlib import ExitStack
+from importlib import resources
 from pathlib import Path
 
 import pytest
 
 REPO = Path(__file__).resolve().parents[1]
+#: The full DROPBEAR data set (four trials) outside the repository; absent on CI.
 SHARED_DATA = REPO.parent / "shared" / "data" / "dropbear-ds8"
+#: The two trials the package ships (gzipped, byte-identical to the data set's files).
+SHIPPED_RECORDINGS = ("steps10_test0", "randdwell_set0_test0")
+
+
+def shipped_recording_resource(name: str):
+    """The packaged ``highrate/data/dropbear-ds8/NAME.txt.gz`` (an importlib Traversable)."""
+    if name not in SHIPPED_RECORDINGS:
+        raise ValueError(
+            f"{name!r} is not shipped with the package (shipped: {', '.join(SHIPPED_RECORDINGS)})"
+        )
+    return resources.files("highrate") / "data" / "dropbear-ds8" / f"{name}.txt.gz"
+
+
+@pytest.fixture(scope="session")
+def shipped_recording() -> Iterator[Callable[[str], Path]]:
+    """``shipped_recording("steps10_test0")``: a file path to a recording the package ships.
+
+    The readers take gzip, so tests read the packaged copy directly; these run everywhere,
+    unlike the ``SHARED_DATA`` copies (which CI does not have).
+    """
+    with ExitStack() as stack:
+        paths: dict[str, Path] = {}
+
+        def get(name: str) -> Path:
+            if name not in paths:
+                resource = shipped_recording_resource(name)
+                paths[name] = stack.enter_context(resources.as_file(resource))
+                assert paths[name].is_file(), f"shipped recording missing: {resource}"
+            return paths[name]
+
+        yield get
 
 STEEL_BEAM_TOML = """
 name = "test-beam"

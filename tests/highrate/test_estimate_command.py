@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import gzip
 import json
+import math
 
 import h5py
 import numpy as np
@@ -14,7 +15,7 @@ from highrate.cli import main
 from highrate.paper import case_4_1
 from highrate.pipeline import resolve_settings
 from highrate.timeseries_io import write_time_series
-from tests.conftest import SHARED_DATA
+from tests.conftest import SHARED_DATA, SHIPPED_RECORDINGS
 
 CONFIG_4_1 = """
 [nominal]
@@ -86,15 +87,13 @@ def test_hdf5_series_with_measured_states_equals_direct_estimator(paper_series, 
 
 
 @pytest.fixture(scope="module")
-def dropbear_file(tmp_path_factory):
-    source = SHARED_DATA / "steps10_test0.txt"
-    if not source.exists():
-        pytest.skip("shared DROPBEAR data not present")
-    # a 4 s excerpt keeps the test fast; the reader must take gzip too
+def dropbear_file(tmp_path_factory, shipped_recording):
+    # a 4 s excerpt of the shipped trial keeps the test fast; the reader must take gzip too
     path = tmp_path_factory.mktemp("db") / "steps10_head.txt.gz"
-    lines = source.read_text().splitlines(keepends=True)
+    with gzip.open(shipped_recording("steps10_test0"), "rt") as source:
+        lines = [next(source) for _ in range(9 + 20000)]
     with gzip.open(path, "wt") as handle:
-        handle.writelines(lines[: 9 + 20000])
+        handle.writelines(lines)
     return path
 
 
@@ -133,6 +132,33 @@ def test_dropbear_file_with_rig_gives_frequency_and_position_per_sample(
     assert png.stat().st_size > 20_000
 
 
+def test_csv_with_missing_samples_is_conditioned_skipped_and_counted(
+    dropbear_file, tmp_path, capsys
+):
+    # empty cells and "nan" in a CSV reach the chain as NaN: the conditioner passes them on
+    # without poisoning its state, the estimator skips and counts them
+    from highrate.readers import read_time_series
+
+    ts = read_time_series(dropbear_file)
+    volts = ts.channel("Low G Accel").copy()
+    gaps = np.r_[3000, 7000:7040, 12000]
+    volts[gaps] = np.nan
+    cells = [repr(v) if math.isfinite(v) else "" for v in volts.tolist()]
+    cells[12000] = "nan"
+    path = tmp_path / "gaps.csv"
+    rows = [f"{t!r},{c}" for t, c in zip(ts.time_s.tolist(), cells, strict=True)]
+    path.write_text("time,Low G Accel [V]\n" + "\n".join(rows) + "\n")
+    out = tmp_path / "r.h5"
+    assert main(["estimate", str(path), "--rig", "dropbear-ds8", "--out", str(out), "--json"]) == 0
+    info = json.loads(capsys.readouterr().out)
+    assert info["samples"] == 20000 and info["conditioned"] is True
+    assert info["skipped"] == gaps.size
+    with h5py.File(out) as h5:
+        f = h5["frequency_hz"][()]
+    # the estimate goes on after the gaps: the same dwell as the clean run
+    assert 25.0 < np.nanmedian(f[-4000:]) < 36.0 and np.all(np.isfinite(f[-4000:]))
+
+
 @pytest.mark.parametrize(
     ("args", "message"),
     [
@@ -165,6 +191,21 @@ def test_truncated_file_is_exit_2(dropbear_file, tmp_path, capsys):
     assert "broken.txt" in capsys.readouterr().err
 
 
+def test_damping_with_zero_nominal_damping_is_exit_2(paper_series, tmp_path, capsys):
+    _, _, path, _ = paper_series
+    config = tmp_path / "c0.toml"
+    config.write_text(
+        CONFIG_4_1.replace("c_ns_m = 1.0", "c_ns_m = 0.0")
+        .replace('unknown = ["stiffness"]', 'unknown = ["stiffness", "damping"]')
+        .replace("learning_rate = [100.0]", "learning_rate = [100.0, 100.0]")
+        .replace("initial_theta = [0.0]", "initial_theta = [0.0, 0.0]")
+    )
+    assert main(["estimate", str(path), "--config", str(config)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1
+    assert "damping cannot be estimated when the nominal damping c0 is 0" in err[0]
+
+
 def test_settings_layering():
     rig_sections = {
         "estimator": {"unknown": ["stiffness", "damping"], "cl_gain": 0.25, "band_order": 2},
@@ -177,12 +218,12 @@ def test_settings_layering():
     assert s.conditioning.band_low_ratio == 0.6
 
 
-def test_shipped_demo_recording_is_byte_identical_to_the_dataset():
-    from importlib import resources
-
-    source = SHARED_DATA / "steps10_test0.txt"
+@pytest.mark.parametrize("name", SHIPPED_RECORDINGS)
+def test_shipped_recordings_are_byte_identical_to_the_dataset(name, shipped_recording):
+    # the shipped copies stand in for the data set in every other test; check them where the
+    # data set is at hand (not on CI)
+    source = SHARED_DATA / f"{name}.txt"
     if not source.exists():
         pytest.skip("shared DROPBEAR data not present")
-    shipped = resources.files("highrate") / "data" / "dropbear-ds8" / "steps10_test0.txt.gz"
-    with gzip.open(shipped) as handle:
+    with gzip.open(shipped_recording(name)) as handle:
         assert handle.read() == source.read_bytes()

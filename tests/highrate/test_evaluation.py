@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -17,7 +16,6 @@ from highrate.evaluation import (
 )
 
 FS = 5000.0
-DATA = Path(__file__).parents[3] / "shared/data/dropbear-ds8"
 
 
 def _fake_pinloc(rng: np.random.Generator) -> tuple[np.ndarray, list[tuple[float, float]]]:
@@ -141,11 +139,10 @@ def test_transducer_spikes_do_not_split_a_dwell() -> None:
     assert dwells[0].start_s == pytest.approx(truth[0][0], abs=0.015)
 
 
-@pytest.mark.skipif(not (DATA / "steps10_test0.txt").exists(), reason="DROPBEAR sample not present")
-def test_shipped_steps_trial_dwells_and_frequencies() -> None:
+def test_shipped_steps_trial_dwells_and_frequencies(shipped_recording) -> None:
     from highrate.readers import read_time_series
 
-    ts = read_time_series(DATA / "steps10_test0.txt")
+    ts = read_time_series(shipped_recording("steps10_test0"))
     dwells = detect_dwells_reference(ts.channel("PinLoc"), ts.fs_hz)
     f = reference_frequencies_hz(ts.channel("Low G Accel"), dwells)
     # 5 steps up and 5 down; the initial rest (no stop observed) is not a dwell

@@ -18,8 +18,6 @@ from highrate.readers import (
     read_time_series,
 )
 
-DATA = Path(__file__).parents[3] / "shared/data/dropbear-ds8"
-
 HEADER = (
     "C:\\Users\\PXIe\\Desktop\\trial data\\test0.txt\n"
     "Programmer - None\n"
@@ -171,6 +169,50 @@ def test_csv_short_row(tmp_path: Path) -> None:
         read_time_series(path)
 
 
+def test_csv_missing_samples_read_as_nan(tmp_path: Path) -> None:
+    # empty cells and "nan" are missing samples: NaN, for the estimator to skip
+    path = tmp_path / "gaps.csv"
+    path.write_text("time,a,b\n0.000,1.5,2\n0.001,,3\n0.002,nan,NaN\n0.003, NAN ,4\n0.004,5,\n")
+    ts = read_time_series(path)
+    assert ts.fs_hz == 1000.0 and ts.samples == 5
+    np.testing.assert_array_equal(ts.channel("a"), [1.5, np.nan, np.nan, np.nan, 5.0])
+    np.testing.assert_array_equal(ts.channel("b"), [2.0, 3.0, np.nan, 4.0, np.nan])
+    # the fast path (no empty cell, only "nan" text) gives the same
+    fast = tmp_path / "fast.csv"
+    fast.write_text("a\n1\nnan\n3\n")
+    np.testing.assert_array_equal(read_time_series(fast, fs_hz=10.0).channel("a"), [1, np.nan, 3])
+
+
+@pytest.mark.parametrize(
+    ("rows", "message"),
+    [
+        ("0,1\n0.001,abc\n0.002,3\n", r"bad\.csv: line 3 is not numeric: '0\.001,abc'"),
+        ("0,1\n0.001,n/a\n0.002,3\n", r"bad\.csv: line 3 is not numeric"),
+        ("0,1\n0.001,inf\n0.002,3\n", r"bad\.csv: line 3 holds a non-finite value \(inf\)"),
+        ("0,1\n0.001,2\n\n0.003,3\n", r"bad\.csv: line 4 is empty"),
+        ("0,1\n,2\n0.002,3\n", r"bad\.csv: column 'time' has no finite time on line 3"),
+        ("0,1\n0.001,2\nnan,3\n", r"bad\.csv: column 'time' has no finite time on line 4"),
+        ("0,1\n0.001,2\n-inf,3\n", r"bad\.csv: line 4 holds a non-finite value"),
+    ],
+)
+def test_csv_malformed_text_and_missing_time_are_refused(
+    tmp_path: Path, rows: str, message: str
+) -> None:
+    path = tmp_path / "bad.csv"
+    path.write_text("time,a\n" + rows)
+    with pytest.raises(UserError, match=message):
+        read_time_series(path)
+
+
+def test_dropbear_nan_is_still_refused(tmp_path: Path) -> None:
+    lines = _dropbear_text(n=20).splitlines()
+    lines[14] = "1.0\tnan\t1.0\t" + lines[14].split("\t")[3]
+    path = tmp_path / "nan.txt"
+    path.write_text("\n".join(lines) + "\n")
+    with pytest.raises(UserError, match=r"nan\.txt: line 15 holds a non-finite value"):
+        read_time_series(path)
+
+
 def _write_h5(path: Path, rates: dict[str, float], lengths: dict[str, int]) -> None:
     with h5py.File(path, "w") as f:
         for name, fs in rates.items():
@@ -205,6 +247,20 @@ def test_hdf5_errors(tmp_path: Path) -> None:
         read_time_series(path)
 
 
+def test_hdf5_nan_is_a_missing_sample_inf_is_refused(tmp_path: Path) -> None:
+    path = tmp_path / "gaps.h5"
+    values = np.array([0.0, np.nan, 2.0, np.nan])
+    with h5py.File(path, "w") as f:
+        g = f.create_group("channels/acceleration")
+        g.create_dataset("data", data=values)
+        g.attrs["fs"] = 100.0
+    np.testing.assert_array_equal(read_time_series(path).channel("acceleration"), values)
+    with h5py.File(path, "a") as f:
+        f["channels/acceleration/data"][2] = np.inf
+    with pytest.raises(UserError, match=r"gaps\.h5: /channels/acceleration/data holds an infinite"):
+        read_time_series(path)
+
+
 def test_volts_to_si() -> None:
     # 2 V/g: 2 V is one standard gravity.
     sens = 2.0 / STANDARD_GRAVITY_M_S2
@@ -216,9 +272,8 @@ def test_volts_to_si() -> None:
         acceleration_from_volts(np.ones(2), 0.0)
 
 
-@pytest.mark.skipif(not (DATA / "steps10_test0.txt").exists(), reason="DROPBEAR sample not present")
-def test_shipped_trial_reads_with_expected_shape() -> None:
-    ts = read_time_series(DATA / "steps10_test0.txt")
+def test_shipped_trial_reads_with_expected_shape(shipped_recording) -> None:
+    ts = read_time_series(shipped_recording("steps10_test0"))
     assert ts.fs_hz == 5000.0 and ts.samples == 70000
     assert set(ts.channels) == {"Low G Accel", "Accel", "PinLoc"}
     pin = ts.channel("PinLoc")
