@@ -112,6 +112,18 @@ class ConditioningSettings:
         Time constant of the running mean square.
     normalise_floor_m_s2
         Smallest scale (m/s^2): in quiet stretches the signals are not blown up to unit size.
+    motion_reset
+        Flag the samples where the roller moves (``ConditionedSignals.motion``), so that the
+        estimator restarts its memory there. A move is a rolling contact: it shakes the beam
+        with broadband content far above the first mode, which a free ring-down does not have.
+        Flagged while e_hf > motion_threshold * (e_band + normalise_floor_m_s2), with e_hf the
+        RMS over motion_hf_time_s of the raw acceleration high-passed (Butterworth, order 4)
+        at motion_hf_ratio * f_c, and e_band the RMS over motion_band_time_s of the band-passed
+        acceleration H a. Ratios, so one setting fits any amplitude and beam.
+    motion_hf_ratio, motion_threshold, motion_hf_time_s, motion_band_time_s
+        See motion_reset. Defaults 3 f_c (above the band, below mode 2 at >= 4.7 f_c), 5, 5 ms
+        and 50 ms (measured on DS8: e_hf / e_band stays below 1-4 while the beam rings freely
+        and rises to 7-90 during a move).
     """
 
     center_hz: float | None = None
@@ -125,6 +137,11 @@ class ConditioningSettings:
     normalise: bool = True
     normalise_time_s: float = 0.3
     normalise_floor_m_s2: float = 0.02
+    motion_reset: bool = False
+    motion_hf_ratio: float = 3.0
+    motion_threshold: float = 5.0
+    motion_hf_time_s: float = 0.005
+    motion_band_time_s: float = 0.05
     source: str | None = field(default=None, compare=False)
 
     def __post_init__(self) -> None:
@@ -170,7 +187,7 @@ CONDITIONING_KEYS: frozenset[str] = frozenset(
     f.name for f in fields(ConditioningSettings) if f.name != "source"
 )
 
-_BOOL_KEYS = ("track", "normalise")
+_BOOL_KEYS = ("track", "normalise", "motion_reset")
 _INT_KEYS = ("band_order",)
 
 
@@ -207,6 +224,10 @@ def _validate(s: ConditioningSettings) -> None:
         "track_min_hz",
         "track_max_hz",
         "normalise_time_s",
+        "motion_hf_ratio",
+        "motion_threshold",
+        "motion_hf_time_s",
+        "motion_band_time_s",
     ):
         value = getattr(s, name)
         if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
@@ -260,12 +281,15 @@ class ConditionedSignals:
     velocity: np.ndarray
     displacement: np.ndarray
     scale: np.ndarray
+    motion: np.ndarray | None = None  # bool per sample (all False without motion_reset)
 
 
 # State layout (float array): filter sections first, then the fixed chain.
 # Each H section holds 2 states (TPT state-variable filter); then:
 (_S_I1_IN, _S_I1_OUT, _S_D1, _S_I2_IN, _S_I2_OUT, _S_D2, _S_D3, _S_D4, _S_D5, _S_POW) = range(10)
-_N_FIXED = 10
+# the move detector: two TPT sections of the order-4 high-pass, then the two mean squares
+(_S_M0, _S_M1, _S_M2, _S_M3, _S_PHF, _S_PBAND) = range(10, 16)
+_N_FIXED = 16
 
 
 @njit(cache=True)
@@ -302,7 +326,7 @@ def _one_pole(x, g, s, i, highpass):
 @njit(cache=True)
 def _condition_kernel(
     a, fc, q_hp, q_lp, ratios, fs, dt, g_drift, pow_alpha, floor2, normalise, state,
-    out_a, out_v, out_x, out_s,
+    out_a, out_v, out_x, out_s, motion, mparams, out_m,
 ):  # fmt: skip
     n_hp = q_hp.shape[0]
     n_lp = q_lp.shape[0]
@@ -324,7 +348,9 @@ def _condition_kernel(
             out_v[n] = math.nan
             out_x[n] = math.nan
             out_s[n] = math.nan
+            out_m[n] = 0.0
             continue
+        raw = y
         for j in range(n_lp):
             if q_lp[j] == 0.0:
                 y = _one_pole(y, g_lp, state, 2 * j, False)
@@ -359,6 +385,19 @@ def _condition_kernel(
         out_v[n] = vs / scale
         out_x[n] = xs / scale
         out_s[n] = scale
+        if motion:
+            # mparams: g of the high-pass corner, 1/Q of its two sections, alpha_hf, alpha_band,
+            # threshold, floor
+            h = _svf(raw, mparams[0], mparams[1], state, base + _S_M0, True)
+            h = _svf(h, mparams[0], mparams[2], state, base + _S_M2, True)
+            ph = state[base + _S_PHF] + mparams[3] * (h * h - state[base + _S_PHF])
+            state[base + _S_PHF] = ph
+            pb = state[base + _S_PBAND] + mparams[4] * (y * y - state[base + _S_PBAND])
+            state[base + _S_PBAND] = pb
+            lim = mparams[5] * (math.sqrt(pb) + mparams[6])
+            out_m[n] = 1.0 if ph > lim * lim else 0.0
+        else:
+            out_m[n] = 0.0
 
 
 class Conditioner:
@@ -409,12 +448,25 @@ class Conditioner:
         self._pow_alpha = 1.0 - math.exp(-1.0 / (settings.normalise_time_s * fs_hz))
         self._floor2 = settings.normalise_floor_m_s2**2
         self._n_state = 2 * (self._q_hp.size + self._q_lp.size) + _N_FIXED
+        hf = settings.motion_hf_ratio * fc
+        if settings.motion_reset and hf >= 0.49 * fs_hz:
+            raise SettingsError(
+                f"conditioning: motion high-pass corner {hf:g} Hz is not below the Nyquist "
+                f"frequency {fs_hz / 2:g} Hz"
+            )
+        q_m = butterworth_q(4)
+        self._mparams = np.array([
+            math.tan(math.pi * min(hf, 0.49 * fs_hz) / fs_hz), 1.0 / q_m[0], 1.0 / q_m[1],
+            1.0 - math.exp(-1.0 / (settings.motion_hf_time_s * fs_hz)),
+            1.0 - math.exp(-1.0 / (settings.motion_band_time_s * fs_hz)),
+            settings.motion_threshold, settings.normalise_floor_m_s2,
+        ])
         self.reset()
 
         # One-sample buffers for `step`, so that a call allocates nothing but its result.
         self._in1 = np.zeros(1)
         self._fc1 = np.full(1, self.center_hz)
-        self._out1 = [np.zeros(1) for _ in range(4)]
+        self._out1 = [np.zeros(1) for _ in range(5)]
 
     def reset(self) -> None:
         """Back to rest (all filter and integrator states zero)."""
@@ -454,13 +506,14 @@ class Conditioner:
             else:
                 self._fc1[0] = self.center_hz
         self._run(self._in1, self._fc1, self._out1)
+        self.last_motion = bool(self._out1[4][0] > 0.5)  # the move flag of this sample
         return float(self._out1[0][0]), float(self._out1[1][0]), float(self._out1[2][0])
 
     def _run(self, a: np.ndarray, fc: np.ndarray, out: list[np.ndarray]) -> None:
         _condition_kernel(
             a, fc, self._q_hp, self._q_lp, self._ratios, self.fs_hz, 1.0 / self.fs_hz,
             self._g_drift, self._pow_alpha, self._floor2, self.settings.normalise, self._state,
-            *out,
+            out[0], out[1], out[2], out[3], self.settings.motion_reset, self._mparams, out[4],
         )  # fmt: skip
 
     def process(
@@ -490,9 +543,9 @@ class Conditioner:
             fc = np.broadcast_to(np.asarray(center_hz, dtype=np.float64), (n,)).copy()
             clipped = np.clip(fc, s.track_min_hz, s.track_max_hz)
             fc = np.where(np.isfinite(fc), clipped, self.center_hz)
-        out = [np.empty(n) for _ in range(4)]
+        out = [np.empty(n) for _ in range(5)]
         self._run(a, fc, out)
-        return ConditionedSignals(*out)
+        return ConditionedSignals(out[0], out[1], out[2], out[3], out[4] > 0.5)
 
 
 def unwarp_frequency_hz(frequency_hz: np.ndarray | float, fs_hz: float) -> np.ndarray:

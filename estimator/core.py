@@ -204,6 +204,7 @@ class Estimator:
         self._a1 = np.zeros(1)
         self._v1 = np.zeros(1)
         self._x1 = np.zeros(1)
+        self._r1 = np.zeros(1, dtype=np.uint8)
         self._out1 = np.zeros((1, p + 1))
         self.reset()
 
@@ -215,6 +216,7 @@ class Estimator:
             view[...] = 0
         self._views["theta"][:] = s.initial_theta
         self._views["covariance"][:] = np.eye(self._p) * s.rls_initial_covariance
+        self._floats[K.T_SINCE] = K.NEVER_RESET
 
     def state_dict(self) -> dict[str, np.ndarray]:
         """A copy of the complete state as a dict of arrays (HDF5/npz ready).
@@ -258,26 +260,38 @@ class Estimator:
         return int(self._ints[K.S_RESETS])
 
     # -- feeding samples -----------------------------------------------------------------------
-    def update(self, a: np.ndarray, v: np.ndarray, x: np.ndarray
-               ) -> tuple[np.ndarray, np.ndarray]:
+    def update(self, a: np.ndarray, v: np.ndarray, x: np.ndarray,
+               reset: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Process a block of samples; return (theta N x P, svmin N) for the block.
 
         Parameters
         ----------
         a, v, x
             Measured acceleration (m/s^2), velocity (m/s) and displacement (m), same length.
+        reset
+            Optional per-sample motion flags (the conditioner's ``motion``): where true, the
+            memory restarts (RLS covariance / exponential history) and grows again.
         """
         a, v, x = _signals(a, v, x)
+        if reset is None:
+            flags = np.zeros(a.shape[0], dtype=np.uint8)
+        else:
+            flags = np.ascontiguousarray(np.asarray(reset).reshape(-1) != 0, dtype=np.uint8)
+            if flags.shape[0] != a.shape[0]:
+                raise ValueError(f"reset must have the length of a ({a.shape[0]}), got "
+                                 f"{flags.shape[0]}")
         out = np.empty((a.shape[0], self._p + 1))
-        K.run_kernel(a, v, x, self._ints, self._floats, self._vecs, self._mats, self._hy, out)
+        K.run_kernel(a, v, x, flags, self._ints, self._floats, self._vecs, self._mats,
+                     self._hy, out)
         return out[:, : self._p].copy(), out[:, self._p].copy()
 
-    def step(self, a: float, v: float, x: float) -> np.ndarray:
+    def step(self, a: float, v: float, x: float, reset: bool = False) -> np.ndarray:
         """Process one sample; return theta after it (a copy)."""
         self._a1[0] = a
         self._v1[0] = v
         self._x1[0] = x
-        K.run_kernel(self._a1, self._v1, self._x1, self._ints, self._floats, self._vecs,
+        self._r1[0] = 1 if reset else 0
+        K.run_kernel(self._a1, self._v1, self._x1, self._r1, self._ints, self._floats, self._vecs,
                      self._mats, self._hy, self._out1)
         return self._out1[0, : self._p].copy()
 

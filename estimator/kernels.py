@@ -70,7 +70,10 @@ F_MEM_LAMBDA = 12  # exponential: per-sample forgetting factor of G and c
 T_ZHAT0 = 13    # observer state zhat = [x, v]
 T_ZHAT1 = 14
 T_LAMMIN = 15   # smallest eigenvalue of the stack's Gram matrix G
-N_FLOATS = 16
+T_SINCE = 16    # samples since the last motion reset (memory grows from 1 sample to its setting)
+N_FLOATS = 17
+#: T_SINCE of an estimator that has never been reset: the growing memory is long past its cap.
+NEVER_RESET = 1.0e12
 FLOAT_STATE = slice(T_ZHAT0, N_FLOATS)
 # vecs (rows of length P): configuration, state, scratch.
 R_BX = 0        # sigma = bx * x + bv * v
@@ -353,6 +356,9 @@ def _exponential_push(sigma, y, ints, floats, vecs, mats):
     """
     p = sigma.shape[0]
     lam = floats[F_MEM_LAMBDA]
+    grow = 1.0 - 1.0 / (floats[T_SINCE] + 1.0)  # after a motion reset: a window growing to T
+    if grow < lam:
+        lam = grow
     g = mats[M_G]
     cv = vecs[V_CV]
     for i in range(p):
@@ -467,7 +473,7 @@ def _solve_inplace(m, rhs, n, out):
 
 
 @njit(cache=True)
-def run_kernel(a, v, x, ints, floats, vecs, mats, hy, out):
+def run_kernel(a, v, x, reset, ints, floats, vecs, mats, hy, out):
     """Run the estimator over samples a[n], v[n], x[n] (n = 0..N-1), updating the state arrays.
 
     MRAS + CL (Hong et al. 2021, Eqs. 21-27, corrected signs; see docs/estimator.md):
@@ -485,6 +491,12 @@ def run_kernel(a, v, x, ints, floats, vecs, mats, hy, out):
 
     RLS (``ints[I_METHOD] == METHOD_RLS``): recursive least squares with exponential forgetting
     on the same regression y = theta^T sigma, covariance trace bounded by floats[F_RLS_PMAX].
+
+    Motion reset (``reset[n] != 0``, from the conditioner's move detector): the RLS covariance
+    goes back to its initial value, or the exponential stack's G and c to zero, and the memory
+    restarts as a window growing by one sample per sample (lambda_n = 1 - 1/(n_since + 1)) until
+    it reaches the configured forgetting factor. Data from before the move no longer biases
+    the fit of the new dwell. floats[T_SINCE] counts the samples since the last reset.
 
     A sample with any non-finite value is skipped (counted in ints[S_SKIPPED]); the estimate
     holds. out[n, :P] is theta after sample n, out[n, P] the stack's minimum singular value
@@ -514,6 +526,20 @@ def run_kernel(a, v, x, ints, floats, vecs, mats, hy, out):
         an = a[n]
         vn = v[n]
         xn = x[n]
+        if reset[n] != 0:
+            floats[T_SINCE] = 0.0
+            if method == METHOD_RLS:
+                c0 = floats[F_RLS_PMAX] / p
+                for i in range(p):
+                    for k in range(p):
+                        cov[i, k] = c0 if i == k else 0.0
+            elif kind == STACK_EXPONENTIAL:
+                for i in range(p):
+                    cv[i] = 0.0
+                    for k in range(p):
+                        g[i, k] = 0.0
+                ints[S_COUNT] = 0
+        floats[T_SINCE] += 1.0
         if not (math.isfinite(an) and math.isfinite(vn) and math.isfinite(xn)):
             ints[S_SKIPPED] += 1
         else:
@@ -524,6 +550,9 @@ def run_kernel(a, v, x, ints, floats, vecs, mats, hy, out):
             if method == METHOD_RLS:
                 # K = C sigma / (lambda + sigma^T C sigma); C <- (C - K sigma^T C) / lambda
                 lam = floats[F_RLS_LAMBDA]
+                grow = 1.0 - 1.0 / (floats[T_SINCE] + 1.0)
+                if grow < lam:
+                    lam = grow
                 den = lam
                 err = y
                 for i in range(p):

@@ -101,6 +101,7 @@ class GramStack:
         self._mats = np.zeros((K.N_MATS, p, p))
         self._floats[K.F_RESET_THR] = reset_threshold
         self._floats[K.F_MEM_LAMBDA] = forgetting
+        self._floats[K.T_SINCE] = K.NEVER_RESET
         self._ints[K.I_RESET_N] = reset_samples
 
     @property
