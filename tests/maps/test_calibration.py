@@ -135,3 +135,21 @@ def test_unphysical_bounds_off_beam_points_and_undetermined_fits_are_refused(ste
     same = Measurements(np.array([0.3, 0.3]), np.array([12.0, 12.0]), "m")
     with pytest.raises(MapError, match="do not determine"):
         calibrate(steel_rig, same, ["thickness", "youngs_modulus"])
+
+
+def test_ds8_rig_reproduces_its_calibration_dwells():
+    from importlib import resources
+
+    table = resources.files("highrate") / "rigs" / "ds8_dwell_measurements.csv"
+    lines = table.read_text().splitlines()
+    steps = [lines[0]] + [line for line in lines[1:] if line.startswith("steps10")]
+    rig = resolve_rig("dropbear-ds8")
+    volts = np.array([float(line.split(",")[4]) for line in steps[1:]])
+    freqs = np.array([float(line.split(",")[5]) for line in steps[1:]])
+    inst = rig.instrumentation
+    model = model_frequencies(rig, inst.position_offset_m + inst.position_m_per_v * volts)
+    rms = 100 * np.sqrt(np.mean((model / freqs - 1) ** 2))
+    assert rms < 0.40  # the rig's comment: 0.36 %
+    refit = calibrate(rig, Measurements(volts, freqs, "V"), ["position_scale", "position_offset"])
+    assert refit.axis.scale == pytest.approx(inst.position_m_per_v, rel=2e-3)
+    assert refit.axis.offset_m == pytest.approx(inst.position_offset_m, abs=2e-4)

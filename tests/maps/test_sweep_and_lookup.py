@@ -114,3 +114,12 @@ def test_pin_on_the_sensor_has_a_frequency_but_no_single_dof_model(steel_rig):
     with pytest.raises(MapError, match="on the sensor"):
         m.model_at(s)
     assert m.model_at(s - 0.05).k_n_m > 0
+
+
+def test_sweep_at_200_elements_equals_independent_solves(tipped):
+    # the case: 200 elements, every frequency to 1e-8 of an independent full solve
+    model = assemble_beam(tipped, 200)
+    a = np.linspace(0.02, 0.75, 15)
+    sweep = sweep_first_mode(model, a)
+    reference = np.array([solve_modes(apply_pin(model, x), 1).frequencies_hz[0] for x in a])
+    np.testing.assert_allclose(sweep.frequency_hz, reference, rtol=1e-8)
