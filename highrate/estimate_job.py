@@ -14,17 +14,10 @@ from typing import Any
 import numpy as np
 
 from highrate.errors import UserError
-from highrate.pipeline import (
-    MeasuredSignals,
-    ModelSetup,
-    PipelineResult,
-    PipelineSettings,
-    resolve_settings,
-    run_pipeline,
-    setup_from_map,
-    setup_from_rig,
-    signals_from_series,
-)
+from highrate.model_setup import ModelSetup, setup_from_map, setup_from_rig
+from highrate.pipeline import PipelineResult, run_pipeline
+from highrate.settings_layers import PipelineSettings, resolve_settings
+from highrate.signals import MeasuredSignals, signals_from_series
 
 
 @dataclass(frozen=True)
@@ -46,13 +39,13 @@ class EstimateRequest:
 class EstimateSummary:
     """What a run reports: the JSON contract of `highrate estimate --json`."""
 
-    fields_: dict[str, Any] = field(default_factory=dict)
+    values: dict[str, Any] = field(default_factory=dict)
 
     def as_dict(self) -> dict[str, Any]:
-        return dict(self.fields_)
+        return dict(self.values)
 
     def lines(self) -> list[str]:
-        s = self.fields_
+        s = self.values
         out = [
             f"{s['data']}: {s['samples']} samples at {s['fs_hz']:g} Hz, channel '{s['channel']}'",
             f"  model: {s['model']}",
@@ -180,7 +173,7 @@ def run_estimate_job(request: EstimateRequest) -> EstimateSummary:
         )
     final_f = _last_finite(result.frequency_hz)
     final_a = None if result.position is None else _last_finite(result.position.position_m)
-    fields_ = {
+    values = {
         "data": request.data,
         "channel": signals.channel,
         "fs_hz": signals.fs_hz,
@@ -202,8 +195,8 @@ def run_estimate_job(request: EstimateRequest) -> EstimateSummary:
         "plot": request.plot,
     }
     if acc is not None:
-        fields_["accuracy"] = acc.as_dict()
-    return EstimateSummary(fields_)
+        values["accuracy"] = acc.as_dict()
+    return EstimateSummary(values)
 
 
 def _last_finite(values: np.ndarray) -> float | None:

@@ -13,7 +13,7 @@ import pytest
 from estimator import estimate
 from highrate.cli import main
 from highrate.paper import case_4_1
-from highrate.pipeline import resolve_settings
+from highrate.settings_layers import resolve_settings
 from highrate.timeseries_io import write_time_series
 from tests.conftest import SHARED_DATA, SHIPPED_RECORDINGS
 
