@@ -17,20 +17,23 @@ def tipped(steel_rig):
     return dataclasses.replace(steel_rig, tip=TipSpec(mass_kg=0.25))
 
 
-def test_sweep_equals_independent_full_solves_rigid_pin(tipped):
-    model = assemble_beam(tipped, 60)
-    a = np.linspace(0.02, 0.98, 37)
-    sweep = sweep_first_mode(model, a)
-    reference = np.array([solve_modes(apply_pin(model, x), 1).eigenvalues[0] for x in a])
-    np.testing.assert_allclose(sweep.eigenvalue, reference, rtol=1e-8)
-
-
-def test_sweep_equals_independent_full_solves_spring_pin(tipped):
-    rig = dataclasses.replace(tipped, pin=PinSpec(stiffness_n_m=3e3))
-    model = assemble_beam(rig, 60)
-    a = np.linspace(0.05, 1.0, 20)
-    sweep = sweep_first_mode(model, a)
-    reference = np.array([solve_modes(apply_pin(model, x), 1).eigenvalues[0] for x in a])
+@pytest.mark.parametrize(
+    ("pin_stiffness", "elements", "positions"),
+    [
+        (None, 60, np.linspace(0.02, 0.98, 37)),  # rigid pin
+        (3e3, 60, np.linspace(0.05, 1.0, 20)),  # spring pin
+        (None, 200, np.linspace(0.02, 0.75, 15)),  # the case: 200 elements
+    ],
+)
+def test_sweep_equals_independent_full_solves(tipped, pin_stiffness, elements, positions):
+    rig = (
+        tipped
+        if pin_stiffness is None
+        else dataclasses.replace(tipped, pin=PinSpec(stiffness_n_m=pin_stiffness))
+    )
+    model = assemble_beam(rig, elements)
+    sweep = sweep_first_mode(model, positions)
+    reference = np.array([solve_modes(apply_pin(model, x), 1).eigenvalues[0] for x in positions])
     np.testing.assert_allclose(sweep.eigenvalue, reference, rtol=1e-8)
 
 
@@ -114,12 +117,3 @@ def test_pin_on_the_sensor_has_a_frequency_but_no_single_dof_model(steel_rig):
     with pytest.raises(MapError, match="on the sensor"):
         m.model_at(s)
     assert m.model_at(s - 0.05).k_n_m > 0
-
-
-def test_sweep_at_200_elements_equals_independent_solves(tipped):
-    # the case: 200 elements, every frequency to 1e-8 of an independent full solve
-    model = assemble_beam(tipped, 200)
-    a = np.linspace(0.02, 0.75, 15)
-    sweep = sweep_first_mode(model, a)
-    reference = np.array([solve_modes(apply_pin(model, x), 1).frequencies_hz[0] for x in a])
-    np.testing.assert_allclose(sweep.frequency_hz, reference, rtol=1e-8)
