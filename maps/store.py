@@ -111,11 +111,15 @@ def load_map(path: str | Path) -> PositionMap:
             )
         for key in REQUIRED_ATTRIBUTES:
             if key not in h5.attrs:
-                raise MapError(f"{path}: missing root attribute '{key}'")
+                raise MapError(
+                    f"{path}: not a complete highrate map file: missing root attribute '{key}'"
+                )
         columns = {}
         for name in _COLUMNS:
             if name not in h5 or not isinstance(h5[name], h5py.Dataset):
-                raise MapError(f"{path}: missing dataset '{name}'")
+                raise MapError(
+                    f"{path}: not a complete highrate map file: missing dataset '{name}'"
+                )
             columns[name] = np.asarray(h5[name][()], dtype=float)
         provenance = {k: _text(v) for k, v in h5.attrs.items()}
     lengths = {name: c.shape for name, c in columns.items()}
