@@ -51,7 +51,8 @@ class EstimateSummary:
             f"  model: {s['model']}",
             f"  method {s['method']}: {s['wall_s']:.3f} s, {s['us_per_sample']:.3f} us per "
             f"sample, {s['skipped']} non-finite samples skipped",
-            f"  final frequency {s['final_frequency_hz']:.3f} Hz"
+            f"  final theta {', '.join(f'{t:.4g}' for t in s['final_theta'])}, frequency "
+            f"{s['final_frequency_hz']:.3f} Hz"
             + (
                 f", position {1e3 * s['final_position_m']:.1f} mm"
                 if s.get("final_position_m") is not None
