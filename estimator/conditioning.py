@@ -22,9 +22,25 @@ cantilever), a DC offset and drift (the sensor is AC coupled), ADC noise. The co
    (up to the trapezoidal rule's frequency warping, ``tan(w dt/2)/(w dt/2) - 1``: 2e-4 at
    40 Hz and 5 kS/s). Filtering a, v and x differently would break this and bias theta;
 4. optionally divides a', v', x' by one common running scale (RMS of a' over
-   ``normalise_time_s``, never below ``normalise_floor_m_s2``). The regression is homogeneous
-   in (a, v, x), so a common factor leaves theta unchanged, while the estimator's adaptation
-   speed no longer depends on the response amplitude, which varies 30-fold within a trial.
+   ``normalise_time_s``): the regression is homogeneous in (a, v, x), so a common factor leaves
+   theta unchanged, while the estimator's adaptation speed no longer depends on the response
+   amplitude, which varies 30-fold within a trial;
+5. with ``normalise_mode = "energy"``, also gives every sample a least-squares weight
+   ``w_n = s_n^2 / (w_c^2 (w_c^2 x_n^2 + v_n^2) / 2)`` (s_n the common scale, w_c = 2 pi f_c):
+   one over the instantaneous energy of the centre-frequency oscillator through the state
+   (as a mean square: half its squared acceleration amplitude), about 1 for a single mode at
+   w_c. The estimator's history and RLS weigh the equation of sample n by
+   w_n; its observer does not see the weights, so the kinematic relations stay exact. A single
+   mode satisfies ``a = -w^2 x - 2 zeta w v`` at every sample, so no weighting can bias it;
+   the weights choose what a fit returns when a second, weaker component shares the band. The
+   energy-weighted fit ("rms") returns the energy-weighted mean of the two w^2; the
+   phase-uniform one follows the dominant component, whose phasor the weaker one only wobbles
+   around and never encircles (the mean rotation rate of the state in the phase plane is the
+   dominant frequency). On DROPBEAR a roller-coupled component at 24-25 Hz shares the band near
+   home; see docs/data-and-conditioning.md, section 5c.
+
+   Scale and energy never fall below ``normalise_floor_m_s2``, so noise in a quiet stretch is
+   not blown up.
 
 The band can follow the current frequency estimate (``track = True``): the caller passes the
 centre frequency with every block (or every sample). Only H varies; D and I stay fixed, so the
@@ -87,6 +103,8 @@ class ConditioningSettings:
     * normalise over 0.3 s: long against one period and against a 67 ms estimator memory (the
       scale must look constant to the observer), short against the ringing decay time
       1 / (zeta w) of 1-5 s, so the 30-fold amplitude changes between moves are evened out.
+      ``normalise_mode = "energy"`` (phase-uniform weights, see the module docstring) is the
+      choice when a second component shares the band; the library default stays ``"rms"``.
     * floor 0.02 m/s^2: about three ADC steps of a 2 V/g channel (1.22 mV = 0.006 m/s^2), so
       quiet stretches are not blown up to unit size.
 
@@ -108,6 +126,11 @@ class ConditioningSettings:
         Bounds on a tracked centre frequency (a wild estimate must not drag the band away).
     normalise
         Divide a', v', x' by a common running RMS of a'.
+    normalise_mode
+        ``"rms"``: that alone (samples keep their energy weighting within a few periods).
+        ``"energy"``: also output phase-uniform least-squares weights, one over the energy of
+        the centre-frequency oscillator through (x', v') (see the module docstring). Needs
+        ``normalise``.
     normalise_time_s
         Time constant of the running mean square.
     normalise_floor_m_s2
@@ -135,6 +158,7 @@ class ConditioningSettings:
     track_min_hz: float = 1.0
     track_max_hz: float = 1.0e4
     normalise: bool = True
+    normalise_mode: str = "rms"
     normalise_time_s: float = 0.3
     normalise_floor_m_s2: float = 0.02
     motion_reset: bool = False
@@ -189,6 +213,9 @@ CONDITIONING_KEYS: frozenset[str] = frozenset(
 
 _BOOL_KEYS = ("track", "normalise", "motion_reset")
 _INT_KEYS = ("band_order",)
+#: Choices of the string keys.
+_CHOICE_KEYS: dict[str, tuple[str, ...]] = {"normalise_mode": ("rms", "energy")}
+_NORMALISE_MODES = {"rms": 0, "energy": 1}
 
 
 def _convert(key: str, value: Any, where: str) -> Any:
@@ -205,6 +232,11 @@ def _convert(key: str, value: Any, where: str) -> Any:
     if key in _INT_KEYS:
         if isinstance(value, bool) or not isinstance(value, int):
             raise bad("an integer")
+        return value
+    if key in _CHOICE_KEYS:
+        choices = _CHOICE_KEYS[key]
+        if value not in choices:
+            raise bad(" or ".join(f'"{c}"' for c in choices))
         return value
     if isinstance(value, bool) or not isinstance(value, int | float):
         raise bad("a number")
@@ -249,6 +281,13 @@ def _validate(s: ConditioningSettings) -> None:
         fail("band_order", f"must be between 1 and 8, got {s.band_order}")
     if not s.track_min_hz < s.track_max_hz:
         fail("track_min_hz", f"must be below track_max_hz, got {s.track_min_hz}")
+    for key, choices in _CHOICE_KEYS.items():
+        if getattr(s, key) not in choices:
+            fail(key, f"must be {' or '.join(repr(c) for c in choices)}, got "
+                 f"{getattr(s, key)!r}")
+    if s.normalise_mode == "energy" and not s.normalise:
+        fail("normalise_mode", '= "energy" needs normalise = true (its weights are relative to '
+             "the common scale)")
     if not (math.isfinite(s.normalise_floor_m_s2) and s.normalise_floor_m_s2 > 0):
         fail("normalise_floor_m_s2", f"must be a finite number > 0, got "
              f"{s.normalise_floor_m_s2!r}")
@@ -275,6 +314,9 @@ class ConditionedSignals:
     ``acceleration`` (m/s^2), ``velocity`` (m/s), ``displacement`` (m) are divided by ``scale``
     (m/s^2 per unit) when normalising; ``scale`` is all ones otherwise. Multiply by ``scale``
     to get SI units back. A non-finite input sample gives NaN in all four at that sample.
+    ``weight`` (``normalise_mode = "energy"`` only) is the least-squares weight of each sample,
+    to pass to `estimator.Estimator.update`; it is 1 for a single mode at f_c and NaN at
+    non-finite samples.
     """
 
     acceleration: np.ndarray
@@ -282,6 +324,7 @@ class ConditionedSignals:
     displacement: np.ndarray
     scale: np.ndarray
     motion: np.ndarray | None = None  # bool per sample (all False without motion_reset)
+    weight: np.ndarray | None = None  # least-squares weight per sample ("energy" mode; else None)
 
 
 # State layout (float array): filter sections first, then the fixed chain.
@@ -326,7 +369,7 @@ def _one_pole(x, g, s, i, highpass):
 @njit(cache=True)
 def _condition_kernel(
     a, fc, q_hp, q_lp, ratios, fs, dt, g_drift, pow_alpha, floor2, normalise, state,
-    out_a, out_v, out_x, out_s, motion, mparams, out_m,
+    out_a, out_v, out_x, out_s, motion, mparams, out_m, out_w,
 ):  # fmt: skip
     n_hp = q_hp.shape[0]
     n_lp = q_lp.shape[0]
@@ -349,6 +392,7 @@ def _condition_kernel(
             out_x[n] = math.nan
             out_s[n] = math.nan
             out_m[n] = 0.0
+            out_w[n] = math.nan
             continue
         raw = y
         for j in range(n_lp):
@@ -377,14 +421,21 @@ def _condition_kernel(
         acc = _one_pole(_one_pole(y, g_drift, state, base + _S_D4, True), g_drift, state,
                         base + _S_D5, True)  # fmt: skip
         scale = 1.0
-        if normalise:
+        weight = 1.0
+        if normalise >= 1:
             p = state[base + _S_POW] + pow_alpha * (acc * acc - state[base + _S_POW])
             state[base + _S_POW] = p
             scale = math.sqrt(p + floor2)
+            if normalise == 2:
+                # one over the mean square (half the squared amplitude) of the centre-frequency
+                # oscillator through (x, v), relative to the common scale's mean square
+                w2 = (2.0 * math.pi * f) ** 2
+                weight = (p + floor2) / (0.5 * w2 * (w2 * xs * xs + vs * vs) + floor2)
         out_a[n] = acc / scale
         out_v[n] = vs / scale
         out_x[n] = xs / scale
         out_s[n] = scale
+        out_w[n] = weight
         if motion:
             # mparams: g of the high-pass corner, 1/Q of its two sections, alpha_hf, alpha_band,
             # threshold, floor
@@ -447,6 +498,10 @@ class Conditioner:
         self._g_drift = math.tan(math.pi * settings.drift_ratio * fc / fs_hz)
         self._pow_alpha = 1.0 - math.exp(-1.0 / (settings.normalise_time_s * fs_hz))
         self._floor2 = settings.normalise_floor_m_s2**2
+        # 0: none, 1: running RMS, 2: oscillator energy (the kernel's switch)
+        self._normalise_code = (
+            1 + _NORMALISE_MODES[settings.normalise_mode] if settings.normalise else 0
+        )
         self._n_state = 2 * (self._q_hp.size + self._q_lp.size) + _N_FIXED
         hf = settings.motion_hf_ratio * fc
         if settings.motion_reset and hf >= 0.49 * fs_hz:
@@ -466,7 +521,7 @@ class Conditioner:
         # One-sample buffers for `step`, so that a call allocates nothing but its result.
         self._in1 = np.zeros(1)
         self._fc1 = np.full(1, self.center_hz)
-        self._out1 = [np.zeros(1) for _ in range(5)]
+        self._out1 = [np.zeros(1) for _ in range(6)]
 
     def reset(self) -> None:
         """Back to rest (all filter and integrator states zero)."""
@@ -507,13 +562,15 @@ class Conditioner:
                 self._fc1[0] = self.center_hz
         self._run(self._in1, self._fc1, self._out1)
         self.last_motion = bool(self._out1[4][0] > 0.5)  # the move flag of this sample
+        self.last_weight = float(self._out1[5][0])  # its least-squares weight (1 unless energy)
         return float(self._out1[0][0]), float(self._out1[1][0]), float(self._out1[2][0])
 
     def _run(self, a: np.ndarray, fc: np.ndarray, out: list[np.ndarray]) -> None:
         _condition_kernel(
             a, fc, self._q_hp, self._q_lp, self._ratios, self.fs_hz, 1.0 / self.fs_hz,
-            self._g_drift, self._pow_alpha, self._floor2, self.settings.normalise, self._state,
+            self._g_drift, self._pow_alpha, self._floor2, self._normalise_code, self._state,
             out[0], out[1], out[2], out[3], self.settings.motion_reset, self._mparams, out[4],
+            out[5],
         )  # fmt: skip
 
     def process(
@@ -543,9 +600,10 @@ class Conditioner:
             fc = np.broadcast_to(np.asarray(center_hz, dtype=np.float64), (n,)).copy()
             clipped = np.clip(fc, s.track_min_hz, s.track_max_hz)
             fc = np.where(np.isfinite(fc), clipped, self.center_hz)
-        out = [np.empty(n) for _ in range(5)]
+        out = [np.empty(n) for _ in range(6)]
         self._run(a, fc, out)
-        return ConditionedSignals(out[0], out[1], out[2], out[3], out[4] > 0.5)
+        weight = out[5] if self._normalise_code == 2 else None
+        return ConditionedSignals(out[0], out[1], out[2], out[3], out[4] > 0.5, weight)
 
 
 def unwarp_frequency_hz(frequency_hz: np.ndarray | float, fs_hz: float) -> np.ndarray:

@@ -205,6 +205,7 @@ class Estimator:
         self._v1 = np.zeros(1)
         self._x1 = np.zeros(1)
         self._r1 = np.zeros(1, dtype=np.uint8)
+        self._w1 = np.ones(1)
         self._out1 = np.zeros((1, p + 1))
         self.reset()
 
@@ -261,7 +262,8 @@ class Estimator:
 
     # -- feeding samples -----------------------------------------------------------------------
     def update(self, a: np.ndarray, v: np.ndarray, x: np.ndarray,
-               reset: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+               reset: np.ndarray | None = None,
+               weight: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Process a block of samples; return (theta N x P, svmin N) for the block.
 
         Parameters
@@ -271,8 +273,19 @@ class Estimator:
         reset
             Optional per-sample motion flags (the conditioner's ``motion``): where true, the
             memory restarts (RLS covariance / exponential history) and grows again.
+        weight
+            Optional per-sample least-squares weights (the conditioner's ``weight``, > 0): the
+            history stack and RLS weigh the equation of sample n by weight[n]; the observer is
+            not affected. None: all ones.
         """
         a, v, x = _signals(a, v, x)
+        if weight is None:
+            weights = np.ones(a.shape[0])
+        else:
+            weights = np.ascontiguousarray(np.asarray(weight, dtype=np.float64).reshape(-1))
+            if weights.shape[0] != a.shape[0]:
+                raise ValueError(f"weight must have the length of a ({a.shape[0]}), got "
+                                 f"{weights.shape[0]}")
         if reset is None:
             flags = np.zeros(a.shape[0], dtype=np.uint8)
         else:
@@ -281,18 +294,20 @@ class Estimator:
                 raise ValueError(f"reset must have the length of a ({a.shape[0]}), got "
                                  f"{flags.shape[0]}")
         out = np.empty((a.shape[0], self._p + 1))
-        K.run_kernel(a, v, x, flags, self._ints, self._floats, self._vecs, self._mats,
+        K.run_kernel(a, v, x, flags, weights, self._ints, self._floats, self._vecs, self._mats,
                      self._hy, out)
         return out[:, : self._p].copy(), out[:, self._p].copy()
 
-    def step(self, a: float, v: float, x: float, reset: bool = False) -> np.ndarray:
-        """Process one sample; return theta after it (a copy)."""
+    def step(self, a: float, v: float, x: float, reset: bool = False,
+             weight: float = 1.0) -> np.ndarray:
+        """Process one sample (with its least-squares weight); return theta after it (a copy)."""
         self._a1[0] = a
         self._v1[0] = v
         self._x1[0] = x
         self._r1[0] = 1 if reset else 0
-        K.run_kernel(self._a1, self._v1, self._x1, self._r1, self._ints, self._floats, self._vecs,
-                     self._mats, self._hy, self._out1)
+        self._w1[0] = weight
+        K.run_kernel(self._a1, self._v1, self._x1, self._r1, self._w1, self._ints, self._floats,
+                     self._vecs, self._mats, self._hy, self._out1)
         return self._out1[0, : self._p].copy()
 
     def frequency_hz(self, theta: np.ndarray) -> np.ndarray:

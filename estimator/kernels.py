@@ -473,7 +473,7 @@ def _solve_inplace(m, rhs, n, out):
 
 
 @njit(cache=True)
-def run_kernel(a, v, x, reset, ints, floats, vecs, mats, hy, out):
+def run_kernel(a, v, x, reset, weight, ints, floats, vecs, mats, hy, out):
     """Run the estimator over samples a[n], v[n], x[n] (n = 0..N-1), updating the state arrays.
 
     MRAS + CL (Hong et al. 2021, Eqs. 21-27, corrected signs; see docs/estimator.md):
@@ -497,6 +497,12 @@ def run_kernel(a, v, x, reset, ints, floats, vecs, mats, hy, out):
     restarts as a window growing by one sample per sample (lambda_n = 1 - 1/(n_since + 1)) until
     it reaches the configured forgetting factor. Data from before the move no longer biases
     the fit of the new dwell. floats[T_SINCE] counts the samples since the last reset.
+
+    Sample weights (``weight[n]``, 1 unless the conditioner's ``normalise_mode = "energy"``
+    gives phase-uniform weights): the history and RLS see the equation of sample n multiplied
+    by sqrt(weight[n]) (sigma and y alike), so its least-squares weight is weight[n]; the
+    observer and the gradient term see the signals as they are, so their kinematic relations
+    stay exact.
 
     A sample with any non-finite value is skipped (counted in ints[S_SKIPPED]); the estimate
     holds. out[n, :P] is theta after sample n, out[n, P] the stack's minimum singular value
@@ -547,12 +553,20 @@ def run_kernel(a, v, x, reset, ints, floats, vecs, mats, hy, out):
                 sigma[i] = vecs[R_BX, i] * xn + vecs[R_BV, i] * vn
             kap = kx * xn + kv * vn
             y = an - kap
+            wn = weight[n]
+            sw = 1.0
+            if wn != 1.0 and wn > 0.0 and math.isfinite(wn):
+                sw = math.sqrt(wn)
             if method == METHOD_RLS:
                 # K = C sigma / (lambda + sigma^T C sigma); C <- (C - K sigma^T C) / lambda
                 lam = floats[F_RLS_LAMBDA]
                 grow = 1.0 - 1.0 / (floats[T_SINCE] + 1.0)
                 if grow < lam:
                     lam = grow
+                if sw != 1.0:  # the weighted equation: sqrt(w) (sigma, y)
+                    for i in range(p):
+                        sigma[i] *= sw
+                    y *= sw
                 den = lam
                 err = y
                 for i in range(p):
@@ -581,7 +595,14 @@ def run_kernel(a, v, x, reset, ints, floats, vecs, mats, hy, out):
                     floats[T_ZHAT1] = vn
                     ints[S_INIT] = 1
                 if kind != STACK_NONE:
-                    stack_push(kind, eps, sigma, y, hy, ints, floats, vecs, mats)
+                    if sw == 1.0:
+                        stack_push(kind, eps, sigma, y, hy, ints, floats, vecs, mats)
+                    else:  # the history stores the weighted equation; sigma is restored after
+                        for i in range(p):
+                            sigma[i] *= sw
+                        stack_push(kind, eps, sigma, y * sw, hy, ints, floats, vecs, mats)
+                        for i in range(p):
+                            sigma[i] = vecs[R_BX, i] * xn + vecs[R_BV, i] * vn
                 z0 = floats[T_ZHAT0]
                 z1 = floats[T_ZHAT1]
                 s = (z0 - xn) * pb0 + (z1 - vn) * pb1  # ztilde^T P b

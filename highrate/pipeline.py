@@ -94,7 +94,8 @@ def run_pipeline(
                 stop = min(start + block_size, n)
                 block = conditioner.process(signals.acceleration_m_s2[start:stop], centre)
                 theta[start:stop], svmin[start:stop] = est.update(
-                    block.acceleration, block.velocity, block.displacement, block.motion
+                    block.acceleration, block.velocity, block.displacement, block.motion,
+                    block.weight,
                 )
                 latest = est.frequency_hz(theta[stop - 1 : stop])[0]
                 if math.isfinite(latest):
@@ -102,7 +103,8 @@ def run_pipeline(
         else:
             block = conditioner.process(signals.acceleration_m_s2)
             theta, svmin = est.update(
-                block.acceleration, block.velocity, block.displacement, block.motion
+                block.acceleration, block.velocity, block.displacement, block.motion,
+                block.weight,
             )
         frequency = unwarp_frequency_hz(est.frequency_hz(theta), signals.fs_hz)
         conditioned = True

@@ -29,21 +29,30 @@ def _free_response(f_hz: float, zeta: float, n: int) -> tuple[np.ndarray, comple
     return np.imag(s**2 * np.exp(s * t)), s
 
 
-def _fit(out, start: int) -> np.ndarray:
-    """Least squares a = p0 x + p1 v from start: returns (-p0, -p1) = (w^2, 2 zeta w)."""
-    m = np.c_[out.displacement[start:], out.velocity[start:]]
-    coef, *_ = np.linalg.lstsq(m, out.acceleration[start:], rcond=None)
+def _fit(out, start: int, stop: int | None = None) -> np.ndarray:
+    """Least squares a = p0 x + p1 v over [start, stop), with the conditioner's weights if any.
+
+    Returns (-p0, -p1) = (w^2, 2 zeta w).
+    """
+    sl = slice(start, stop)
+    root_w = np.ones_like(out.acceleration[sl]) if out.weight is None else np.sqrt(out.weight[sl])
+    m = np.c_[out.displacement[sl], out.velocity[sl]] * root_w[:, None]
+    coef, *_ = np.linalg.lstsq(m, out.acceleration[sl] * root_w, rcond=None)
     return -coef
 
 
-@pytest.mark.parametrize("normalise", [False, True])
+@pytest.mark.parametrize("normalise", [False, "rms", "energy"])
 @pytest.mark.parametrize("order", [2, 4])
-def test_regression_recovers_sdof_after_conditioning(normalise: bool, order: int) -> None:
+def test_regression_recovers_sdof_after_conditioning(normalise: bool | str, order: int) -> None:
     f0, zeta = 31.0, 0.004
     a, _ = _free_response(f0, zeta, int(2.5 * FS))
     # AC-coupled sensor reality: an offset and a slow drift that the model does not explain
     raw = 2.0 * a + 0.3 + 0.05 * np.arange(a.size) * DT
-    settings = ConditioningSettings(band_order=order, normalise=normalise)
+    settings = ConditioningSettings(
+        band_order=order,
+        normalise=bool(normalise),
+        normalise_mode=normalise if normalise else "rms",
+    )
     out = condition(raw, FS, settings, center_hz=30.0)
     w2, c = _fit(out, int(1.0 * FS))  # after the filters' start-up transient
     w = 2 * math.pi * f0
@@ -255,6 +264,53 @@ def test_normalisation_is_common_and_bounded() -> None:
     assert np.sqrt(np.mean(tail**2)) == pytest.approx(1.0, rel=0.1)
 
 
+def _two_components(f1: float, f2: float, ratio: float, n: int) -> np.ndarray:
+    """Acceleration of two lightly damped components; ``ratio``: displacement amplitude 2 / 1."""
+    t = np.arange(n) * DT
+
+    def accel(w: float, phase: float) -> np.ndarray:
+        # second derivative of exp(-t/2) cos(w t + phase)
+        arg = w * t + phase
+        return np.exp(-0.5 * t) * ((0.25 - w**2) * np.cos(arg) + w * np.sin(arg))
+
+    return accel(2 * math.pi * f1, 0.0) + ratio * accel(2 * math.pi * f2, 0.7)
+
+
+def _amplitude(signal: np.ndarray, f_hz: float, start: int) -> float:
+    """Amplitude of the component at f_hz, by least squares on cos/sin (an independent check)."""
+    t = np.arange(signal.size)[start:] * DT
+    w = 2 * math.pi * f_hz
+    basis = np.c_[np.cos(w * t), np.sin(w * t)]
+    coef, *_ = np.linalg.lstsq(basis, signal[start:], rcond=None)
+    return float(np.hypot(*coef))
+
+
+def test_energy_normalisation_follows_the_dominant_of_two_components() -> None:
+    # A weaker component 4 Hz below the mode in the same band (what the DROPBEAR roller adds
+    # near home): over a window of whole beat periods (1 / 4 Hz = 0.25 s) an energy-weighted
+    # fit returns the energy-weighted mean of the two w^2; the phase-uniform fit returns the
+    # dominant component's frequency, up to the wobble that the weaker one adds.
+    f1, f2, ratio = 30.0, 26.0, 0.35
+    raw = _two_components(f1, f2, ratio, int(3.0 * FS))
+    start, stop = int(1.0 * FS), int(3.0 * FS)  # 2 s = 8 whole beat periods
+
+    def fitted_hz(mode: str, centre_hz: float = 30.0) -> float:
+        settings = ConditioningSettings(normalise_mode=mode)
+        w2 = _fit(condition(raw, FS, settings, center_hz=centre_hz), start, stop)[0]
+        return unwarp_frequency_hz(math.sqrt(w2) / (2 * math.pi), FS)
+
+    plain = condition(raw, FS, ConditioningSettings(normalise=False), center_hz=30.0)
+    x1 = _amplitude(plain.displacement[:stop], f1, start)
+    x2 = _amplitude(plain.displacement[:stop], f2, start)
+    mean_w2 = (f1**2 * x1**2 + f2**2 * x2**2) / (x1**2 + x2**2)  # closed form, energy weights
+    rms_hz, energy_hz = fitted_hz("rms"), fitted_hz("energy")
+    assert rms_hz == pytest.approx(math.sqrt(mean_w2), rel=2e-3)
+    assert rms_hz / f1 - 1 < -0.01  # biased 1.3 % low
+    assert abs(energy_hz / f1 - 1) < 1e-3  # on the dominant component (measured: 4e-6)
+    # the phase-uniform result hardly depends on the oscillator frequency used for the weights
+    assert abs(fitted_hz("energy", centre_hz=26.0) / f1 - 1) < 1e-3
+
+
 def test_butterworth_q() -> None:
     np.testing.assert_allclose(butterworth_q(2), [1 / math.sqrt(2)])
     np.testing.assert_allclose(butterworth_q(4), [0.5411961, 1.3065630], rtol=1e-6)
@@ -271,6 +327,13 @@ def test_settings_from_mapping_and_errors() -> None:
         ConditioningSettings.from_mapping({"band_order": 2.5})
     with pytest.raises(SettingsError, match="must bracket 1"):
         ConditioningSettings.from_mapping({"band_low_ratio": 1.2})
+    with pytest.raises(SettingsError, match='normalise_mode must be "rms" or "energy"'):
+        ConditioningSettings.from_mapping({"normalise_mode": "peak"}, "rig.toml")
+    assert ConditioningSettings.from_mapping({"normalise_mode": "energy"}).normalise_mode == (
+        "energy"
+    )
+    with pytest.raises(SettingsError, match="needs normalise = true"):
+        ConditioningSettings(normalise=False, normalise_mode="energy")
     with pytest.raises(SettingsError, match="track must be true or false"):
         ConditioningSettings.from_mapping({"track": "yes"})
     with pytest.raises(SettingsError, match="no centre frequency"):
@@ -287,3 +350,32 @@ def test_conditioning_keys_can_share_the_estimator_section() -> None:
     estimator_keys = {f.name for f in fields(EstimatorSettings)} - {"source"}
     assert not CONDITIONING_KEYS & estimator_keys
     assert {"band_order", "drift_ratio", "normalise"} <= CONDITIONING_KEYS
+
+
+def test_energy_weights_are_causal_block_identical_and_unit_for_one_mode() -> None:
+    a, _ = _free_response(30.0, 0.002, int(1.5 * FS))
+    settings = ConditioningSettings(normalise_mode="energy")
+    whole = Conditioner(settings, FS, 30.0).process(a)
+    cond = Conditioner(settings, FS, 30.0)
+    parts = [cond.process(a[lo:hi]).weight for lo, hi in [(0, 3), (3, 4000), (4000, a.size)]]
+    np.testing.assert_array_equal(np.concatenate(parts), whole.weight)
+    cond = Conditioner(settings, FS, 30.0)
+    steps = []
+    for value in a[:500]:
+        cond.step(value)
+        steps.append(cond.last_weight)
+    np.testing.assert_array_equal(np.array(steps), whole.weight[:500])
+    # the definition, from the outputs in SI units: w = s^2 / (w_c^2 (w_c^2 X^2 + V^2) / 2 + f^2)
+    w2 = (2 * math.pi * 30.0) ** 2
+    big_x, big_v = whole.displacement * whole.scale, whole.velocity * whole.scale
+    floor2 = settings.normalise_floor_m_s2**2
+    expected = whole.scale**2 / (0.5 * w2 * (w2 * big_x**2 + big_v**2) + floor2)
+    np.testing.assert_allclose(whole.weight, expected, rtol=1e-9)
+    # one mode at f_c: the oscillator's mean square is the signal's, so w ~ 1, up to the lag of
+    # the running mean square (time constant T) behind the decay exp(-2 sigma t), 1 / (1 - 2
+    # sigma T) = 1.29, and its ripple at 2 f_c
+    tail = whole.weight[int(1.0 * FS) :]
+    sigma = 0.002 * 2 * math.pi * 30.0
+    assert np.mean(tail) == pytest.approx(1 / (1 - 2 * sigma * 0.3), rel=0.1)
+    assert ConditioningSettings().normalise_mode == "rms"
+    assert Conditioner(ConditioningSettings(), FS, 30.0).process(a).weight is None
