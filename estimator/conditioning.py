@@ -213,9 +213,11 @@ CONDITIONING_KEYS: frozenset[str] = frozenset(
 
 _BOOL_KEYS = ("track", "normalise", "motion_reset")
 _INT_KEYS = ("band_order",)
-#: Choices of the string keys.
+#: Choices of the string keys (checked in `_validate`).
 _CHOICE_KEYS: dict[str, tuple[str, ...]] = {"normalise_mode": ("rms", "energy")}
-_NORMALISE_MODES = {"rms": 0, "energy": 1}
+# The kernel's normalisation switch.
+_NORMALISE_OFF, _NORMALISE_RMS, _NORMALISE_ENERGY = 0, 1, 2
+_NORMALISE_CODES = {"rms": _NORMALISE_RMS, "energy": _NORMALISE_ENERGY}
 
 
 def _convert(key: str, value: Any, where: str) -> Any:
@@ -234,9 +236,6 @@ def _convert(key: str, value: Any, where: str) -> Any:
             raise bad("an integer")
         return value
     if key in _CHOICE_KEYS:
-        choices = _CHOICE_KEYS[key]
-        if value not in choices:
-            raise bad(" or ".join(f'"{c}"' for c in choices))
         return value
     if isinstance(value, bool) or not isinstance(value, int | float):
         raise bad("a number")
@@ -283,8 +282,8 @@ def _validate(s: ConditioningSettings) -> None:
         fail("track_min_hz", f"must be below track_max_hz, got {s.track_min_hz}")
     for key, choices in _CHOICE_KEYS.items():
         if getattr(s, key) not in choices:
-            fail(key, f"must be {' or '.join(repr(c) for c in choices)}, got "
-                 f"{getattr(s, key)!r}")
+            quoted = " or ".join(f'"{c}"' for c in choices)
+            fail(key, f"must be {quoted}, got {getattr(s, key)!r}")
     if s.normalise_mode == "energy" and not s.normalise:
         fail("normalise_mode", '= "energy" needs normalise = true (its weights are relative to '
              "the common scale)")
@@ -422,11 +421,11 @@ def _condition_kernel(
                         base + _S_D5, True)  # fmt: skip
         scale = 1.0
         weight = 1.0
-        if normalise >= 1:
+        if normalise != _NORMALISE_OFF:
             p = state[base + _S_POW] + pow_alpha * (acc * acc - state[base + _S_POW])
             state[base + _S_POW] = p
             scale = math.sqrt(p + floor2)
-            if normalise == 2:
+            if normalise == _NORMALISE_ENERGY:
                 # one over the mean square (half the squared amplitude) of the centre-frequency
                 # oscillator through (x, v), relative to the common scale's mean square
                 w2 = (2.0 * math.pi * f) ** 2
@@ -498,9 +497,8 @@ class Conditioner:
         self._g_drift = math.tan(math.pi * settings.drift_ratio * fc / fs_hz)
         self._pow_alpha = 1.0 - math.exp(-1.0 / (settings.normalise_time_s * fs_hz))
         self._floor2 = settings.normalise_floor_m_s2**2
-        # 0: none, 1: running RMS, 2: oscillator energy (the kernel's switch)
         self._normalise_code = (
-            1 + _NORMALISE_MODES[settings.normalise_mode] if settings.normalise else 0
+            _NORMALISE_CODES[settings.normalise_mode] if settings.normalise else _NORMALISE_OFF
         )
         self._n_state = 2 * (self._q_hp.size + self._q_lp.size) + _N_FIXED
         hf = settings.motion_hf_ratio * fc
@@ -602,7 +600,7 @@ class Conditioner:
             fc = np.where(np.isfinite(fc), clipped, self.center_hz)
         out = [np.empty(n) for _ in range(6)]
         self._run(a, fc, out)
-        weight = out[5] if self._normalise_code == 2 else None
+        weight = out[5] if self._normalise_code == _NORMALISE_ENERGY else None
         return ConditionedSignals(out[0], out[1], out[2], out[3], out[4] > 0.5, weight)
 
 

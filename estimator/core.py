@@ -274,9 +274,9 @@ class Estimator:
             Optional per-sample motion flags (the conditioner's ``motion``): where true, the
             memory restarts (RLS covariance / exponential history) and grows again.
         weight
-            Optional per-sample least-squares weights (the conditioner's ``weight``, > 0): the
-            history stack and RLS weigh the equation of sample n by weight[n]; the observer is
-            not affected. None: all ones.
+            Optional per-sample least-squares weights (the conditioner's ``weight``, > 0; NaN
+            skips the sample like a NaN signal): the history stack and RLS weigh the equation
+            of sample n by weight[n]; the observer is not affected. None: all ones.
         """
         a, v, x = _signals(a, v, x)
         if weight is None:
@@ -286,6 +286,9 @@ class Estimator:
             if weights.shape[0] != a.shape[0]:
                 raise ValueError(f"weight must have the length of a ({a.shape[0]}), got "
                                  f"{weights.shape[0]}")
+            bad = np.flatnonzero(weights <= 0.0)  # NaN passes: it skips the sample
+            if bad.size:
+                raise ValueError(f"weight must be > 0; sample {bad[0]} has {weights[bad[0]]!r}")
         if reset is None:
             flags = np.zeros(a.shape[0], dtype=np.uint8)
         else:
@@ -305,6 +308,8 @@ class Estimator:
         self._v1[0] = v
         self._x1[0] = x
         self._r1[0] = 1 if reset else 0
+        if weight <= 0.0:
+            raise ValueError(f"weight must be > 0, got {weight!r}")
         self._w1[0] = weight
         K.run_kernel(self._a1, self._v1, self._x1, self._r1, self._w1, self._ints, self._floats,
                      self._vecs, self._mats, self._hy, self._out1)

@@ -504,9 +504,9 @@ def run_kernel(a, v, x, reset, weight, ints, floats, vecs, mats, hy, out):
     observer and the gradient term see the signals as they are, so their kinematic relations
     stay exact.
 
-    A sample with any non-finite value is skipped (counted in ints[S_SKIPPED]); the estimate
-    holds. out[n, :P] is theta after sample n, out[n, P] the stack's minimum singular value
-    (NaN for RLS and without a stack).
+    A sample with any non-finite value (weight included) is skipped (counted in
+    ints[S_SKIPPED]); the estimate holds. out[n, :P] is theta after sample n, out[n, P] the
+    stack's minimum singular value (NaN for RLS and without a stack).
     """
     theta = vecs[V_THETA]
     p = theta.shape[0]
@@ -546,17 +546,16 @@ def run_kernel(a, v, x, reset, weight, ints, floats, vecs, mats, hy, out):
                         g[i, k] = 0.0
                 ints[S_COUNT] = 0
         floats[T_SINCE] += 1.0
-        if not (math.isfinite(an) and math.isfinite(vn) and math.isfinite(xn)):
+        wn = weight[n]
+        if not (math.isfinite(an) and math.isfinite(vn) and math.isfinite(xn)
+                and math.isfinite(wn)):
             ints[S_SKIPPED] += 1
         else:
             for i in range(p):
                 sigma[i] = vecs[R_BX, i] * xn + vecs[R_BV, i] * vn
             kap = kx * xn + kv * vn
             y = an - kap
-            wn = weight[n]
-            sw = 1.0
-            if wn != 1.0 and wn > 0.0 and math.isfinite(wn):
-                sw = math.sqrt(wn)
+            sw = 1.0 if wn == 1.0 else math.sqrt(wn)  # weights > 0: checked by the caller
             if method == METHOD_RLS:
                 # K = C sigma / (lambda + sigma^T C sigma); C <- (C - K sigma^T C) / lambda
                 lam = floats[F_RLS_LAMBDA]

@@ -98,8 +98,16 @@ def test_weighted_blocks_and_steps_are_bit_identical(method):
     assert np.array_equal(steps, whole[:300])
 
 
-def test_bad_weight_length_is_refused():
+def test_bad_weights_are_refused_and_nan_skips():
     a, v, x, weight = _signals(5, n=100)
     est = Estimator(_settings(), NOMINAL, 1 / FS, "cl")
     with pytest.raises(ValueError, match="weight must have the length of a"):
         est.update(a, v, x, None, weight[:50])
+    weight[7] = 0.0
+    with pytest.raises(ValueError, match="weight must be > 0; sample 7"):
+        est.update(a, v, x, None, weight)
+    with pytest.raises(ValueError, match="weight must be > 0"):
+        est.step(a[0], v[0], x[0], False, -1.0)
+    weight[7] = np.nan
+    est.update(a, v, x, None, weight)
+    assert est.skipped == 1
