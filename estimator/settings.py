@@ -87,7 +87,14 @@ class EstimatorSettings:
         more than one, so that the single sample of an impulse does not).
     memory_s
         ``exponential`` only: time constant T (s) of the exponentially forgetting history,
-        lambda = exp(-dt / T) per sample (> 0).
+        lambda = exp(-dt / T) per sample (> 0). With ``dwell_average`` also the time after a
+        move before estimates enter the dwell average (whatever the stack).
+    dwell_average
+        Average the frequency estimate over the second half of the time since the last move
+        (`estimator.averaging`): removes the beat of unmodelled components within a dwell.
+        Applied by the pipeline to the frequency output, after the estimator.
+    dwell_average_max_s
+        Longest dwell-averaging window (s, > 0): bounds the lag for a drift within a dwell.
     """
 
     unknown: tuple[str, ...] = ("stiffness", "damping")
@@ -106,6 +113,8 @@ class EstimatorSettings:
     reset_threshold: float = 0.1
     reset_samples: int = 64
     memory_s: float = 0.067
+    dwell_average: bool = False
+    dwell_average_max_s: float = 0.5
     source: str | None = field(default=None, compare=False)
 
     def __post_init__(self) -> None:
@@ -220,12 +229,16 @@ def _convert(key: str, value: Any, where: str) -> Any:
         if not isinstance(value, str):
             raise bad("a string")
         return value
+    if key == "dwell_average":
+        if not isinstance(value, bool):
+            raise bad("true or false")
+        return value
     if key in ("stack_size", "reset_samples"):
         if isinstance(value, bool) or not isinstance(value, int):
             raise bad("an integer")
         return value
     if key in ("cl_gain", "novelty", "rls_forgetting", "rls_initial_covariance",
-               "reset_threshold", "memory_s"):
+               "reset_threshold", "memory_s", "dwell_average_max_s"):
         return number(value)
     # Vector keys: accept a scalar for a one-parameter vector.
     if isinstance(value, int | float) and not isinstance(value, bool):
@@ -300,6 +313,8 @@ def _validate(s: EstimatorSettings) -> None:
         fail("reset_samples", f"must be >= 1, got {s.reset_samples!r}")
     if not (math.isfinite(s.memory_s) and s.memory_s > 0.0):
         fail("memory_s", f"must be finite and > 0, got {s.memory_s!r}")
+    if not (math.isfinite(s.dwell_average_max_s) and s.dwell_average_max_s > 0.0):
+        fail("dwell_average_max_s", f"must be finite and > 0, got {s.dwell_average_max_s!r}")
 
 
 def nominal_from_mapping(mapping: Mapping[str, Any], source: str | None = None) -> ReducedModel:

@@ -220,6 +220,7 @@ def write_result_file(
         "time_s": result.time_s,
         "theta": result.theta,
         "frequency_hz": result.frequency_hz,
+        "frequency_raw_hz": result.frequency_raw_hz,
         "svmin": result.svmin,
         "converged": result.converged.astype(np.uint8),
     }

@@ -2,7 +2,9 @@
 
 Online part (causal, sample n uses samples 0..n): `estimator.conditioning.Conditioner` turns the
 raw acceleration into consistent (a, v, x), the estimator turns them into theta and the first-mode
-frequency, and the position map turns frequency into roller position. When the band of the
+frequency, the dwell averager (``[estimator] dwell_average``, `estimator.averaging`) removes the
+beat of unmodelled components within a dwell, and the position map turns frequency into roller
+position. When the band of the
 conditioner follows the estimate (``[conditioning] track = true``) both run block by block,
 the band of each block centred on the estimate at the end of the previous one.
 
@@ -18,6 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from estimator.averaging import DwellAverager
 from estimator.conditioning import Conditioner, unwarp_frequency_hz
 from estimator.core import EstimationResult, Estimator
 from estimator.position import convergence_flag, position_from_frequency
@@ -33,7 +36,8 @@ class PipelineResult:
 
     time_s: np.ndarray
     theta: np.ndarray
-    frequency_hz: np.ndarray
+    frequency_hz: np.ndarray  # the output: dwell-averaged when the settings ask for it
+    frequency_raw_hz: np.ndarray  # the estimator's own frequency, from theta
     svmin: np.ndarray
     converged: np.ndarray
     position: PositionLookup | None
@@ -81,6 +85,7 @@ def run_pipeline(
             signals.acceleration_m_s2, signals.velocity_m_s, signals.displacement_m
         )
         frequency = est.frequency_hz(theta)
+        motion = None  # measured states: no move detection, the average runs since the start
         conditioned = False
     else:
         conditioner = Conditioner(
@@ -89,6 +94,7 @@ def run_pipeline(
         if settings.conditioning.track:
             theta = np.empty((n, settings.estimator.n_parameters))
             svmin = np.empty(n)
+            motion = np.zeros(n, dtype=bool)
             centre = setup.nominal.frequency_hz
             for start in range(0, n, block_size):
                 stop = min(start + block_size, n)
@@ -97,6 +103,7 @@ def run_pipeline(
                     block.acceleration, block.velocity, block.displacement, block.motion,
                     block.weight,
                 )
+                motion[start:stop] = block.motion
                 latest = est.frequency_hz(theta[stop - 1 : stop])[0]
                 if math.isfinite(latest):
                     centre = latest
@@ -106,12 +113,18 @@ def run_pipeline(
                 block.acceleration, block.velocity, block.displacement, block.motion,
                 block.weight,
             )
+            motion = block.motion
         frequency = unwarp_frequency_hz(est.frequency_hz(theta), signals.fs_hz)
         conditioned = True
+    frequency_raw = frequency
+    if settings.estimator.dwell_average:
+        frequency = DwellAverager.from_times(
+            settings.estimator.memory_s, settings.estimator.dwell_average_max_s, signals.fs_hz
+        ).process(frequency_raw, motion)
     wall = time.perf_counter() - started
     estimation = EstimationResult(
         theta=theta,
-        frequency_hz=frequency,
+        frequency_hz=frequency_raw,
         svmin=svmin,
         skipped=est.skipped,
         settings=settings.estimator,
@@ -128,6 +141,7 @@ def run_pipeline(
         time_s=np.arange(n) * dt,
         theta=theta,
         frequency_hz=frequency,
+        frequency_raw_hz=frequency_raw,
         svmin=svmin,
         converged=convergence_flag(frequency, signals.fs_hz),
         position=position,

@@ -61,6 +61,9 @@ def plot_estimate(path, signals, result, dwells=None, references=None, title: st
     fig = new_figure(figsize=(9.0, 6.0 if has_position else 3.6))
     axes = fig.subplots(2 if has_position else 1, 1, sharex=True, squeeze=False)
     ax = axes[0, 0]
+    if not np.array_equal(result.frequency_raw_hz, result.frequency_hz, equal_nan=True):
+        ax.plot(t, result.frequency_raw_hz, color="C0", lw=0.5, alpha=0.35,
+                label="online estimate before dwell averaging")
     ax.plot(t, result.frequency_hz, color="C0", lw=0.8, label="online estimate")
     if dwells:
         for i, (d, f) in enumerate(zip(dwells, references, strict=True)):

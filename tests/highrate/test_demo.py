@@ -42,10 +42,11 @@ def test_steps_trial_meets_every_target(demo):
 
 
 def test_random_dwell_trial_regression_guard(demo):
-    # p90 and settle meet the targets; the median and the unsettled dwells do not (docs/pipeline.md)
+    # measured 0.191 % / 0.594 % / 144 ms / 1 dwell never settled / 1.26 mm (docs/pipeline.md);
+    # the guard leaves room for the one dwell that moves the median (randdwell test1: 0.317 %)
     acc = _figures(demo, "randdwell_set0_test0", "default")
     assert acc["p90_error"] <= 0.010 and acc["median_settle_s"] <= 0.150
-    assert acc["median_error"] <= 0.004 and acc["never_settled"] <= 2
+    assert acc["median_error"] <= 0.0035 and acc["never_settled"] <= 1
     assert acc["median_position_error_mm"] < 2.0
 
 

@@ -132,6 +132,30 @@ def test_dropbear_file_with_rig_gives_frequency_and_position_per_sample(
     assert png.stat().st_size > 20_000
 
 
+def test_dwell_average_is_an_output_stage_after_the_estimator(dropbear_file, tmp_path, capsys):
+    # The rig averages the frequency within dwells; the estimator's own frequency is kept as
+    # frequency_raw_hz and is exactly what a run without the averaging outputs.
+    def run(name: str, config: str | None) -> dict[str, np.ndarray]:
+        out = tmp_path / f"{name}.h5"
+        args = ["estimate", str(dropbear_file), "--rig", "dropbear-ds8", "--out", str(out)]
+        if config is not None:
+            path = tmp_path / f"{name}.toml"
+            path.write_text(config)
+            args += ["--config", str(path)]
+        assert main(args) == 0
+        capsys.readouterr()
+        with h5py.File(out) as h5:
+            return {k: h5[k][()] for k in ("frequency_hz", "frequency_raw_hz", "theta")}
+
+    averaged = run("averaged", None)
+    plain = run("plain", "[estimator]\nunknown = [\"stiffness\"]\ndwell_average = false\n")
+    np.testing.assert_array_equal(averaged["frequency_raw_hz"], plain["frequency_hz"])
+    np.testing.assert_array_equal(plain["frequency_raw_hz"], plain["frequency_hz"])
+    np.testing.assert_array_equal(averaged["theta"], plain["theta"])
+    changed = averaged["frequency_hz"] != averaged["frequency_raw_hz"]
+    assert 0.5 < changed.mean() < 1.0  # averaged within dwells, passed through after moves
+
+
 def test_csv_with_missing_samples_is_conditioned_skipped_and_counted(
     dropbear_file, tmp_path, capsys
 ):
