@@ -1,7 +1,8 @@
 """Per-sample cost of the dwell averager (`estimator.averaging`), next to the direct window mean.
 
-Signal: 60,000 samples at 5 kHz (one random-dwell trial's length) with a move every 0.4 s, the
-rig's settings (skip 100 ms, window at most 0.5 s). Prints the median over --repeat runs of:
+Signal: 60,000 samples at 5 kHz (one random-dwell trial's length) with a move flagged on 5 % of
+the samples (a run of 75 flags every 1.5 s, so the window also reaches its 0.5 s cap), the rig's
+settings (skip 100 ms, window at most 0.5 s). Prints the median over --repeat runs of:
 one `process` call on the whole signal, `process` on blocks of 64 samples, `step` per sample,
 and `dwell_average_reference` (each window summed afresh, NumPy), with the ratios.
 
@@ -38,7 +39,8 @@ def main() -> None:
     n = 60_000
     values = 30.0 + 0.1 * rng.standard_normal(n)
     reset = np.zeros(n, dtype=bool)
-    reset[:: int(0.4 * FS)] = True
+    for start in range(0, n, int(1.5 * FS)):
+        reset[start : start + 75] = True
     skip, longest = int(0.1 * FS), int(0.5 * FS)
     DwellAverager(skip, longest).process(values[:10], reset[:10])  # compile / load the cache
 

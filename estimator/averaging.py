@@ -15,8 +15,8 @@ move (tail averaging, Polyak & Juditsky 1992; Ruppert 1988) forgets the transien
 itself at the same rate as the window grows, so the estimate neither lags a new dwell by more
 than half its age nor keeps the move's transient.
 
-Window at sample n, with t0 the last sample flagged as a move (or the first sample of the run):
-the samples m with
+Window at sample n, with t0 the last sample flagged as a move (t0 = -1, the sample before the
+run, until the first one): the samples m with
 
     m > t0 + skip,        m >= n - floor((n - t0) / 2),        m > n - max_samples,
 
@@ -55,7 +55,7 @@ def _dwell_average_kernel(values, reset, skip, max_samples, ints, total, ring, o
         v = values[i]
         if reset[i]:
             t0 = n
-            lo = n + 1  # nothing of the move itself enters the window
+            lo = n + skip + 1  # the window's first possible sample: O(1) even on runs of moves
             count = 0
             s = 0.0
         # Move the window's start to its bound first: the value leaving may share the ring slot
@@ -67,6 +67,8 @@ def _dwell_average_kernel(values, reset, skip, max_samples, ints, total, ring, o
                 if np.isfinite(old):
                     s -= old
                     count -= 1
+                    if count == 0:
+                        s = 0.0  # no rounding residue carried into the next values
             lo += 1
         ring[n % max_samples] = v
         if n > t0 + skip and np.isfinite(v):
@@ -135,7 +137,8 @@ class DwellAverager:
     -----
     The state (window, sum, time since the last move) is kept between calls, so calling `process`
     on consecutive blocks gives the same numbers as one call on the whole signal. The cost is
-    O(1) per sample; the memory is one ring buffer of max_samples values.
+    O(1) per sample (amortised: each sample enters and leaves the running sum once); the memory
+    is one ring buffer of max_samples values.
     """
 
     def __init__(self, skip_samples: int, max_samples: int) -> None:
@@ -147,7 +150,7 @@ class DwellAverager:
         self.max_samples = int(max_samples)
         self._ints = np.zeros(_N_INTS, dtype=np.int64)
         self._ints[_T0] = -1
-        self._ints[_LO] = 0
+        self._ints[_LO] = self.skip_samples  # t0 + skip + 1 with t0 = -1
         self._total = np.zeros(1)
         self._ring = np.full(self.max_samples, np.nan)
         self._value1 = np.zeros(1)

@@ -94,7 +94,8 @@ class EstimatorSettings:
         (`estimator.averaging`): removes the beat of unmodelled components within a dwell.
         Applied by the pipeline to the frequency output, after the estimator.
     dwell_average_max_s
-        Longest dwell-averaging window (s, > 0): bounds the lag for a drift within a dwell.
+        Longest dwell-averaging window (s, 0 < T <= 60): bounds the lag for a drift within a
+        dwell (half of it on a steady drift, once a dwell is twice this old).
     """
 
     unknown: tuple[str, ...] = ("stiffness", "damping")
@@ -313,8 +314,9 @@ def _validate(s: EstimatorSettings) -> None:
         fail("reset_samples", f"must be >= 1, got {s.reset_samples!r}")
     if not (math.isfinite(s.memory_s) and s.memory_s > 0.0):
         fail("memory_s", f"must be finite and > 0, got {s.memory_s!r}")
-    if not (math.isfinite(s.dwell_average_max_s) and s.dwell_average_max_s > 0.0):
-        fail("dwell_average_max_s", f"must be finite and > 0, got {s.dwell_average_max_s!r}")
+    if not (math.isfinite(s.dwell_average_max_s) and 0.0 < s.dwell_average_max_s <= 60.0):
+        fail("dwell_average_max_s", f"must be > 0 and <= 60 s (a ring buffer of that many "
+             f"seconds of estimates), got {s.dwell_average_max_s!r}")
 
 
 def nominal_from_mapping(mapping: Mapping[str, Any], source: str | None = None) -> ReducedModel:

@@ -226,6 +226,8 @@ def write_result_file(
     }
     nan = np.full(result.samples, math.nan)
     datasets["pin_position_m"] = nan if result.position is None else result.position.position_m
+    if result.motion is not None:
+        datasets["move_flag"] = result.motion.astype(np.uint8)
     if result.position is not None:
         datasets["position_in_range"] = result.position.in_range.astype(np.uint8)
     if signals.true_position_m is not None:

@@ -37,7 +37,8 @@ class PipelineResult:
     time_s: np.ndarray
     theta: np.ndarray
     frequency_hz: np.ndarray  # the output: dwell-averaged when the settings ask for it
-    frequency_raw_hz: np.ndarray  # the estimator's own frequency, from theta
+    frequency_raw_hz: np.ndarray  # the estimator's own frequency, from theta (unwarped)
+    motion: np.ndarray | None  # the conditioner's move flags (None with measured states)
     svmin: np.ndarray
     converged: np.ndarray
     position: PositionLookup | None
@@ -61,6 +62,8 @@ def _warm_up(settings: PipelineSettings, setup: ModelSetup, fs_hz: float, condit
     estimator.update(zeros, zeros, zeros)
     if condition:
         Conditioner(settings.conditioning, fs_hz, setup.nominal.frequency_hz).process(zeros)
+    if settings.estimator.dwell_average:
+        DwellAverager(0, 1).process(zeros)
 
 
 def run_pipeline(
@@ -142,6 +145,7 @@ def run_pipeline(
         theta=theta,
         frequency_hz=frequency,
         frequency_raw_hz=frequency_raw,
+        motion=motion,
         svmin=svmin,
         converged=convergence_flag(frequency, signals.fs_hz),
         position=position,

@@ -20,16 +20,36 @@ from reduction.model import ReducedModel
 FS = 5000.0
 
 
+def _brute_force(values: np.ndarray, reset: np.ndarray, skip: int, longest: int) -> np.ndarray:
+    """The window rule as written in the module notes, one set of indices per sample."""
+    out = np.empty_like(values)
+    last_move = -1
+    for n in range(values.size):
+        if reset[n]:
+            last_move = n
+        window = [m for m in range(n + 1)
+                  if m > last_move + skip and m >= n - (n - last_move) // 2 and m > n - longest
+                  and np.isfinite(values[m])]
+        out[n] = np.mean(values[window]) if window else values[n]
+    return out
+
+
 @pytest.mark.parametrize("seed", range(6))
 def test_kernel_matches_the_direct_window_in_any_blocks(seed: int) -> None:
     rng = np.random.default_rng(seed)
-    n = int(rng.integers(200, 4000))
+    n = int(rng.integers(200, 1200))
     values = 30.0 + rng.standard_normal(n)
     values[rng.random(n) < 0.05] = np.nan
-    reset = rng.random(n) < 0.004
+    reset = rng.random(n) < 0.006
     reset[: int(rng.integers(0, 3))] = True  # a move on the very first samples
     skip, longest = int(rng.integers(0, 60)), int(rng.integers(1, 400))
+    if seed == 0:
+        skip, longest = 0, 1  # the degenerate ends: every sample its own window
+    elif seed == 1:
+        skip = 0
     expected = dwell_average_reference(values, reset, skip, longest)
+    np.testing.assert_allclose(expected, _brute_force(values, reset, skip, longest),
+                               rtol=0, atol=1e-10)
     averager = DwellAverager(skip, longest)
     cuts = np.sort(rng.integers(0, n, 6))
     out = np.concatenate([averager.process(values[p], reset[p])
@@ -59,13 +79,16 @@ def test_ramp_gives_the_window_midpoint() -> None:
     assert k - out[k] == pytest.approx(0.5 * (k - max(move + skip + 1, k - 150)), abs=1e-9)
 
 
-def test_constant_passes_unchanged_and_nan_only_windows_pass_through() -> None:
+def test_constant_passes_unchanged_and_nans_are_left_out_of_the_mean() -> None:
     values = np.full(1000, 27.0)
     values[300:340] = np.nan
+    values[501::2] = np.nan
     out = DwellAverager(10, 200).process(values)
-    assert np.all(out[np.isfinite(values)] == 27.0)
-    everything_nan = DwellAverager(0, 5).process(np.full(20, np.nan))
-    assert np.all(np.isnan(everything_nan))
+    # a NaN sample gets the mean of the finite values in its window, not NaN
+    assert np.all(out[300:] == 27.0)
+    # the skipped samples after the start have no window: they pass through
+    assert np.all(out[:11] == 27.0)
+    assert np.isnan(DwellAverager(5, 50).process(np.array([np.nan, 1.0, 2.0]))[0])
 
 
 def test_bad_arguments_are_refused() -> None:
@@ -114,4 +137,4 @@ def test_beat_of_two_components_averages_to_the_dominant_frequency(ratio: float)
     assert abs(raw.mean() / f1 - 1) < 2e-4  # measured 1e-5
     assert np.median(raw) / f1 - 1 < -0.0007 * ratio / 0.3
     assert abs(np.median(averaged) / f1 - 1) < 2e-4  # measured 1e-5
-    assert np.ptp(averaged) < 0.35 * np.ptp(raw)  # measured 0.27-0.29
+    assert np.ptp(averaged) < 0.25 * np.ptp(raw)  # measured 0.16-0.17

@@ -11,8 +11,11 @@ import numpy as np
 import pytest
 
 from estimator import estimate
+from estimator.averaging import DwellAverager
 from highrate.cli import main
+from highrate.model_setup import setup_from_rig
 from highrate.paper import case_4_1
+from highrate.rigs import resolve_rig
 from highrate.settings_layers import resolve_settings
 from highrate.timeseries_io import write_time_series
 from tests.conftest import SHARED_DATA, SHIPPED_RECORDINGS
@@ -145,15 +148,23 @@ def test_dwell_average_is_an_output_stage_after_the_estimator(dropbear_file, tmp
         assert main(args) == 0
         capsys.readouterr()
         with h5py.File(out) as h5:
-            return {k: h5[k][()] for k in ("frequency_hz", "frequency_raw_hz", "theta")}
+            keys = ("frequency_hz", "frequency_raw_hz", "theta", "move_flag")
+            return {k: h5[k][()] for k in keys if k in h5}
 
     averaged = run("averaged", None)
     plain = run("plain", "[estimator]\nunknown = [\"stiffness\"]\ndwell_average = false\n")
     np.testing.assert_array_equal(averaged["frequency_raw_hz"], plain["frequency_hz"])
     np.testing.assert_array_equal(plain["frequency_raw_hz"], plain["frequency_hz"])
     np.testing.assert_array_equal(averaged["theta"], plain["theta"])
-    changed = averaged["frequency_hz"] != averaged["frequency_raw_hz"]
-    assert 0.5 < changed.mean() < 1.0  # averaged within dwells, passed through after moves
+    # the output is the dwell average of the raw estimate over the conditioner's move flags
+    moves = averaged["move_flag"].astype(bool)
+    assert 0.02 < moves.mean() < 0.5  # the excerpt has moves (measured: about 0.1)
+    settings = resolve_settings(setup_from_rig(resolve_rig("dropbear-ds8")).sections, None, None)
+    fs = 5000.0
+    expected = DwellAverager.from_times(
+        settings.estimator.memory_s, settings.estimator.dwell_average_max_s, fs
+    ).process(averaged["frequency_raw_hz"], moves)
+    np.testing.assert_array_equal(averaged["frequency_hz"], expected)
 
 
 def test_csv_with_missing_samples_is_conditioned_skipped_and_counted(
