@@ -19,6 +19,9 @@ from highrate.pipeline import PipelineResult, run_pipeline
 from highrate.settings_layers import PipelineSettings, resolve_settings
 from highrate.signals import MeasuredSignals, signals_from_series
 
+#: The tables a `--config` settings file may have.
+CONFIG_SECTIONS = frozenset({"nominal", "estimator", "conditioning"})
+
 
 @dataclass(frozen=True)
 class EstimateRequest:
@@ -67,6 +70,8 @@ class EstimateSummary:
                 f" ms, never settled {acc['never_settled']}, position "
                 f"{acc['median_position_error_mm']:.2f} mm"
             )
+        for note in s.get("notes", ()):
+            out.append(f"  note: {note}")
         for key in ("out", "plot"):
             if s.get(key):
                 out.append(f"  wrote {s[key]}")
@@ -85,6 +90,8 @@ def _read_config(path: str | None) -> tuple[dict[str, Any] | None, str | None]:
         raise UserError(f"{path}: is a folder, not a settings file") from None
     except tomllib.TOMLDecodeError as exc:
         raise UserError(f"{path}: not valid TOML: {exc}") from None
+    except UnicodeDecodeError:
+        raise UserError(f"{path}: not a text (UTF-8) TOML settings file") from None
 
 
 def resolve_setup(request: EstimateRequest, config: dict[str, Any] | None) -> ModelSetup:
@@ -134,16 +141,28 @@ def evaluate(signals: MeasuredSignals, result: PipelineResult):
 
 def run_estimate_job(request: EstimateRequest) -> EstimateSummary:
     """Read the recording, run the chain, evaluate, and write what was asked for."""
+    from highrate.output import check_outputs
     from highrate.readers import read_time_series
-    from maps import check_output_path
 
-    for path in (request.out, request.plot):  # fail before the work, not after it
-        if path:
-            check_output_path(path)
+    check_outputs(  # fail before the work, not after it
+        {"--out": request.out, "--plot": request.plot},
+        {"DATA": request.data, "--config": request.config, "--map": request.map,
+         "--rig": request.rig if request.rig and Path(request.rig).is_file() else None},
+    )
     config, config_source = _read_config(request.config)
+    if config:
+        unknown = sorted(set(config) - CONFIG_SECTIONS)
+        if unknown:
+            raise UserError(
+                f"{request.config}: unknown section(s) {', '.join(f'[{u}]' for u in unknown)} "
+                f"(a settings file has {', '.join(f'[{k}]' for k in sorted(CONFIG_SECTIONS))})"
+            )
     setup = resolve_setup(request, config)
     ignored = []
     if config and "nominal" in config and (request.rig or request.map):
+        from estimator import nominal_from_mapping
+
+        nominal_from_mapping(config["nominal"], request.config)  # wrong values fail even here
         ignored.append(
             f"[nominal] of {request.config} ignored: the model comes from "
             f"{'--rig' if request.rig else '--map'}"
@@ -158,13 +177,20 @@ def run_estimate_job(request: EstimateRequest) -> EstimateSummary:
     series = read_time_series(request.data, fs_hz=request.fs_hz)
     signals = signals_from_series(series, setup.instrumentation, request.channel)
     result = run_pipeline(signals, setup, settings)
+    if settings.conditioning.track and result.conditioned:
+        ignored.append("[conditioning] track = true: the band follows the estimate; on every "
+                       "DROPBEAR trial this did worse than a fixed band (docs, section 4)")
+    if result.samples and np.all(result.theta == result.theta[0]):
+        ignored.append("no excitation: the estimator never had information, so theta is still "
+                       "its initial value and the frequency and position are the nominal ones")
     acc, dwells, references = evaluate(signals, result)
     if request.out:
         write_result_file(request, signals, setup, settings, result)
+    plot_path = None
     if request.plot:
         from highrate.plots import plot_estimate
 
-        plot_estimate(
+        plot_path = plot_estimate(
             request.plot,
             signals,
             result,
@@ -193,7 +219,7 @@ def run_estimate_job(request: EstimateRequest) -> EstimateSummary:
         "conditioning_settings": settings.conditioning.to_dict(),
         "notes": list(signals.notes) + ignored,
         "out": request.out,
-        "plot": request.plot,
+        "plot": str(plot_path) if plot_path else None,
     }
     if acc is not None:
         values["accuracy"] = acc.as_dict()

@@ -55,6 +55,18 @@ class PipelineResult:
         return 1e6 * self.wall_s / max(self.samples, 1)
 
 
+def _informed(theta: np.ndarray) -> np.ndarray:
+    """True from the first sample at which theta has left its initial value (causal).
+
+    Before that the estimator has had no information: a constant initial guess is steady, but
+    it is not a converged estimate.
+    """
+    if theta.shape[0] == 0:
+        return np.zeros(0, dtype=bool)
+    moved = np.any(theta != theta[0], axis=1)
+    return np.logical_or.accumulate(moved)
+
+
 def _warm_up(settings: PipelineSettings, setup: ModelSetup, fs_hz: float, condition: bool) -> None:
     """Load (or compile) the numba kernels on throw-away instances, so the timing is the chain's."""
     zeros = np.zeros(2)
@@ -99,6 +111,13 @@ def run_pipeline(
             svmin = np.empty(n)
             motion = np.zeros(n, dtype=bool)
             centre = setup.nominal.frequency_hz
+            # The band may follow the estimate, but never beyond the frequencies the pin can
+            # give (the map's range): an estimate that drifts must not drag the band with it.
+            lo_hz, hi_hz = (
+                (float(np.nanmin(setup.position_map.frequency_hz)),
+                 float(np.nanmax(setup.position_map.frequency_hz)))
+                if setup.position_map is not None else (-math.inf, math.inf)
+            )
             for start in range(0, n, block_size):
                 stop = min(start + block_size, n)
                 block = conditioner.process(signals.acceleration_m_s2[start:stop], centre)
@@ -109,7 +128,7 @@ def run_pipeline(
                 motion[start:stop] = block.motion
                 latest = est.frequency_hz(theta[stop - 1 : stop])[0]
                 if math.isfinite(latest):
-                    centre = latest
+                    centre = min(max(latest, lo_hz), hi_hz)
         else:
             block = conditioner.process(signals.acceleration_m_s2)
             theta, svmin = est.update(
@@ -147,7 +166,7 @@ def run_pipeline(
         frequency_raw_hz=frequency_raw,
         motion=motion,
         svmin=svmin,
-        converged=convergence_flag(frequency, signals.fs_hz),
+        converged=convergence_flag(frequency, signals.fs_hz) & _informed(theta),
         position=position,
         estimation=estimation,
         conditioned=conditioned,

@@ -14,6 +14,8 @@ from maps.lookup import PositionMap, monotone_prefix
 from maps.store import SCHEMA_VERSION
 from maps.sweep import sweep_first_mode
 
+#: Most pin positions one map may sweep (a million would take hours and gigabytes).
+MAX_MAP_COUNT = 20_000
 
 def software_version() -> str:
     """Installed version of the highrate distribution (the maps package ships inside it).
@@ -75,6 +77,10 @@ def build_position_map(
     """
     if not isinstance(count, (int, np.integer)) or count < 2:
         raise MapError(f"map count must be a whole number >= 2, got {count!r}")
+    if count > MAX_MAP_COUNT:
+        # each position is one eigen-solve; PCHIP between a few hundred is already far finer
+        # than the transducer (docs/maps.md)
+        raise MapError(f"map count {count} is more than {MAX_MAP_COUNT} pin positions")
     model = model or assemble_beam(rig)
     if start_m is None or stop_m is None:
         default_start, default_stop = default_range(rig, model)

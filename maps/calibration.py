@@ -75,7 +75,10 @@ def read_measurements(path: str | Path) -> Measurements:
     except OSError as exc:
         raise MapError(f"{path}: cannot read measurements: {exc.strerror}") from None
     with handle:
-        rows = list(csv.reader(line for line in handle if not line.lstrip().startswith("#")))
+        try:
+            rows = list(csv.reader(line for line in handle if not line.lstrip().startswith("#")))
+        except UnicodeDecodeError:
+            raise MapError(f"{path}: not a text (UTF-8) CSV file") from None
     if not rows:
         raise MapError(f"{path}: empty measurements file")
     header = [h.strip() for h in rows[0]]

@@ -50,14 +50,20 @@ def _parse_bounds(items: list[str]) -> dict[str, tuple[float, float]]:
 
 def run(args: argparse.Namespace) -> int:
     import sys
+    from pathlib import Path
 
     from fem.rig import rig_to_toml
-    from highrate.output import print_json
+    from highrate.output import check_outputs, print_json
     from highrate.rigs import resolve_rig
-    from maps import check_output_path, write_text_atomically
+    from maps import write_text_atomically
     from maps.calibration import calibrate, read_measurements
 
-    out = check_output_path(args.out)
+    check_outputs(
+        {"--out": args.out},
+        {"--measurements": args.measurements,
+         "RIG": args.rig if Path(args.rig).is_file() else None},
+    )
+    out = Path(args.out)
     rig = resolve_rig(args.rig)
     measurements = read_measurements(args.measurements)
     names = [n.strip() for n in args.fit.split(",") if n.strip()]

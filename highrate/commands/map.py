@@ -33,14 +33,16 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     import time
+    from pathlib import Path
 
-    from highrate.output import print_json, progress
+    from highrate.output import check_outputs, print_json, progress
     from highrate.rigs import resolve_rig
-    from maps import build_position_map, check_output_path, save_map
+    from maps import build_position_map, save_map
 
-    for path in (args.out, args.plot):  # fail before the work, not after it
-        if path:
-            check_output_path(path)
+    check_outputs(  # fail before the work, not after it
+        {"--out": args.out, "--plot": args.plot},
+        {"RIG": args.rig if Path(args.rig).is_file() else None},
+    )
     rig = resolve_rig(args.rig)
     started = time.perf_counter()
     position_map = build_position_map(rig, args.start, args.stop, args.count, progress=progress())

@@ -26,8 +26,26 @@ def builtin_rig_text(name: str) -> str:
 
 
 def resolve_rig(spec: str | Path) -> Rig:
-    """A rig from a file path, or from a built-in rig's name when no such file exists."""
+    """A rig from a file path, or from a built-in rig's name when no such file exists.
+
+    The rig's ``[estimator]``, ``[conditioning]`` and ``[nominal]`` sections are validated here
+    too, so that a typo fails at once, whatever the command, and never travels into a map file.
+    """
     path = Path(spec)
     if path.suffix == ".toml" or path.exists() or "/" in str(spec):
-        return load_rig_file(path)
-    return rig_from_toml(builtin_rig_text(str(spec)), source=f"builtin:{spec}")
+        rig = load_rig_file(path)
+    else:
+        rig = rig_from_toml(builtin_rig_text(str(spec)), source=f"builtin:{spec}")
+    _validate_settings_sections(rig)
+    return rig
+
+
+def _validate_settings_sections(rig: Rig) -> None:
+    from highrate.settings_layers import resolve_settings
+
+    if {"estimator", "conditioning"} & set(rig.extra):
+        resolve_settings(rig.extra, base_source=rig.source)
+    if "nominal" in rig.extra:
+        from estimator import nominal_from_mapping
+
+        nominal_from_mapping(rig.extra["nominal"], rig.source)

@@ -1,0 +1,139 @@
+"""Outputs that would destroy inputs, bad plot names, binary settings files, unexcited signals.
+
+Every refusal is one line and exit code 2, before any work, and leaves every file as it was.
+"""
+
+from __future__ import annotations
+
+import h5py
+import numpy as np
+import pytest
+
+from highrate.cli import main
+from highrate.rigs import builtin_rig_text
+from tests.conftest import STEEL_BEAM_TOML
+
+PNG_BYTES = b"\x89PNG\r\n\x1a\n" + bytes(range(256))
+
+
+def _one_line_error(capsys) -> str:
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "Traceback" not in err[0], err
+    return err[0]
+
+
+@pytest.fixture()
+def recording(tmp_path):
+    """A small CSV recording: 1 s of a 30 Hz free ring in volts of the DROPBEAR channel."""
+    t = np.arange(5000) / 5000.0
+    volts = 0.5 * np.exp(-0.5 * t) * np.sin(2 * np.pi * 30.0 * t)
+    path = tmp_path / "ring.csv"
+    rows = "\n".join(f"{a!r},{b!r}" for a, b in zip(t.tolist(), volts.tolist(), strict=True))
+    path.write_text("time,Low G Accel [V]\n" + rows + "\n")
+    return path
+
+
+def test_output_over_the_input_is_refused_and_the_input_kept(recording, tmp_path, capsys):
+    before = recording.read_bytes()
+    args = ["estimate", str(recording), "--rig", "dropbear-ds8"]
+    assert main([*args, "--out", str(recording)]) == 2
+    assert "is the input DATA" in _one_line_error(capsys)
+    config = tmp_path / "est.toml"
+    config.write_text('[estimator]\nunknown = ["stiffness"]\n')
+    assert main([*args, "--config", str(config), "--out", str(tmp_path / "est.toml")]) == 2
+    assert "is the input --config" in _one_line_error(capsys)
+    assert main([*args, "--out", str(tmp_path / "r.png"), "--plot", str(tmp_path / "r.png")]) == 2
+    assert "--out and --plot are the same file" in _one_line_error(capsys)
+    assert recording.read_bytes() == before and not (tmp_path / "r.png").exists()
+
+
+def test_calibrate_and_map_outputs_over_their_inputs_are_refused(tmp_path, capsys):
+    rig = tmp_path / "rig.toml"
+    rig.write_text(STEEL_BEAM_TOML)
+    measurements = tmp_path / "m.csv"
+    measurements.write_text("position_m,frequency_hz\n0.1,20\n0.2,30\n0.3,40\n")
+    calibrate = ["calibrate", str(rig), "--measurements", str(measurements), "--fit", "thickness"]
+    assert main([*calibrate, "--out", str(measurements)]) == 2
+    assert "is the input --measurements" in _one_line_error(capsys)
+    assert main([*calibrate, "--out", str(rig)]) == 2
+    assert "is the input RIG" in _one_line_error(capsys)
+    assert main(["map", str(rig), "--out", str(rig)]) == 2
+    assert "is the input RIG" in _one_line_error(capsys)
+    assert rig.read_text() == STEEL_BEAM_TOML
+
+
+@pytest.mark.parametrize("name", ["r.xyz", "noext", "r.h5"])
+def test_plot_name_without_a_figure_format_fails_before_the_work(recording, tmp_path, capsys,
+                                                                 name):
+    out = tmp_path / "r-result.h5"
+    code = main(["estimate", str(recording), "--rig", "dropbear-ds8", "--out", str(out),
+                 "--plot", str(tmp_path / name)])
+    assert code == 2
+    assert "a plot needs one of the extensions .png" in _one_line_error(capsys)
+    assert not out.exists()  # nothing half done
+    assert main(["map", "dropbear", "--out", str(tmp_path / "m.h5"), "--count", "5",
+                 "--plot", str(tmp_path / name)]) == 2
+    _one_line_error(capsys)
+    assert not (tmp_path / "m.h5").exists()
+
+
+def test_binary_settings_and_measurement_files(recording, tmp_path, capsys):
+    picture = tmp_path / "pic.png"
+    picture.write_bytes(PNG_BYTES)
+    assert main(["estimate", str(recording), "--rig", "dropbear-ds8", "--config",
+                 str(picture)]) == 2
+    assert "not a text (UTF-8) TOML settings file" in _one_line_error(capsys)
+    assert main(["calibrate", "dropbear", "--measurements", str(picture), "--fit", "thickness",
+                 "--out", str(tmp_path / "new.toml")]) == 2
+    assert "not a text (UTF-8) CSV file" in _one_line_error(capsys)
+
+
+def test_unknown_config_section_and_bad_ignored_nominal(recording, tmp_path, capsys):
+    config = tmp_path / "est.toml"
+    config.write_text('[estimatr]\nunknown = ["stiffness"]\n')
+    args = ["estimate", str(recording), "--rig", "dropbear-ds8", "--config", str(config)]
+    assert main(args) == 2
+    assert "unknown section(s) [estimatr]" in _one_line_error(capsys)
+    config.write_text("[nominal]\nk_n_m = -1.0\nm_kg = 1.0\nc_ns_m = 0.0\n")
+    assert main(args) == 2
+    assert "k_n_m" in _one_line_error(capsys)
+
+
+def test_rig_settings_typo_fails_in_every_command(tmp_path, capsys):
+    rig = tmp_path / "typo.toml"
+    rig.write_text(builtin_rig_text("dropbear-ds8").replace("memory_s = 0.1", "memory_ss = 0.1"))
+    assert main(["modes", str(rig)]) == 2
+    assert "unknown key [estimator] 'memory_ss'" in _one_line_error(capsys)
+    assert main(["map", str(rig), "--out", str(tmp_path / "m.h5"), "--count", "5"]) == 2
+    _one_line_error(capsys)
+    assert not (tmp_path / "m.h5").exists()
+
+
+def test_map_count_has_an_upper_bound(tmp_path, capsys):
+    assert main(["map", "dropbear", "--out", str(tmp_path / "m.h5"), "--count",
+                 "100000000"]) == 2
+    assert "more than 20000 pin positions" in _one_line_error(capsys)
+
+
+def test_unexcited_signal_is_never_converged_and_says_so(tmp_path, capsys):
+    t = np.arange(4000) / 5000.0
+    path = tmp_path / "quiet.csv"
+    path.write_text("time,Low G Accel [V]\n" + "\n".join(f"{x!r},0.0" for x in t.tolist()) + "\n")
+    out = tmp_path / "r.h5"
+    assert main(["estimate", str(path), "--rig", "dropbear-ds8", "--out", str(out)]) == 0
+    assert "no excitation" in capsys.readouterr().out
+    with h5py.File(out) as h5:
+        assert not h5["converged"][()].any()  # the steady nominal guess is not an estimate
+
+
+def test_tracking_band_stays_within_the_maps_frequencies(recording, tmp_path, capsys):
+    # before the clamp, the band followed a drifting estimate down to 1.4 Hz on real data
+    config = tmp_path / "track.toml"
+    config.write_text("[conditioning]\ntrack = true\n")
+    out = tmp_path / "r.h5"
+    assert main(["estimate", str(recording), "--rig", "dropbear-ds8", "--config", str(config),
+                 "--out", str(out)]) == 0
+    assert "track = true" in capsys.readouterr().out  # the run says it is experimental
+    with h5py.File(out) as h5:
+        f = h5["frequency_hz"][()]
+    assert 20.0 < np.nanmedian(f[-2000:]) < 50.0  # a 30 Hz ring, map 25.3-46.3 Hz
