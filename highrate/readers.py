@@ -25,6 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from highrate.errors import UserError
+from highrate.units import si_factor
 
 __all__ = [
     "TimeSeries",
@@ -394,8 +395,11 @@ def read_csv(path: str | Path, fs_hz: float | None = None) -> TimeSeries:
     data = _parse_numbers(lines[1:], 2, len(names), where, ",", missing_as_nan=True)
     time_cols = [j for j, n in enumerate(names) if n.lower() in _TIME_NAMES]
     if time_cols:
-        time = data[:, time_cols[0]]
-        _check_time_finite(time, where, 2, names[time_cols[0]])
+        col = time_cols[0]
+        data[:, col] *= si_factor(units[col], "time", f"{where}: column {names[col]!r}")
+        units[col] = "s"
+        time = data[:, col]
+        _check_time_finite(time, where, 2, names[col])
         if time.size < 2:
             raise UserError(f"{where}: one row only: cannot tell the sample rate from the time")
         step = float(np.median(np.diff(time)))
@@ -415,7 +419,8 @@ def read_csv(path: str | Path, fs_hz: float | None = None) -> TimeSeries:
     else:
         if fs_hz is None:
             raise UserError(
-                f"{where}: no time column ({', '.join(_TIME_NAMES[:3])}); give the sample rate"
+                f"{where}: no time column ({', '.join(_TIME_NAMES[:3])}); give the sample rate "
+                "with --fs HZ"
             )
         fs_file = _positive_rate(fs_hz, where)
     return _assemble(data, names, units, fs_file, where, 2)

@@ -9,11 +9,14 @@ import numpy as np
 from fem.rig import InstrumentationSpec
 from highrate.errors import UserError
 from highrate.readers import TimeSeries, acceleration_from_volts, position_from_volts
+from highrate.units import SI_UNIT, si_factor
 
 #: Channels tried, in order, when none is named: the HDF5 contract, then DROPBEAR's clean one.
 ACCELERATION_CHANNELS = ("acceleration", "Low G Accel")
 #: Ground-truth position channels: metres (HDF5 contract), or transducer volts (DROPBEAR).
 POSITION_CHANNELS = ("pin_position", "PinLoc")
+#: Position channels that are a transducer's output: without a unit they are volts, not metres.
+TRANSDUCER_CHANNELS = ("PinLoc",)
 _VOLT_UNITS = {"v", "volt", "volts", "voltage", "voltage (unscaled)"}
 
 
@@ -37,6 +40,17 @@ class MeasuredSignals:
 
 def _is_volts(unit: str) -> bool:
     return unit.strip().lower() in _VOLT_UNITS
+
+
+def _in_si(series: TimeSeries, name: str, quantity: str, notes: list[str]) -> np.ndarray:
+    """Channel `name` in SI units; a note when it had no unit or was converted."""
+    unit = series.unit(name)
+    factor = si_factor(unit, quantity, f"{series.source}: channel '{name}'")
+    if not unit.strip():
+        notes.append(f"'{name}' has no unit: read as {SI_UNIT[quantity]}")
+    elif factor != 1.0:
+        notes.append(f"'{name}' {unit} -> {SI_UNIT[quantity]} (x {factor:g})")
+    return np.asarray(series.channel(name), dtype=float) * factor
 
 
 def signals_from_series(
@@ -71,9 +85,12 @@ def signals_from_series(
             f"'{channel}' V -> m/s^2 at {instrumentation.accelerometer_v_per_m_s2:g} V per m/s^2"
         )
     else:
-        acceleration = np.asarray(raw, dtype=float)
-    velocity = series.channels.get("velocity")
-    displacement = series.channels.get("displacement")
+        acceleration = _in_si(series, channel, "acceleration", notes)
+    velocity = displacement = None
+    if "velocity" in series.channels:
+        velocity = _in_si(series, "velocity", "velocity", notes)
+    if "displacement" in series.channels:
+        displacement = _in_si(series, "displacement", "length", notes)
     if (velocity is None) != (displacement is None):
         raise UserError(f"{series.source}: give both 'velocity' and 'displacement' or neither")
     truth = None
@@ -81,7 +98,10 @@ def signals_from_series(
         if name not in series.channels:
             continue
         values = series.channel(name)
-        if _is_volts(series.unit(name)):
+        unitless_transducer = name in TRANSDUCER_CHANNELS and not series.unit(name).strip()
+        if unitless_transducer:
+            notes.append(f"'{name}' has no unit: read as transducer volts")
+        if unitless_transducer or _is_volts(series.unit(name)):
             if instrumentation.position_m_per_v is None:
                 notes.append(
                     f"'{name}' in volts but no [instrumentation] position_m_per_v: "
@@ -92,15 +112,15 @@ def signals_from_series(
                 values, instrumentation.position_m_per_v, instrumentation.position_offset_m
             )
         else:
-            truth = np.asarray(values, dtype=float)
+            truth = _in_si(series, name, "length", notes)
         break
     return MeasuredSignals(
         acceleration_m_s2=acceleration,
         fs_hz=series.fs_hz,
         source=series.source,
         channel=channel,
-        velocity_m_s=None if velocity is None else np.asarray(velocity, float),
-        displacement_m=None if displacement is None else np.asarray(displacement, float),
+        velocity_m_s=velocity,
+        displacement_m=displacement,
         true_position_m=truth,
         notes=tuple(notes),
     )

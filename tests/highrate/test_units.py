@@ -1,0 +1,75 @@
+"""Units found in recordings: converted to SI when known, refused when not, noted when absent."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from fem.rig import InstrumentationSpec
+from highrate.errors import UserError
+from highrate.readers import read_time_series
+from highrate.signals import signals_from_series
+from highrate.timeseries_io import write_time_series
+from highrate.units import G_N, si_factor
+
+DS8 = InstrumentationSpec(accelerometer_v_per_m_s2=0.2039432, position_m_per_v=0.05626,
+                          position_offset_m=-0.01078)
+
+
+def _csv(tmp_path, header: str, columns: list[np.ndarray]) -> str:
+    path = tmp_path / "r.csv"
+    rows = zip(*(c.tolist() for c in columns), strict=True)
+    path.write_text(header + "\n" + "\n".join(",".join(repr(v) for v in r) for r in rows) + "\n")
+    return str(path)
+
+
+def test_time_in_milliseconds_gives_the_true_rate(tmp_path):
+    t_ms = np.arange(100) * 0.2  # 5 kHz written in ms
+    path = _csv(tmp_path, "time [ms],acceleration [m/s^2]", [t_ms, np.zeros(100)])
+    assert read_time_series(path).fs_hz == pytest.approx(5000.0)
+
+
+def test_acceleration_in_g_is_converted_and_noted(tmp_path):
+    a_g = np.linspace(-1.0, 1.0, 50)
+    path = _csv(tmp_path, "time,acceleration [g]", [np.arange(50) / 5000.0, a_g])
+    signals = signals_from_series(read_time_series(path), DS8)
+    np.testing.assert_allclose(signals.acceleration_m_s2, a_g * 9.80665, rtol=1e-15)
+    assert any("g -> m/s^2" in note for note in signals.notes)
+
+
+def test_hdf5_unit_strings_are_honoured(tmp_path):
+    n = 64
+    path = write_time_series(tmp_path / "s.h5", {"acceleration": np.ones(n),
+                                                 "pin_position": np.full(n, 120.0)},
+                             5000.0, {"acceleration": "g", "pin_position": "mm"})
+    signals = signals_from_series(read_time_series(path), DS8)
+    assert signals.acceleration_m_s2[0] == pytest.approx(G_N)
+    assert signals.true_position_m[0] == pytest.approx(0.120)
+
+
+def test_unknown_unit_is_refused_naming_the_channel(tmp_path):
+    path = _csv(tmp_path, "time,acceleration [furlong/fortnight^2]",
+                [np.arange(10) / 5000.0, np.zeros(10)])
+    with pytest.raises(UserError, match=r"channel 'acceleration': unit 'furlong/fortnight\^2'"):
+        signals_from_series(read_time_series(path), DS8)
+    path = _csv(tmp_path, "time [days],acceleration", [np.arange(10.0), np.zeros(10)])
+    with pytest.raises(UserError, match="column 'time': unit 'days' is not a unit of time"):
+        read_time_series(path)
+
+
+def test_unitless_channels_are_noted_and_pinloc_is_volts(tmp_path):
+    volts = np.full(20, 1.5)
+    path = _csv(tmp_path, "time,acceleration,PinLoc", [np.arange(20) / 5000.0, np.zeros(20), volts])
+    signals = signals_from_series(read_time_series(path), DS8)
+    assert "'acceleration' has no unit: read as m/s^2" in signals.notes
+    assert "'PinLoc' has no unit: read as transducer volts" in signals.notes
+    assert signals.true_position_m[0] == pytest.approx(1.5 * 0.05626 - 0.01078)
+
+
+def test_si_factor_table():
+    assert si_factor("mm/s^2", "acceleration", "x") == pytest.approx(1e-3)
+    assert si_factor(" M/S**2 ", "acceleration", "x") == 1.0
+    assert si_factor("", "length", "x") == 1.0
+    assert si_factor("us", "time", "x") == pytest.approx(1e-6)
+    with pytest.raises(UserError, match="not a unit of length"):
+        si_factor("s", "length", "x")
