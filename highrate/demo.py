@@ -53,6 +53,7 @@ def run_demo(out_dir: str | Path, echo: Callable[[str], None] | None = print) ->
         f"{position_map.frequency_range_hz[0]:.2f}-{position_map.frequency_range_hz[1]:.2f} Hz)"
     )
     runs = []
+    table: list[str] = []
     for name in RECORDINGS:
         data = shipped_recording(name)
         stem = name.split(".")[0]
@@ -84,15 +85,9 @@ def run_demo(out_dir: str | Path, echo: Callable[[str], None] | None = print) ->
                     "accuracy": summary.get("accuracy"),
                 }
             )
-            acc = summary.get("accuracy") or {}
-            say(
-                f"{stem:22s} {summary['method']:10s} median {100 * acc.get('median_error', 0):.3f}"
-                f" %  p90 {100 * acc.get('p90_error', 0):.3f} %  settle "
-                f"{1e3 * acc.get('median_settle_s', 0):.0f} ms  never settled "
-                f"{acc.get('never_settled', '-')}  position "
-                f"{acc.get('median_position_error_mm', float('nan')):.2f} mm  "
-                f"({summary['us_per_sample']:.2f} us/sample)"
-            )
+            line = _accuracy_line(stem, summary)
+            table.append(line)
+            say(line)
     result = {
         "rig": DEMO_RIG,
         "out": str(out),
@@ -102,9 +97,27 @@ def run_demo(out_dir: str | Path, echo: Callable[[str], None] | None = print) ->
         "attribution": ATTRIBUTION,
     }
     (out / "summary.json").write_text(json.dumps(result, indent=2, default=str) + "\n")
-    lines = [f"highrate demo ({result['wall_s']:.1f} s): rig {DEMO_RIG}", ATTRIBUTION, ""]
-    lines += [json.dumps(r, default=str) for r in runs]
+    lines = [f"highrate demo ({result['wall_s']:.1f} s): rig {DEMO_RIG}", ATTRIBUTION, "",
+             f"map: {map_path} ({position_map.pin_position_m.size} positions)", "",
+             "Accuracy against the per-dwell FFT references (median and p90 over dwells of the "
+             "per-dwell median relative error, from 100 ms after each dwell start; settle: "
+             "median time to stay within 1 %):", *table, "",
+             "Files: " + ", ".join(sorted(p.name for p in out.iterdir() if p.is_file()))]
     (out / "summary.txt").write_text("\n".join(lines) + "\n")
     say(f"plots, result files and summary in {out.resolve()}/  ({result['wall_s']:.1f} s)")
     say(ATTRIBUTION)
     return result
+
+
+def _accuracy_line(stem: str, summary: dict) -> str:
+    """One row of the demo's accuracy table (terminal and summary.txt)."""
+    acc = summary.get("accuracy") or {}
+    settle = acc.get("median_settle_s")
+    settle_text = "-" if settle is None or settle != settle else f"{1e3 * settle:.0f} ms"
+    return (
+        f"{stem:22s} {summary['method']:10s} median {100 * acc.get('median_error', 0):.3f} %  "
+        f"p90 {100 * acc.get('p90_error', 0):.3f} %  settle {settle_text}  never settled "
+        f"{acc.get('never_settled', '-')}  position "
+        f"{acc.get('median_position_error_mm', float('nan')):.2f} mm  "
+        f"({summary['us_per_sample']:.2f} us/sample)"
+    )

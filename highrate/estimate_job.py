@@ -66,8 +66,10 @@ class EstimateSummary:
         if acc:
             out.append(
                 f"  accuracy over {acc['dwells']} dwells: median {100 * acc['median_error']:.3f} "
-                f"%, p90 {100 * acc['p90_error']:.3f} %, settle {1e3 * acc['median_settle_s']:.0f}"
-                f" ms, never settled {acc['never_settled']}, position "
+                f"%, p90 {100 * acc['p90_error']:.3f} %, settle "
+                + (f"{1e3 * acc['median_settle_s']:.0f} ms"
+                   if math.isfinite(acc['median_settle_s']) else "- (no dwell settles)")
+                + f", never settled {acc['never_settled']}, position "
                 f"{acc['median_position_error_mm']:.2f} mm"
             )
         for note in s.get("notes", ()):
@@ -197,6 +199,8 @@ def run_estimate_job(request: EstimateRequest) -> EstimateSummary:
             dwells,
             references,
             title=f"{Path(request.data).name}: {settings.method}",
+            frequency_range_hz=(setup.position_map.frequency_range_hz
+                                if setup.position_map is not None else None),
         )
     final_f = _last_finite(result.frequency_hz)
     final_a = None if result.position is None else _last_finite(result.position.position_m)

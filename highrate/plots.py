@@ -54,8 +54,13 @@ def plot_position_map(position_map, path: str | Path, title: str = "") -> Path:
     return save_figure(fig, path)
 
 
-def plot_estimate(path, signals, result, dwells=None, references=None, title: str = "") -> Path:
-    """Estimated vs reference frequency, and estimated vs measured position, over time."""
+def plot_estimate(path, signals, result, dwells=None, references=None, title: str = "",
+                  frequency_range_hz: tuple[float, float] | None = None) -> Path:
+    """Estimated vs reference frequency, and estimated vs measured position, over time.
+
+    ``frequency_range_hz`` (the position map's) is kept inside the frequency axis; estimates
+    outside the axis are counted in a note, positions outside the map drawn in grey.
+    """
     t = result.time_s
     has_position = result.position is not None
     fig = new_figure(figsize=(9.0, 6.0 if has_position else 3.6))
@@ -78,15 +83,26 @@ def plot_estimate(path, signals, result, dwells=None, references=None, title: st
     finite = result.frequency_hz[np.isfinite(result.frequency_hz)]
     if finite.size:
         lo, hi = np.percentile(finite, [1, 99])
+        if frequency_range_hz is not None:  # what the pin can give: always in view
+            lo, hi = min(lo, frequency_range_hz[0]), max(hi, frequency_range_hz[1])
         pad = 0.15 * (hi - lo) + 0.5
         ax.set_ylim(lo - pad, hi + pad)
+        outside = np.mean((finite < lo - pad) | (finite > hi + pad))
+        if outside > 0:
+            ax.text(0.01, 0.02, f"{100 * outside:.1f} % of the estimates (move transients) lie "
+                    "outside this axis", transform=ax.transAxes, fontsize=7, color="0.4")
     ax.set_ylabel("first-mode frequency (Hz)")
     ax.grid(True, alpha=0.3)
     ax.legend(loc="upper right", fontsize=8)
     ax.set_title(title or "Online estimate")
     if has_position:
         ax2 = axes[1, 0]
-        ax2.plot(t, 1e3 * result.position.position_m, color="C0", lw=0.8, label="estimated")
+        position_mm = 1e3 * result.position.position_m
+        inside = np.asarray(result.position.in_range, dtype=bool)
+        ax2.plot(t, np.where(inside, position_mm, np.nan), color="C0", lw=0.8, label="estimated")
+        if not inside.all():
+            ax2.plot(t, np.where(inside, np.nan, position_mm), color="0.6", lw=0.8,
+                     label="estimate outside the map (clamped to its end)")
         if signals.true_position_m is not None:
             ax2.plot(t, 1e3 * signals.true_position_m, color="k", lw=1.0, label="measured (PinLoc)")
         ax2.set_ylabel("roller position (mm)")

@@ -117,6 +117,19 @@ def _read_bytes(path: Path) -> bytes:
     return raw
 
 
+def _looks_binary(head: bytes) -> bool:
+    """More than 5 % control bytes (other than tab, CR, LF) or text that is not UTF-8."""
+    if not head:
+        return False
+    try:
+        head.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        if exc.start < len(head) - 4:  # not just a multi-byte character cut at the end
+            return True
+    control = sum(1 for b in head if b < 32 and b not in (9, 10, 13))
+    return control > 0.05 * len(head)
+
+
 def detect_format(path: str | Path) -> str:
     """``"hdf5"``, ``"dropbear"`` or ``"csv"``, from the file's first bytes (not its name)."""
     path = Path(path)
@@ -124,7 +137,13 @@ def detect_format(path: str | Path) -> str:
         head = handle.read(8)
     if head == _HDF5_MAGIC:
         return "hdf5"
-    text = _read_bytes(path)[:4096].decode("utf-8", errors="replace").splitlines()
+    raw = _read_bytes(path)[:4096]
+    if b"\x00" in raw or _looks_binary(raw):
+        raise UserError(
+            f"{path}: not a recording highrate reads (a DROPBEAR text file, a CSV file with a "
+            "header row, or an HDF5 time-series file): it is binary"
+        )
+    text = raw.decode("utf-8", errors="replace").splitlines()
     if len(text) >= 4 and _DROPBEAR_RATE.match(text[3]):
         return "dropbear"
     # A DROPBEAR file whose rate line is damaged still has tab-separated names on line 6 and
@@ -388,10 +407,10 @@ def read_csv(path: str | Path, fs_hz: float | None = None) -> TimeSeries:
             raise UserError(f"{where}: line 1: column {len(names) + 1} has no name")
         names.append(name)
         units.append(unit)
-    if len(set(names)) != len(names):
-        raise UserError(f"{where}: line 1 names a column twice: {names}")
     if _is_number(names[0]):
         raise UserError(f"{where}: line 1 should be a header row of column names, got numbers")
+    if len(set(names)) != len(names):
+        raise UserError(f"{where}: line 1 names a column twice: {names}")
     data = _parse_numbers(lines[1:], 2, len(names), where, ",", missing_as_nan=True)
     time_cols = [j for j, n in enumerate(names) if n.lower() in _TIME_NAMES]
     if time_cols:

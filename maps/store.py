@@ -102,6 +102,9 @@ def load_map(path: str | Path) -> PositionMap:
     except OSError as exc:
         raise MapError(f"{path}: not a readable HDF5 file ({exc})") from None
     with h5:
+        if "time_s" in h5 or "channels" in h5:
+            kind = "an estimate result file" if "time_s" in h5 else "a time-series recording"
+            raise MapError(f"{path}: this is {kind}, not a map file (build one with highrate map)")
         if "schema_version" not in h5.attrs:
             raise MapError(f"{path}: not a highrate map file (no 'schema_version' attribute)")
         version = int(np.asarray(h5.attrs["schema_version"]).item())

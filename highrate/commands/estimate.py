@@ -25,7 +25,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         "--method",
         default=None,
         metavar="NAME",
-        help="estimator method (default: the project's best CL variant; 'rls' for the baseline)",
+        help="estimator method: cl (default: MRAS + concurrent learning with the settings' "
+        "stack), cl-svmax, cl-forget, cl-reset, cl-exp, no-cl, rls (the baseline)",
     )
     p.add_argument(
         "--channel",

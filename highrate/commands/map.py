@@ -14,14 +14,14 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         type=float,
         default=None,
         metavar="X0",
-        help="first pin position, m (default: 5 %% of the length)",
+        help="first pin position, m (default: the rig's [pin] range_m, else 5 %% of the length)",
     )
     p.add_argument(
         "--stop",
         type=float,
         default=None,
         metavar="X1",
-        help="last pin position, m (default: just before f1 peaks)",
+        help="last pin position, m (default: the rig's [pin] range_m, else just before f1 peaks)",
     )
     p.add_argument(
         "--count", type=int, default=201, metavar="N", help="number of pin positions (default 201)"

@@ -137,3 +137,29 @@ def test_tracking_band_stays_within_the_maps_frequencies(recording, tmp_path, ca
     with h5py.File(out) as h5:
         f = h5["frequency_hz"][()]
     assert 20.0 < np.nanmedian(f[-2000:]) < 50.0  # a 30 Hz ring, map 25.3-46.3 Hz
+
+
+def test_wrong_kinds_of_file_are_named_for_what_they_are(recording, tmp_path, capsys):
+    picture = tmp_path / "pic.png"
+    picture.write_bytes(PNG_BYTES)
+    assert main(["estimate", str(picture), "--rig", "dropbear-ds8"]) == 2
+    assert "not a recording highrate reads" in _one_line_error(capsys)
+    headless = tmp_path / "headless.csv"
+    headless.write_text("0.0,0.0\n0.0002,0.0\n")
+    assert main(["estimate", str(headless), "--rig", "dropbear-ds8"]) == 2
+    assert "line 1 should be a header row" in _one_line_error(capsys)
+    result = tmp_path / "result.h5"
+    assert main(["estimate", str(recording), "--rig", "dropbear-ds8", "--out", str(result)]) == 0
+    capsys.readouterr()
+    assert main(["estimate", str(recording), "--map", str(result)]) == 2
+    assert "this is an estimate result file, not a map file" in _one_line_error(capsys)
+
+
+def test_estimate_help_lists_every_method(capsys):
+    from estimator import METHODS
+
+    with pytest.raises(SystemExit):
+        main(["estimate", "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    for name in METHODS:
+        assert name in text
