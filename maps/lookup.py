@@ -9,7 +9,10 @@ overshoots between the samples, so the inverse of a monotone table stays monoton
 
 from __future__ import annotations
 
+import bisect
+import math
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 from scipy.interpolate import PchipInterpolator
@@ -108,12 +111,39 @@ class PositionMap:
         f = np.asarray(frequency_hz, dtype=float)
         lo, hi = self.frequency_range_hz
         in_range = (f >= lo) & (f <= hi)
-        order = slice(None) if self.increasing else slice(None, None, -1)
-        inverse = PchipInterpolator(self.frequency_hz[order], self.pin_position_m[order])
-        position = inverse(np.clip(f, lo, hi))
+        position = self._inverse(np.clip(f, lo, hi))
         return PositionLookup(
             position_m=np.where(np.isfinite(f), position, np.nan), in_range=in_range
         )
+
+    def position_at_scalar(self, frequency_hz: float) -> tuple[float, bool]:
+        """`position_at` for one frequency, in about 1 us: (position, in range).
+
+        The same piecewise cubic as `position_at` (its coefficients, evaluated in Horner form);
+        for a per-sample real-time loop, where a NumPy call per sample costs more than the work.
+        """
+        f = float(frequency_hz)
+        if f != f:
+            return math.nan, False
+        knots, coefficients = self._inverse_pieces
+        lo, hi = knots[0], knots[-1]
+        inside = lo <= f <= hi
+        f = min(max(f, lo), hi)
+        i = min(max(bisect.bisect_right(knots, f) - 1, 0), len(knots) - 2)
+        c3, c2, c1, c0 = coefficients[i]
+        d = f - knots[i]
+        return ((c3 * d + c2) * d + c1) * d + c0, inside
+
+    @cached_property
+    def _inverse(self) -> PchipInterpolator:
+        # Built once per map (about 0.2 ms), not on every lookup.
+        order = slice(None) if self.increasing else slice(None, None, -1)
+        return PchipInterpolator(self.frequency_hz[order], self.pin_position_m[order])
+
+    @cached_property
+    def _inverse_pieces(self) -> tuple[list[float], list[tuple[float, float, float, float]]]:
+        pp = self._inverse
+        return pp.x.tolist(), [tuple(col) for col in pp.c.T.tolist()]
 
     def model_at(self, position_m: float) -> ReducedModel:
         """Single-DOF model at a pin position, interpolated (PCHIP) in k, m and c.

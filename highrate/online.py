@@ -1,0 +1,138 @@
+"""The online chain for live use: raw acceleration in, frequency and pin position out.
+
+`OnlineChain` holds the causal stages, each with its state, in the order the pipeline runs them:
+conditioner (band-pass, integration to v and x, drift control, normalisation, move flags,
+weights) -> estimator (theta) -> frequency (unwarped) -> dwell averaging -> position map. Feed it
+blocks of any size with `process`, or one sample at a time with `step` (no NumPy call per
+sample); both give the same numbers as `highrate.pipeline.run_pipeline` on a recording.
+With measured velocity and displacement (the paper's numerical cases) the conditioner is
+skipped and `process` takes them as the states.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from estimator.averaging import DwellAverager
+from estimator.conditioning import Conditioner, unwarp_frequency_hz
+from estimator.core import Estimator
+from highrate.model_setup import ModelSetup
+from highrate.settings_layers import PipelineSettings
+
+
+@dataclass(frozen=True)
+class ChainBlock:
+    """What the chain gives for one block of samples (arrays of the block's length)."""
+
+    theta: np.ndarray  # N x P
+    svmin: np.ndarray
+    frequency_raw_hz: np.ndarray  # from theta, unwarped
+    frequency_hz: np.ndarray  # dwell-averaged when the settings ask for it
+    position_m: np.ndarray | None  # None without a map
+    in_range: np.ndarray | None
+    motion: np.ndarray | None  # the conditioner's move flags (None with measured states)
+
+
+@dataclass(frozen=True)
+class ChainSample:
+    """What the chain gives for one sample."""
+
+    frequency_hz: float
+    position_m: float  # NaN without a map
+    in_range: bool
+    moving: bool  # the conditioner flags a roller move at this sample
+
+
+class OnlineChain:
+    """Causal estimation chain with state (see the module notes).
+
+    Parameters
+    ----------
+    setup
+        Nominal model, position map (optional) and instrumentation (`highrate.model_setup`).
+    settings
+        Estimator and conditioning settings and the method (`highrate.settings_layers`).
+    fs_hz
+        Sample rate of the acceleration.
+    measured_states
+        True when velocity and displacement are measured (no conditioner).
+    """
+
+    def __init__(self, setup: ModelSetup, settings: PipelineSettings, fs_hz: float,
+                 measured_states: bool = False) -> None:
+        self.setup = setup
+        self.settings = settings
+        self.fs_hz = float(fs_hz)
+        self.measured_states = measured_states
+        self.estimator = Estimator(settings.estimator, setup.nominal, 1.0 / fs_hz, settings.method)
+        self.conditioner = (
+            None if measured_states
+            else Conditioner(settings.conditioning, fs_hz, center_hz=setup.nominal.frequency_hz)
+        )
+        self.averager = (
+            DwellAverager.from_times(settings.estimator.memory_s,
+                                     settings.estimator.dwell_average_max_s, fs_hz)
+            if settings.estimator.dwell_average else None
+        )
+        self._track = bool(self.conditioner is not None and settings.conditioning.track)
+        self._centre = setup.nominal.frequency_hz
+        pm = setup.position_map
+        # The band may follow the estimate, but never beyond the frequencies the pin can give.
+        self._band_limits = (pm.frequency_range_hz if pm is not None else (-math.inf, math.inf))
+        k0, m0 = setup.nominal.k_n_m, setup.nominal.m_kg
+        self._w2_nominal = k0 / m0
+        unknown = settings.estimator.unknown
+        self._k_index = unknown.index("stiffness") if "stiffness" in unknown else None
+
+    def _follow(self, raw_frequency_hz: float) -> None:
+        if self._track and math.isfinite(raw_frequency_hz):
+            lo, hi = self._band_limits
+            self._centre = min(max(raw_frequency_hz, lo), hi)
+
+    def process(self, acceleration: np.ndarray, velocity: np.ndarray | None = None,
+                displacement: np.ndarray | None = None) -> ChainBlock:
+        """Run one block; the state carries over to the next call."""
+        if self.conditioner is None:
+            if velocity is None or displacement is None:
+                raise ValueError("measured_states: give velocity and displacement with each block")
+            theta, svmin = self.estimator.update(acceleration, velocity, displacement)
+            raw = self.estimator.frequency_hz(theta)
+            motion = None
+        else:
+            block = self.conditioner.process(acceleration, self._centre if self._track else None)
+            theta, svmin = self.estimator.update(block.acceleration, block.velocity,
+                                                 block.displacement, block.motion, block.weight)
+            raw = unwarp_frequency_hz(self.estimator.frequency_hz(theta), self.fs_hz)
+            motion = block.motion
+            if raw.size:
+                # the centre follows the estimator's own frequency before unwarping (as built)
+                self._follow(float(self.estimator.frequency_hz(theta[-1:])[0]))
+        frequency = raw if self.averager is None else self.averager.process(raw, motion)
+        position = in_range = None
+        if self.setup.position_map is not None:
+            lookup = self.setup.position_map.position_at(frequency)
+            position, in_range = lookup.position_m, lookup.in_range
+        return ChainBlock(theta=theta, svmin=svmin, frequency_raw_hz=raw,
+                          frequency_hz=frequency, position_m=position, in_range=in_range,
+                          motion=motion)
+
+    def step(self, acceleration: float) -> ChainSample:
+        """One raw acceleration sample (m/s^2) in; frequency and position out (real-time use)."""
+        if self.conditioner is None:
+            raise ValueError("step needs the conditioner: use process() with measured states")
+        a, v, x = self.conditioner.step(acceleration, self._centre if self._track else None)
+        moving = self.conditioner.last_motion
+        theta = self.estimator.step(a, v, x, moving, self.conditioner.last_weight)
+        tk = 1.0 if self._k_index is None else float(theta[self._k_index])
+        w2 = tk * self._w2_nominal
+        f_est = math.sqrt(w2) / (2.0 * math.pi) if w2 > 0.0 else math.nan
+        self._follow(f_est)
+        raw = self.fs_hz / math.pi * math.atan(math.pi * f_est / self.fs_hz)
+        frequency = raw if self.averager is None else self.averager.step(raw, moving)
+        if self.setup.position_map is None:
+            return ChainSample(frequency, math.nan, False, moving)
+        position, inside = self.setup.position_map.position_at_scalar(frequency)
+        return ChainSample(frequency, position, inside, moving)

@@ -1,0 +1,67 @@
+"""`OnlineChain`: blocks of any size and sample-by-sample steps give the pipeline's numbers."""
+
+from __future__ import annotations
+
+import gzip
+
+import numpy as np
+import pytest
+
+from highrate.model_setup import setup_from_rig
+from highrate.online import OnlineChain
+from highrate.pipeline import run_pipeline
+from highrate.readers import read_time_series
+from highrate.rigs import resolve_rig
+from highrate.settings_layers import resolve_settings
+from highrate.signals import signals_from_series
+
+
+@pytest.fixture(scope="module")
+def recording(tmp_path_factory, shipped_recording):
+    # 2.4 s of the shipped 10steps trial: the first move and dwell, with the rig's settings
+    path = tmp_path_factory.mktemp("online") / "head.txt.gz"
+    with gzip.open(shipped_recording("steps10_test0"), "rt") as source:
+        lines = [next(source) for _ in range(9 + 12000)]
+    with gzip.open(path, "wt") as handle:
+        handle.writelines(lines)
+    setup = setup_from_rig(resolve_rig("dropbear-ds8"))
+    signals = signals_from_series(read_time_series(path), setup.instrumentation)
+    settings = resolve_settings(setup.sections, None, None)
+    return setup, settings, signals, run_pipeline(signals, setup, settings)
+
+
+def test_blocks_of_any_size_give_the_pipeline_bit_for_bit(recording):
+    setup, settings, signals, reference = recording
+    chain = OnlineChain(setup, settings, signals.fs_hz)
+    a = signals.acceleration_m_s2
+    cuts = [0, 1, 2, 64, 1000, 1001, 5003, 11999, a.size]
+    blocks = [chain.process(a[i:j]) for i, j in zip(cuts[:-1], cuts[1:], strict=True)]
+    for name in ("theta", "frequency_raw_hz", "frequency_hz", "position_m", "motion"):
+        got = np.concatenate([getattr(b, name) for b in blocks])
+        want = {"position_m": reference.position.position_m, "motion": reference.motion}.get(
+            name, getattr(reference, name, None))
+        np.testing.assert_array_equal(got, want, err_msg=name)
+    assert reference.motion.any() and np.isfinite(reference.position.position_m[-1])
+
+
+def test_steps_give_the_pipeline_to_rounding(recording):
+    setup, settings, signals, reference = recording
+    chain = OnlineChain(setup, settings, signals.fs_hz)
+    samples = [chain.step(float(a)) for a in signals.acceleration_m_s2]
+    frequency = np.array([s.frequency_hz for s in samples])
+    position = np.array([s.position_m for s in samples])
+    np.testing.assert_allclose(frequency, reference.frequency_hz, rtol=1e-12)
+    np.testing.assert_allclose(position, reference.position.position_m, rtol=1e-12, atol=1e-15)
+    assert [s.moving for s in samples] == reference.motion.tolist()
+    assert [s.in_range for s in samples] == reference.position.in_range.tolist()
+
+
+def test_measured_states_go_through_process_only(recording):
+    setup, settings, signals, _ = recording
+    chain = OnlineChain(setup, settings, signals.fs_hz, measured_states=True)
+    with pytest.raises(ValueError, match="give velocity and displacement"):
+        chain.process(np.zeros(4))
+    with pytest.raises(ValueError, match="step needs the conditioner"):
+        chain.step(0.0)
+    block = chain.process(np.zeros(4), np.zeros(4), np.zeros(4))
+    assert block.motion is None and block.theta.shape == (4, settings.estimator.n_parameters)
