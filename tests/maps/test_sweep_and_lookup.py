@@ -84,6 +84,23 @@ def test_lookup_round_trip_and_out_of_range_flags(tipped):
     assert not out.in_range[:2].any() and np.isnan(out.position_m[2])
 
 
+def test_scalar_lookup_is_the_array_lookup(tipped):
+    m = build_position_map(tipped, 0.05, 0.6, 61)
+    lo, hi = m.frequency_range_hz
+    f = np.r_[np.linspace(lo, hi, 200), m.frequency_hz, lo * 0.9, hi * 1.1, np.nan]
+    array = m.position_at(f)
+    for value, want, inside in zip(f, array.position_m, array.in_range, strict=True):
+        got, got_inside = m.position_at_scalar(value)
+        assert got_inside == inside
+        if np.isnan(want):
+            assert np.isnan(got)
+        else:
+            assert got == pytest.approx(want, rel=1e-13, abs=1e-15)
+    # on a knot the cubic piece gives the table's own position
+    assert m.position_at_scalar(float(m.frequency_hz[7]))[0] == pytest.approx(
+        m.pin_position_m[7], abs=1e-15)
+
+
 def test_pchip_lookup_between_samples_matches_fe_to_1e_4(tipped):
     coarse = build_position_map(tipped, 0.05, 0.6, 56)
     a = np.linspace(0.052, 0.598, 23)
