@@ -485,8 +485,10 @@ class Conditioner:
             )
         if settings.band_high_ratio * fc >= 0.49 * fs_hz:
             raise SettingsError(
-                f"conditioning: low-pass corner {settings.band_high_ratio * fc:g} Hz is not "
-                f"below the Nyquist frequency {fs_hz / 2:g} Hz"
+                f"conditioning: [conditioning] band_high_ratio x centre = "
+                f"{settings.band_high_ratio:g} x {fc:g} = {settings.band_high_ratio * fc:g} Hz "
+                f"is not below the Nyquist frequency {fs_hz / 2:g} Hz of a {fs_hz:g} Hz "
+                "recording: sample faster or lower band_high_ratio"
             )
         self.settings = settings
         self.fs_hz = float(fs_hz)
@@ -504,8 +506,9 @@ class Conditioner:
         hf = settings.motion_hf_ratio * fc
         if settings.motion_reset and hf >= 0.49 * fs_hz:
             raise SettingsError(
-                f"conditioning: motion high-pass corner {hf:g} Hz is not below the Nyquist "
-                f"frequency {fs_hz / 2:g} Hz"
+                f"conditioning: [conditioning] motion_hf_ratio x centre = {hf:g} Hz is not below "
+                f"the Nyquist frequency {fs_hz / 2:g} Hz: lower motion_hf_ratio or set "
+                "motion_reset = false"
             )
         q_m = butterworth_q(4)
         self._mparams = np.array([

@@ -54,13 +54,15 @@ class EstimateSummary:
             f"  model: {s['model']}",
             f"  method {s['method']}: {s['wall_s']:.3f} s, {s['us_per_sample']:.3f} us per "
             f"sample, {s['skipped']} non-finite samples skipped",
-            f"  final theta {', '.join(f'{t:.4g}' for t in s['final_theta'])}, frequency "
-            f"{s['final_frequency_hz']:.3f} Hz"
+            f"  final theta {', '.join(f'{t:.4g}' for t in s['final_theta'])} "
+            f"({', '.join(s.get('parameters', ()))}), frequency {s['final_frequency_hz']:.3f} Hz"
             + (
                 f", position {1e3 * s['final_position_m']:.1f} mm"
+                + ("" if s.get("final_in_range", True) else " (outside the map: its end)")
                 if s.get("final_position_m") is not None
                 else ""
-            ),
+            )
+            + ("" if s.get("final_converged") else ", not converged"),
         ]
         acc = s.get("accuracy")
         if acc:
@@ -182,6 +184,13 @@ def run_estimate_job(request: EstimateRequest) -> EstimateSummary:
     if settings.conditioning.track and result.conditioned:
         ignored.append("[conditioning] track = true: the band follows the estimate; on every "
                        "DROPBEAR trial this did worse than a fixed band (docs, section 4)")
+    band_note = _band_note(setup, settings, result)
+    if band_note:
+        ignored.append(band_note)
+    if result.samples and not result.converged.any() and not np.all(
+            result.theta == result.theta[0]):
+        ignored.append("the estimate never converged (never within 1 % for 50 ms): treat the "
+                       "frequency and position as unreliable")
     if result.samples and np.all(result.theta == result.theta[0]):
         ignored.append("no excitation: the estimator never had information, so theta is still "
                        "its initial value and the frequency and position are the nominal ones")
@@ -217,8 +226,12 @@ def run_estimate_job(request: EstimateRequest) -> EstimateSummary:
         "us_per_sample": result.us_per_sample,
         "skipped": result.estimation.skipped,
         "final_theta": result.theta[-1].tolist() if result.samples else [],
+        "parameters": list(settings.estimator.unknown),
         "final_frequency_hz": final_f,
         "final_position_m": final_a,
+        "final_converged": bool(result.converged[-1]) if result.samples else False,
+        "final_in_range": (bool(result.position.in_range[-1])
+                           if result.position is not None and result.samples else None),
         "estimator_settings": settings.estimator.to_dict(),
         "conditioning_settings": settings.conditioning.to_dict(),
         "notes": list(signals.notes) + ignored,
@@ -228,6 +241,21 @@ def run_estimate_job(request: EstimateRequest) -> EstimateSummary:
     if acc is not None:
         values["accuracy"] = acc.as_dict()
     return EstimateSummary(values)
+
+
+def _band_note(setup: ModelSetup, settings: PipelineSettings, result: PipelineResult) -> str | None:
+    """A note when the conditioner's fixed band does not cover the map's frequency range."""
+    if setup.position_map is None or not result.conditioned or settings.conditioning.track:
+        return None
+    c = settings.conditioning
+    fc = c.center_hz if c.center_hz is not None else setup.nominal.frequency_hz
+    lo, hi = c.band_low_ratio * fc, c.band_high_ratio * fc
+    f_lo, f_hi = setup.position_map.frequency_range_hz
+    if f_lo >= lo and f_hi <= hi:
+        return None
+    return (f"the band {lo:.1f}-{hi:.1f} Hz ([conditioning] band_low_ratio, band_high_ratio x "
+            f"{fc:.1f} Hz) does not cover the map's {f_lo:.1f}-{f_hi:.1f} Hz: frequencies near "
+            "the ends are attenuated by the band-pass")
 
 
 def _last_finite(values: np.ndarray) -> float | None:

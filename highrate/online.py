@@ -4,7 +4,9 @@
 conditioner (band-pass, integration to v and x, drift control, normalisation, move flags,
 weights) -> estimator (theta) -> frequency (unwarped) -> dwell averaging -> position map. Feed it
 blocks of any size with `process`, or one sample at a time with `step` (no NumPy call per
-sample); both give the same numbers as `highrate.pipeline.run_pipeline` on a recording.
+sample); both give the same numbers as `highrate.pipeline.run_pipeline` on a recording, except
+with ``[conditioning] track = true``: the band centre then moves at every call, so the numbers
+depend on the block size (`run_pipeline` uses blocks of 64).
 With measured velocity and displacement (the paper's numerical cases) the conditioner is
 skipped and `process` takes them as the states.
 """

@@ -101,7 +101,7 @@ def run_pipeline(
                                 signals.displacement_m)]
     elif settings.conditioning.track:
         blocks = [chain.process(signals.acceleration_m_s2[i : i + block_size])
-                  for i in range(0, n, block_size)]
+                  for i in range(0, n, block_size)] or [chain.process(np.zeros(0))]
     else:
         blocks = [chain.process(signals.acceleration_m_s2)]
     wall = time.perf_counter() - started
@@ -135,7 +135,9 @@ def run_pipeline(
         frequency_raw_hz=frequency_raw,
         motion=joined("motion"),
         svmin=svmin,
-        converged=convergence_flag(frequency, signals.fs_hz) & _informed(theta),
+        # no sample without an input of its own counts as converged (a gap holds the estimate)
+        converged=(convergence_flag(frequency, signals.fs_hz) & _informed(theta)
+                   & np.isfinite(signals.acceleration_m_s2)),
         position=position,
         estimation=estimation,
         conditioned=not measured,

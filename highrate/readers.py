@@ -118,15 +118,14 @@ def _read_bytes(path: Path) -> bytes:
 
 
 def _looks_binary(head: bytes) -> bool:
-    """More than 5 % control bytes (other than tab, CR, LF) or text that is not UTF-8."""
+    """More than 5 % control bytes (other than tab, CR, LF, form feed).
+
+    Bytes that are not UTF-8 do not count: DROPBEAR files begin with a Windows path that LabVIEW
+    may write in Windows-1252 (and the decoding of text replaces such bytes).
+    """
     if not head:
         return False
-    try:
-        head.decode("utf-8")
-    except UnicodeDecodeError as exc:
-        if exc.start < len(head) - 4:  # not just a multi-byte character cut at the end
-            return True
-    control = sum(1 for b in head if b < 32 and b not in (9, 10, 13))
+    control = sum(1 for b in head if b < 32 and b not in (9, 10, 12, 13))
     return control > 0.05 * len(head)
 
 
@@ -173,10 +172,14 @@ def read_time_series(path: str | Path, fs_hz: float | None = None) -> TimeSeries
         raise UserError(f"{path}: no such file")
     kind = detect_format(path)
     if kind == "hdf5":
-        return read_hdf5(path, fs_hz=fs_hz)
-    if kind == "dropbear":
-        return read_dropbear(path, fs_hz=fs_hz)
-    return read_csv(path, fs_hz=fs_hz)
+        series = read_hdf5(path, fs_hz=fs_hz)
+    elif kind == "dropbear":
+        series = read_dropbear(path, fs_hz=fs_hz)
+    else:
+        series = read_csv(path, fs_hz=fs_hz)
+    if series.samples == 0:
+        raise UserError(f"{path}: the recording has no samples")
+    return series
 
 
 # --------------------------------------------------------------------------------------------
@@ -395,6 +398,11 @@ def read_csv(path: str | Path, fs_hz: float | None = None) -> TimeSeries:
     if not lines or not lines[0].strip():
         raise UserError(f"{where}: empty file, a CSV needs a header row")
     header = next(csv.reader(io.StringIO(lines[0])))
+    if len(header) == 1:
+        for sep, label in ((";", "semicolons"), ("\t", "tabs")):
+            if sep in lines[0]:
+                raise UserError(f"{where}: line 1: columns are separated by {label}; a CSV file "
+                                "here separates them by commas")
     names: list[str] = []
     units: list[str] = []
     for raw in header:
@@ -421,7 +429,10 @@ def read_csv(path: str | Path, fs_hz: float | None = None) -> TimeSeries:
         _check_time_finite(time, where, 2, names[col])
         if time.size < 2:
             raise UserError(f"{where}: one row only: cannot tell the sample rate from the time")
-        step = float(np.median(np.diff(time)))
+        # The least-squares line through (n, t): timestamps that jitter about the grid do not
+        # bias it, where the median step would (an error that then adds up along the file).
+        n_index = np.arange(time.size, dtype=float)
+        step = float(np.polyfit(n_index, time, 1)[0]) if time.size > 2 else float(time[1] - time[0])
         if not step > 0:
             raise UserError(f"{where}: column {names[time_cols[0]]!r} does not increase")
         # Round a rate computed from a short decimal step (2e-4 -> 4999.99999999 -> 5000).

@@ -9,7 +9,7 @@ import numpy as np
 from fem.rig import InstrumentationSpec
 from highrate.errors import UserError
 from highrate.readers import TimeSeries, acceleration_from_volts, position_from_volts
-from highrate.units import SI_UNIT, si_factor
+from highrate.units import SI_UNIT, si_factor, volt_factor
 
 #: Channels tried, in order, when none is named: the HDF5 contract, then DROPBEAR's clean one.
 ACCELERATION_CHANNELS = ("acceleration", "Low G Accel")
@@ -17,7 +17,6 @@ ACCELERATION_CHANNELS = ("acceleration", "Low G Accel")
 POSITION_CHANNELS = ("pin_position", "PinLoc")
 #: Position channels that are a transducer's output: without a unit they are volts, not metres.
 TRANSDUCER_CHANNELS = ("PinLoc",)
-_VOLT_UNITS = {"v", "volt", "volts", "voltage", "voltage (unscaled)"}
 
 
 @dataclass(frozen=True)
@@ -39,7 +38,7 @@ class MeasuredSignals:
 
 
 def _is_volts(unit: str) -> bool:
-    return unit.strip().lower() in _VOLT_UNITS
+    return volt_factor(unit) is not None
 
 
 def _in_si(series: TimeSeries, name: str, quantity: str, notes: list[str]) -> np.ndarray:
@@ -80,7 +79,8 @@ def signals_from_series(
                 f"{series.source}: channel '{channel}' is in volts, but the rig has no "
                 "[instrumentation] accelerometer_v_per_m_s2"
             )
-        acceleration = acceleration_from_volts(raw, instrumentation.accelerometer_v_per_m_s2)
+        volts = raw * volt_factor(series.unit(channel))
+        acceleration = acceleration_from_volts(volts, instrumentation.accelerometer_v_per_m_s2)
         notes.append(
             f"'{channel}' V -> m/s^2 at {instrumentation.accelerometer_v_per_m_s2:g} V per m/s^2"
         )
@@ -108,8 +108,9 @@ def signals_from_series(
                     "no position ground truth"
                 )
                 continue
+            volts = values * (volt_factor(series.unit(name)) or 1.0)  # 1: unitless transducer
             truth = position_from_volts(
-                values, instrumentation.position_m_per_v, instrumentation.position_offset_m
+                volts, instrumentation.position_m_per_v, instrumentation.position_offset_m
             )
         else:
             truth = _in_si(series, name, "length", notes)

@@ -62,7 +62,7 @@ class PositionMap:
     provenance: dict[str, str] = field(default_factory=dict, compare=False)
 
     def __post_init__(self) -> None:
-        arrays = [np.asarray(getattr(self, n), dtype=float) for n in _COLUMNS]
+        arrays = [np.array(getattr(self, n), dtype=float) for n in _COLUMNS]  # own copies
         sizes = {a.shape for a in arrays}
         if len(sizes) != 1 or arrays[0].ndim != 1:
             raise MapError(f"map columns must be 1-D arrays of one length, got shapes {sizes}")
@@ -73,6 +73,7 @@ class PositionMap:
             finite = np.isfinite(a) if name in ("pin_position_m", "frequency_hz") else ~np.isinf(a)
             if not np.all(finite):
                 raise MapError(f"map column '{name}' has non-finite values")
+            a.flags.writeable = False  # the cached inverse must not go stale
             object.__setattr__(self, name, a)
         if np.any(np.diff(self.pin_position_m) <= 0):
             raise MapError("map pin positions must be strictly increasing")
@@ -123,7 +124,7 @@ class PositionMap:
         for a per-sample real-time loop, where a NumPy call per sample costs more than the work.
         """
         f = float(frequency_hz)
-        if f != f:
+        if not math.isfinite(f):  # as position_at: no position for a non-finite frequency
             return math.nan, False
         knots, coefficients = self._inverse_pieces
         lo, hi = knots[0], knots[-1]

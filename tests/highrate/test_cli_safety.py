@@ -163,3 +163,54 @@ def test_estimate_help_lists_every_method(capsys):
     text = " ".join(capsys.readouterr().out.split())
     for name in METHODS:
         assert name in text
+
+
+def test_windows_1252_bytes_in_a_dropbear_header_are_not_binary(tmp_path, shipped_recording):
+    import gzip
+
+    from highrate.readers import read_time_series
+
+    with gzip.open(shipped_recording("steps10_test0"), "rb") as source:
+        lines = [next(source) for _ in range(9 + 200)]
+    lines[0] = lines[0].replace(b"Desktop", b"B\xfcro")  # LabVIEW on a German Windows
+    path = tmp_path / "latin1.txt"
+    path.write_bytes(b"".join(lines))
+    assert read_time_series(path).samples == 200
+
+
+def test_a_recording_without_samples_is_refused(tmp_path, capsys):
+    from highrate.timeseries_io import write_time_series
+
+    empty = write_time_series(tmp_path / "empty.h5", {"acceleration": np.zeros(0)}, 5000.0,
+                              {"acceleration": "m/s^2"})
+    assert main(["estimate", str(empty), "--rig", "dropbear-ds8"]) == 2
+    assert "has no samples" in _one_line_error(capsys)
+
+
+def test_a_data_gap_is_never_converged_and_a_short_run_says_it_never_converged(tmp_path, capsys):
+    from highrate.timeseries_io import write_time_series
+
+    t = np.arange(15000) / 5000.0
+    a = 20.0 * np.exp(-0.3 * t) * np.sin(2 * np.pi * 30.0 * t)
+    a[6000:9000] = np.nan  # 0.6 s without data
+    path = write_time_series(tmp_path / "gap.h5", {"acceleration": a}, 5000.0,
+                             {"acceleration": "m/s^2"})
+    out = tmp_path / "r.h5"
+    assert main(["estimate", str(path), "--rig", "dropbear-ds8", "--out", str(out)]) == 0
+    capsys.readouterr()
+    with h5py.File(out) as h5:
+        converged = h5["converged"][()].astype(bool)
+    assert converged[5000:6000].any() and not converged[6000:9000].any()
+    short = write_time_series(tmp_path / "short.h5", {"acceleration": a[:300]}, 5000.0,
+                              {"acceleration": "m/s^2"})
+    assert main(["estimate", str(short), "--rig", "dropbear-ds8"]) == 0
+    text = capsys.readouterr().out
+    assert "never converged" in text and "not converged" in text
+
+
+def test_a_band_that_does_not_cover_the_map_is_noted(recording, tmp_path, capsys):
+    config = tmp_path / "narrow.toml"
+    config.write_text("[conditioning]\nband_low_ratio = 0.9\nband_high_ratio = 1.1\n")
+    assert main(["estimate", str(recording), "--rig", "dropbear-ds8", "--config",
+                 str(config)]) == 0
+    assert "does not cover the map's 25.3-46.3 Hz" in capsys.readouterr().out

@@ -7,6 +7,7 @@ import gzip
 import numpy as np
 import pytest
 
+from estimator import Estimator
 from highrate.model_setup import setup_from_rig
 from highrate.online import OnlineChain
 from highrate.pipeline import run_pipeline
@@ -63,5 +64,30 @@ def test_measured_states_go_through_process_only(recording):
         chain.process(np.zeros(4))
     with pytest.raises(ValueError, match="step needs the conditioner"):
         chain.step(0.0)
-    block = chain.process(np.zeros(4), np.zeros(4), np.zeros(4))
-    assert block.motion is None and block.theta.shape == (4, settings.estimator.n_parameters)
+    # with measured states the chain is the estimator (theta, frequency) then the averager/map
+    t = np.arange(4000) / signals.fs_hz
+    w = 2 * np.pi * 31.0
+    x = np.exp(-0.5 * t) * np.cos(w * t)
+    v, a = np.gradient(x, t), np.gradient(np.gradient(x, t), t)
+    block = chain.process(a, v, x)
+    direct = Estimator(settings.estimator, setup.nominal, 1.0 / signals.fs_hz, settings.method)
+    theta, _ = direct.update(a, v, x)
+    np.testing.assert_array_equal(block.theta, theta)
+    np.testing.assert_array_equal(block.frequency_raw_hz, direct.frequency_hz(theta))
+    assert block.motion is None
+
+
+def test_tracking_band_gives_run_pipeline_in_blocks_of_64(recording):
+    setup, settings, signals, _ = recording
+    tracked = resolve_settings(setup.sections, {"conditioning": {"track": True}}, None)
+    reference = run_pipeline(signals, setup, tracked)
+    chain = OnlineChain(setup, tracked, signals.fs_hz)
+    a = signals.acceleration_m_s2
+    got = np.concatenate([chain.process(a[i : i + 64]).frequency_hz
+                          for i in range(0, a.size, 64)])
+    np.testing.assert_array_equal(got, reference.frequency_hz)
+    # the centre moves once per call, so other block sizes give other numbers (documented)
+    other = OnlineChain(setup, tracked, signals.fs_hz)
+    got_500 = np.concatenate([other.process(a[i : i + 500]).frequency_hz
+                              for i in range(0, a.size, 500)])
+    assert not np.array_equal(got_500, reference.frequency_hz)

@@ -73,3 +73,18 @@ def test_si_factor_table():
     assert si_factor("us", "time", "x") == pytest.approx(1e-6)
     with pytest.raises(UserError, match="not a unit of length"):
         si_factor("s", "length", "x")
+
+
+@pytest.mark.parametrize(("unit", "factor"), [("m/s/s", 1.0), ("m s-2", 1.0), ("m/sec^2", 1.0),
+                                               ("mg", 1e-3 * G_N), ("G", G_N)])
+def test_common_spellings_of_acceleration(unit, factor):
+    assert si_factor(unit, "acceleration", "x") == pytest.approx(factor)
+
+
+def test_millivolts_use_the_calibration_times_1e_3(tmp_path):
+    mv = np.full(20, 1500.0)
+    path = _csv(tmp_path, "time,Low G Accel [mV],PinLoc [mV]",
+                [np.arange(20) / 5000.0, mv, mv])
+    signals = signals_from_series(read_time_series(path), DS8)
+    assert signals.acceleration_m_s2[0] == pytest.approx(1.5 / 0.2039432)
+    assert signals.true_position_m[0] == pytest.approx(1.5 * 0.05626 - 0.01078)

@@ -84,8 +84,12 @@ def test_lookup_round_trip_and_out_of_range_flags(tipped):
     assert not out.in_range[:2].any() and np.isnan(out.position_m[2])
 
 
-def test_scalar_lookup_is_the_array_lookup(tipped):
+@pytest.mark.parametrize("falling", [False, True])
+def test_scalar_lookup_is_the_array_lookup(tipped, falling):
     m = build_position_map(tipped, 0.05, 0.6, 61)
+    if falling:  # the other branch: frequency falling with position (a map beyond the peak)
+        m = PositionMap(m.pin_position_m, m.frequency_hz[::-1].copy(), m.k_n_m, m.m_kg,
+                        m.c_ns_m)
     lo, hi = m.frequency_range_hz
     f = np.r_[np.linspace(lo, hi, 200), m.frequency_hz, lo * 0.9, hi * 1.1, np.nan]
     array = m.position_at(f)
@@ -96,9 +100,11 @@ def test_scalar_lookup_is_the_array_lookup(tipped):
             assert np.isnan(got)
         else:
             assert got == pytest.approx(want, rel=1e-13, abs=1e-15)
-    # on a knot the cubic piece gives the table's own position
+    # on a knot the cubic piece gives the table's own position; no position for inf
     assert m.position_at_scalar(float(m.frequency_hz[7]))[0] == pytest.approx(
         m.pin_position_m[7], abs=1e-15)
+    assert np.isnan(m.position_at_scalar(np.inf)[0])
+    assert np.isnan(m.position_at([np.inf]).position_m[0])
 
 
 def test_pchip_lookup_between_samples_matches_fe_to_1e_4(tipped):
