@@ -123,8 +123,13 @@ def resolve_setup(request: EstimateRequest, config: dict[str, Any] | None) -> Mo
     raise UserError("no model: give --rig RIG, --map MAP.h5, or a --config with [nominal]")
 
 
-def evaluate(signals: MeasuredSignals, result: PipelineResult):
-    """Accuracy figures against dwell references, when the recording has the roller position."""
+def evaluate(signals: MeasuredSignals, result: PipelineResult,
+             setup_range_hz: tuple[float, float] | None = None):
+    """Accuracy figures against dwell references, when the recording has the roller position.
+
+    ``setup_range_hz`` (the position map's frequency range) bounds the reference's peak search
+    from below at 0.8 times its low end.
+    """
     if signals.true_position_m is None:
         return None, None, None
     from highrate.evaluation import accuracy, detect_dwells_reference, reference_frequencies_hz
@@ -132,7 +137,13 @@ def evaluate(signals: MeasuredSignals, result: PipelineResult):
     dwells = detect_dwells_reference(signals.true_position_m, signals.fs_hz)
     if not dwells:
         return None, None, None
-    references = reference_frequencies_hz(signals.acceleration_m_s2, dwells)
+    # Mode 1 cannot lie far below the map's range: a low search limit there keeps the
+    # reference off slow components (kick harmonics, rocking) of a new rig's recordings.
+    min_search = 5.0
+    if result.position is not None and setup_range_hz is not None:
+        min_search = max(min_search, 0.8 * setup_range_hz[0])
+    references = reference_frequencies_hz(signals.acceleration_m_s2, dwells,
+                                          min_search_hz=min_search)
     summary = accuracy(
         result.frequency_hz,
         dwells,
@@ -194,7 +205,9 @@ def run_estimate_job(request: EstimateRequest) -> EstimateSummary:
     if result.samples and np.all(result.theta == result.theta[0]):
         ignored.append("no excitation: the estimator never had information, so theta is still "
                        "its initial value and the frequency and position are the nominal ones")
-    acc, dwells, references = evaluate(signals, result)
+    acc, dwells, references = evaluate(
+        signals, result,
+        setup.position_map.frequency_range_hz if setup.position_map is not None else None)
     if request.out:
         write_result_file(request, signals, setup, settings, result)
     plot_path = None

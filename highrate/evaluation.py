@@ -138,7 +138,10 @@ def detect_dwells_reference(
     speed[-lag:] = speed[-lag - 1]
     abs_speed = np.abs(speed)
     noise = 1.4826 * np.median(np.abs(speed - np.median(speed)))
-    tolerance = max(speed_fraction * np.max(abs_speed), noise_factor * noise)
+    # Speeds below rounding of the position's own magnitude are no motion (a noise-free,
+    # constant transducer signal would otherwise split into "dwells" on rounding noise).
+    rounding = 1e-9 * float(np.max(np.abs(p))) * fs_hz
+    tolerance = max(speed_fraction * np.max(abs_speed), noise_factor * noise, rounding)
     light = _moving_average(p, max(1, round(edge_smoothing_s * fs_hz)))
     min_len = round(min_duration_s * fs_hz)
     dwells: list[Dwell] = []
@@ -216,11 +219,13 @@ def reference_frequencies_hz(
     acceleration: np.ndarray,
     dwells: Sequence[Dwell],
     band_hz: tuple[float, float] | None = None,
+    min_search_hz: float = 5.0,
 ) -> np.ndarray:
     """Offline reference frequency of every dwell (see :func:`dwell_reference_frequency_hz`)."""
     a = np.asarray(acceleration, dtype=float)
     return np.array(
-        [dwell_reference_frequency_hz(a[d.start : d.stop], d.fs_hz, band_hz) for d in dwells]
+        [dwell_reference_frequency_hz(a[d.start : d.stop], d.fs_hz, band_hz,
+                                      min_search_hz=min_search_hz) for d in dwells]
     )
 
 

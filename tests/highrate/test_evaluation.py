@@ -154,3 +154,18 @@ def test_shipped_steps_trial_dwells_and_frequencies(shipped_recording) -> None:
     assert f[4] == pytest.approx(42.0, abs=0.1) and f[-1] == pytest.approx(26.2, abs=0.15)
     # the same plateau reached going up and coming down agrees to 0.1 Hz
     np.testing.assert_allclose(f[1:4], f[7:4:-1], atol=0.1)
+
+
+def test_a_still_noise_free_transducer_has_no_dwells():
+    # rounding noise of a constant signal is not motion: no move, so no dwell (not three)
+    assert detect_dwells_reference(np.full(25000, 1.2345678), 5000.0) == []
+
+
+def test_reference_search_floor_skips_slow_components():
+    fs = 5000.0
+    t = np.arange(int(1.0 * fs)) / fs
+    ring = np.exp(-0.5 * t) * np.sin(2 * np.pi * 41.5 * t)
+    slow = 0.5 * np.sin(2 * np.pi * 6.0 * t)  # a kick-rate harmonic: large in displacement
+    a = ring + slow
+    assert abs(dwell_reference_frequency_hz(a, fs) - 6.0) < 0.1  # what a 5 Hz floor picks
+    assert abs(dwell_reference_frequency_hz(a, fs, min_search_hz=20.0) - 41.5) < 0.01
