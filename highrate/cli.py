@@ -11,7 +11,7 @@ from highrate import __version__
 from highrate.errors import user_error_types
 
 # Order shown in --help. A module that does not exist (yet) is simply not offered.
-COMMANDS = ("modes", "reduce", "map", "calibrate", "estimate", "paper", "demo")
+COMMANDS = ("modes", "reduce", "map", "dwells", "calibrate", "estimate", "paper", "demo")
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -1,0 +1,93 @@
+"""Measured first-mode frequency per dwell of a recording: the table `highrate calibrate` fits.
+
+For each recording: dwells from the position transducer (`detect_dwells_reference`), the mean
+transducer reading over each dwell, and the first-mode frequency from the Hann-window FFT peak
+of the acceleration over the dwell (`dwell_reference_frequency_hz`; offline, a measurement).
+Volts stay volts (``pinloc_v``; the calibration fits m per V); metres stay metres
+(``position_m``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+from highrate.errors import UserError
+from highrate.evaluation import detect_dwells_reference, reference_frequencies_hz
+from highrate.readers import TimeSeries
+from highrate.signals import ACCELERATION_CHANNELS, POSITION_CHANNELS, TRANSDUCER_CHANNELS
+from highrate.units import si_factor, volt_factor
+
+
+@dataclass(frozen=True)
+class DwellRow:
+    """One dwell of one recording."""
+
+    trial: str
+    dwell_index: int
+    start_s: float
+    stop_s: float
+    reading: float  # mean transducer reading over the dwell (V or m, see `reading_column`)
+    frequency_hz: float
+
+
+def _pick(series: TimeSeries, wanted: str | None, candidates: tuple[str, ...], what: str) -> str:
+    if wanted is not None:
+        series.channel(wanted)  # names the file and the channels when missing
+        return wanted
+    for name in candidates:
+        if name in series.channels:
+            return name
+    raise UserError(
+        f"{series.source}: no {what} channel (looked for "
+        f"{', '.join(repr(c) for c in candidates)}); name one "
+        f"(channels: {', '.join(repr(c) for c in series.channels)})"
+    )
+
+
+def reading_column(series: TimeSeries, position_channel: str) -> tuple[str, float]:
+    """``("pinloc_v", factor to V)`` for a transducer in volts, else ``("position_m", to m)``."""
+    unit = series.unit(position_channel)
+    volts = volt_factor(unit)
+    if volts is not None or (position_channel in TRANSDUCER_CHANNELS and not unit.strip()):
+        return "pinloc_v", volts or 1.0
+    return "position_m", si_factor(unit, "length", f"{series.source}: channel "
+                                                    f"'{position_channel}'")
+
+
+def measure_dwells(
+    series: TimeSeries,
+    trial: str,
+    acceleration_channel: str | None = None,
+    position_channel: str | None = None,
+    min_search_hz: float = 5.0,
+) -> tuple[str, list[DwellRow]]:
+    """The dwells of one recording: (reading column name, rows)."""
+    acc = _pick(series, acceleration_channel, ACCELERATION_CHANNELS, "acceleration")
+    pos = _pick(series, position_channel, POSITION_CHANNELS, "position")
+    column, factor = reading_column(series, pos)
+    position = series.channel(pos) * factor
+    dwells = detect_dwells_reference(position, series.fs_hz)
+    freqs = reference_frequencies_hz(series.channel(acc), dwells, min_search_hz=min_search_hz)
+    rows = [
+        DwellRow(trial, d.index, d.start_s, d.stop_s, float(d.level), float(f))
+        for d, f in zip(dwells, freqs, strict=True)
+    ]
+    return column, rows
+
+
+def dwell_table_csv(column: str, rows: list[DwellRow]) -> str:
+    """The CSV text: trial, dwell_index, start_s, stop_s, <column>, frequency_hz."""
+    lines = [f"trial,dwell_index,start_s,stop_s,{column},frequency_hz"]
+    for r in rows:
+        lines.append(f"{r.trial},{r.dwell_index},{r.start_s:.4f},{r.stop_s:.4f},"
+                     f"{r.reading:.6g},{r.frequency_hz:.4f}")
+    return "\n".join(lines) + "\n"
+
+
+def trial_name(path: str | Path) -> str:
+    """A recording's name for the table: its file name without .txt/.csv/.h5 (and .gz)."""
+    name = Path(path).name
+    for suffix in (".gz", ".txt", ".csv", ".h5", ".hdf5"):
+        name = name.removesuffix(suffix)
+    return name
