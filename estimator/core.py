@@ -348,7 +348,7 @@ def _configure(ints: np.ndarray, floats: np.ndarray, vecs: np.ndarray,
     if not spec.rls:
         floats[K.F_PB0], floats[K.F_PB1] = pb_vector(settings.observer_gain,
                                                      settings.lyapunov_q)
-    floats[K.F_RLS_LAMBDA] = settings.rls_forgetting
+    floats[K.F_RLS_LAMBDA] = settings.rls_lambda(dt)
     floats[K.F_RESET_THR] = settings.reset_threshold
     floats[K.F_MEM_LAMBDA] = math.exp(-dt / settings.memory_s)
     ints[K.I_RESET_N] = settings.reset_samples

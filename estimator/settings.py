@@ -75,7 +75,10 @@ class EstimatorSettings:
     theta_min, theta_max
         Box theta is projected onto after every step (may be infinite).
     rls_forgetting
-        Exponential forgetting factor lambda of the RLS baseline, 0 < lambda <= 1.
+        Exponential forgetting factor lambda of the RLS baseline, 0 < lambda <= 1 (per sample).
+    rls_memory_s
+        The RLS memory as a time T instead (> 0): lambda = exp(-dt / T), so that the baseline
+        keeps its memory at any sample rate. When given, ``rls_forgetting`` is not used.
     rls_initial_covariance
         Initial covariance of the RLS baseline (times the identity), > 0.
     reset_threshold
@@ -110,6 +113,7 @@ class EstimatorSettings:
     theta_min: tuple[float, ...] | None = None
     theta_max: tuple[float, ...] | None = None
     rls_forgetting: float = 0.999
+    rls_memory_s: float | None = None
     rls_initial_covariance: float = 100.0
     reset_threshold: float = 0.1
     reset_samples: int = 64
@@ -143,17 +147,25 @@ class EstimatorSettings:
         """P, the number of unknowns."""
         return len(self.unknown)
 
+    def rls_lambda(self, dt: float) -> float:
+        """The RLS forgetting factor per sample at time step dt (from rls_memory_s if given)."""
+        if self.rls_memory_s is None:
+            return self.rls_forgetting
+        return math.exp(-dt / self.rls_memory_s)
+
     def with_changes(self, **changes: Any) -> EstimatorSettings:
         """A copy with some settings changed (validated again)."""
         return replace(self, **changes)
 
     def to_dict(self) -> dict[str, object]:
-        """The ``[estimator]`` keys and values (JSON/TOML/HDF5-attribute ready)."""
+        """The ``[estimator]`` keys and values (JSON/TOML/HDF5-attribute ready; unset keys out)."""
         out: dict[str, object] = {}
         for f in fields(self):
             if f.name == "source":
                 continue
             value = getattr(self, f.name)
+            if value is None:  # TOML has no null: an unset optional key is simply absent
+                continue
             out[f.name] = list(value) if isinstance(value, tuple) else value
         return out
 
@@ -238,6 +250,8 @@ def _convert(key: str, value: Any, where: str) -> Any:
         if isinstance(value, bool) or not isinstance(value, int):
             raise bad("an integer")
         return value
+    if key == "rls_memory_s":
+        return number(value)
     if key in ("cl_gain", "novelty", "rls_forgetting", "rls_initial_covariance",
                "reset_threshold", "memory_s", "dwell_average_max_s"):
         return number(value)
@@ -306,6 +320,9 @@ def _validate(s: EstimatorSettings) -> None:
                  f"[{list(s.theta_min)}, {list(s.theta_max)}]")
     if not (0.0 < s.rls_forgetting <= 1.0):
         fail("rls_forgetting", f"must be in (0, 1], got {s.rls_forgetting!r}")
+    if s.rls_memory_s is not None and not (math.isfinite(s.rls_memory_s)
+                                           and s.rls_memory_s > 0.0):
+        fail("rls_memory_s", f"must be finite and > 0, got {s.rls_memory_s!r}")
     if not (math.isfinite(s.rls_initial_covariance) and s.rls_initial_covariance > 0.0):
         fail("rls_initial_covariance", f"must be finite and > 0, got {s.rls_initial_covariance!r}")
     if not (math.isfinite(s.reset_threshold) and s.reset_threshold > 0.0):

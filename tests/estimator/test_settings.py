@@ -152,3 +152,15 @@ def test_damping_with_zero_nominal_damping_names_the_file(tmp_path):
     assert load_config(path).nominal.c_ns_m == 0.0
     path.write_text('[nominal]\nk_n_m = 500.0\nm_kg = 1.0\nc_ns_m = 0.0\n')
     assert load_config(path).settings.unknown == ("stiffness", "damping")
+
+
+def test_rls_memory_in_seconds_holds_at_any_sample_rate():
+    import math
+
+    s = EstimatorSettings(unknown=("stiffness",), rls_memory_s=0.1)
+    for fs in (2000.0, 5000.0, 25600.0):
+        lam = s.rls_lambda(1.0 / fs)
+        assert lam ** (0.1 * fs) == pytest.approx(math.exp(-1.0))  # e-folds once per 100 ms
+    assert EstimatorSettings(unknown=("stiffness",)).rls_lambda(1e-3) == 0.999  # per sample
+    with pytest.raises(SettingsError, match="rls_memory_s"):
+        EstimatorSettings(unknown=("stiffness",), rls_memory_s=0.0)
