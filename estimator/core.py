@@ -224,12 +224,26 @@ class Estimator:
 
         Keys: theta, cvec (c), gram (G), covariance (RLS), stack ((P + 1) x J: the stored
         sigma_j in rows 0..P-1, their targets y_j in row P), ints and floats (counters, observer
-        state, lambda_min; layouts in `estimator.kernels`).
+        state, lambda_min; layouts in `estimator.kernels`), and config_ints, config_floats,
+        config_vecs: the configuration the state belongs to (checked by `load_state`).
         """
-        return {key: view.copy() for key, view in self._views.items()}
+        state = {key: view.copy() for key, view in self._views.items()}
+        # What the state means: method and stack codes, dt, gains, the nominal model's terms.
+        state["config_ints"] = self._ints[: K.S_COUNT].copy()
+        state["config_floats"] = self._floats[: K.T_ZHAT0].copy()
+        state["config_vecs"] = self._vecs[: K.V_THETA].copy()  # basis, Gamma, projection box
+        return state
 
     def load_state(self, state: Mapping[str, np.ndarray]) -> None:
-        """Restore a state saved by `state_dict` (of an estimator with the same settings)."""
+        """Restore a state saved by `state_dict` of an estimator with the same configuration.
+
+        Raises
+        ------
+        ValueError
+            A missing array, a shape that does not fit these settings, or a state saved by an
+            estimator with another method, stack, time step, gains or nominal model (the same
+            numbers would mean something else here).
+        """
         for key, view in self._views.items():
             if key not in state:
                 raise ValueError(f"estimator state: missing array {key!r}")
@@ -237,6 +251,18 @@ class Estimator:
             if value.shape != view.shape:
                 raise ValueError(f"estimator state: {key} has shape {value.shape}, "
                                  f"expected {view.shape} for these settings")
+        own = {"config_ints": self._ints[: K.S_COUNT], "config_floats": self._floats[: K.T_ZHAT0],
+               "config_vecs": self._vecs[: K.V_THETA]}
+        for key, mine in own.items():
+            if key in state:  # states saved before the configuration was recorded have none
+                theirs = np.asarray(state[key])
+                if theirs.shape != mine.shape or not np.array_equal(theirs, mine):
+                    bad = (np.flatnonzero(theirs != mine).tolist()
+                           if theirs.shape == mine.shape else "layout")
+                    raise ValueError(
+                        f"estimator state: saved by an estimator with another configuration "
+                        f"({key} differs at {bad}: method, stack, dt, gains or nominal model); "
+                        "load it into one built with the same settings, method, dt and model")
         for key, view in self._views.items():
             view[...] = np.asarray(state[key], dtype=view.dtype)
 

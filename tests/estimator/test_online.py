@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -57,6 +59,17 @@ def test_save_and_restore_continue_exactly(short_signal):
     other = Estimator(CASE.settings.with_changes(stack_size=10), CASE.nominal, dt)
     with pytest.raises(ValueError, match="shape"):
         other.load_state(saved)
+    # same shapes, other meaning: another method, time step, gain or nominal model
+    for different in (Estimator(CASE.settings, CASE.nominal, dt, method="cl-svmax"),
+                      Estimator(CASE.settings, CASE.nominal, 2 * dt),
+                      Estimator(CASE.settings.with_changes(cl_gain=5.0), CASE.nominal, dt),
+                      Estimator(CASE.settings, dataclasses.replace(CASE.nominal, k_n_m=600.0), dt)):
+        with pytest.raises(ValueError, match="another configuration"):
+            different.load_state(saved)
+    legacy = {k: v for k, v in saved.items() if not k.startswith("config_")}
+    third = Estimator(CASE.settings, CASE.nominal, dt)
+    third.load_state(legacy)  # states saved before the configuration was recorded still load
+    assert np.array_equal(third.update(a[5000:], v[5000:], x[5000:])[0], batch.theta[5000:])
 
 
 def test_non_finite_samples_are_skipped_and_the_estimate_recovers(short_signal):
