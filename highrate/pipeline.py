@@ -22,7 +22,7 @@ import numpy as np
 from estimator.core import EstimationResult
 from estimator.position import convergence_flag
 from highrate.model_setup import ModelSetup
-from highrate.online import OnlineChain
+from highrate.online import ChainBlock, OnlineChain
 from highrate.settings_layers import PipelineSettings
 from highrate.signals import MeasuredSignals
 from maps import PositionLookup
@@ -51,6 +51,42 @@ class PipelineResult:
     @property
     def us_per_sample(self) -> float:
         return 1e6 * self.wall_s / max(self.samples, 1)
+
+
+#: Samples per call of the chain on a recording (bounds the intermediate signals' memory).
+_CHUNK = 1 << 18
+
+
+@dataclass
+class _Outputs:
+    """The chain's per-sample outputs over a whole recording, filled block by block."""
+
+    theta: np.ndarray
+    svmin: np.ndarray
+    frequency_raw_hz: np.ndarray
+    frequency_hz: np.ndarray
+    position_m: np.ndarray | None
+    in_range: np.ndarray | None
+    motion: np.ndarray | None
+
+    @classmethod
+    def empty(cls, n: int, p: int, with_position: bool) -> _Outputs:
+        return cls(np.empty((n, p)), np.empty(n), np.empty(n), np.empty(n),
+                   np.empty(n) if with_position else None,
+                   np.empty(n, dtype=bool) if with_position else None, np.empty(n, dtype=bool))
+
+    @classmethod
+    def of(cls, block: ChainBlock) -> _Outputs:
+        return cls(block.theta, block.svmin, block.frequency_raw_hz, block.frequency_hz,
+                   block.position_m, block.in_range, block.motion)
+
+    def put(self, start: int, block: ChainBlock) -> None:
+        stop = start + block.frequency_hz.size
+        for name in ("theta", "svmin", "frequency_raw_hz", "frequency_hz", "position_m",
+                     "in_range", "motion"):
+            target = getattr(self, name)
+            if target is not None:
+                target[start:stop] = getattr(block, name)
 
 
 def _informed(theta: np.ndarray) -> np.ndarray:
@@ -97,23 +133,21 @@ def run_pipeline(
     chain = OnlineChain(setup, settings, signals.fs_hz, measured_states=measured)
     started = time.perf_counter()
     if measured:
-        blocks = [chain.process(signals.acceleration_m_s2, signals.velocity_m_s,
-                                signals.displacement_m)]
-    elif settings.conditioning.track:
-        blocks = [chain.process(signals.acceleration_m_s2[i : i + block_size])
-                  for i in range(0, n, block_size)] or [chain.process(np.zeros(0))]
+        out = _Outputs.of(chain.process(signals.acceleration_m_s2, signals.velocity_m_s,
+                                        signals.displacement_m))
     else:
-        blocks = [chain.process(signals.acceleration_m_s2)]
+        # Blocks of the signal go through one after another into preallocated outputs: the
+        # conditioner's intermediate signals exist for one block only. Any blocking gives the
+        # same numbers, except with a tracking band, whose centre moves once per block.
+        step = block_size if settings.conditioning.track else _CHUNK
+        out = _Outputs.empty(n, settings.estimator.n_parameters, setup.position_map is not None)
+        for i in range(0, n, step):
+            out.put(i, chain.process(signals.acceleration_m_s2[i : i + step]))
     wall = time.perf_counter() - started
-
-    def joined(name: str) -> np.ndarray | None:
-        parts = [getattr(b, name) for b in blocks]
-        return None if parts[0] is None else np.concatenate(parts)
-
-    theta, svmin = joined("theta"), joined("svmin")
-    frequency, frequency_raw = joined("frequency_hz"), joined("frequency_raw_hz")
+    theta, svmin = out.theta, out.svmin
+    frequency, frequency_raw = out.frequency_hz, out.frequency_raw_hz
     position = (
-        PositionLookup(position_m=joined("position_m"), in_range=joined("in_range"))
+        PositionLookup(position_m=out.position_m, in_range=out.in_range)
         if setup.position_map is not None else None
     )
     estimation = EstimationResult(
@@ -133,7 +167,7 @@ def run_pipeline(
         theta=theta,
         frequency_hz=frequency,
         frequency_raw_hz=frequency_raw,
-        motion=joined("motion"),
+        motion=out.motion,
         svmin=svmin,
         # no sample without an input of its own counts as converged (a gap holds the estimate)
         converged=(convergence_flag(frequency, signals.fs_hz) & _informed(theta)
