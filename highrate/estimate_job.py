@@ -191,7 +191,10 @@ def run_estimate_job(request: EstimateRequest) -> EstimateSummary:
     )
     series = read_time_series(request.data, fs_hz=request.fs_hz)
     signals = signals_from_series(series, setup.instrumentation, request.channel)
-    result = run_pipeline(signals, setup, settings)
+    from highrate.output import progress
+
+    result = run_pipeline(signals, setup, settings,
+                          progress=progress() if signals.samples > 4 * 2**18 else None)
     if settings.conditioning.track and result.conditioned:
         ignored.append("[conditioning] track = true: the band follows the estimate; on every "
                        "DROPBEAR trial this did worse than a fixed band (docs, section 4)")

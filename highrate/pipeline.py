@@ -15,6 +15,7 @@ frequencies (`highrate.evaluation`), for the accuracy figures.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -117,14 +118,16 @@ def run_pipeline(
     setup: ModelSetup,
     settings: PipelineSettings,
     block_size: int = 64,
+    progress: Callable[[int, int, str], None] | None = None,
 ) -> PipelineResult:
     """Run the online chain (`highrate.online.OnlineChain`) over a recorded signal.
 
     With measured velocity and displacement (the paper's numerical cases) they are used as the
     states directly. Otherwise the conditioner derives them from the acceleration; the frequency
     then has the trapezoidal rule's warping removed (`unwarp_frequency_hz`). The whole signal
-    goes through in one call, or in blocks of `block_size` when the band follows the estimate
-    (its centre moves between calls).
+    goes through in blocks of 2^18 samples, or of `block_size` when the band follows the
+    estimate (its centre moves between calls). ``progress(done, total, label)`` is called after
+    every 2^18 samples or so (a long recording on a terminal shows a bar).
     """
     dt = 1.0 / signals.fs_hz
     n = signals.samples
@@ -141,8 +144,13 @@ def run_pipeline(
         # same numbers, except with a tracking band, whose centre moves once per block.
         step = block_size if settings.conditioning.track else _CHUNK
         out = _Outputs.empty(n, settings.estimator.n_parameters, setup.position_map is not None)
+        reported = 0
         for i in range(0, n, step):
             out.put(i, chain.process(signals.acceleration_m_s2[i : i + step]))
+            done = min(i + step, n)
+            if progress is not None and (done - reported >= _CHUNK or done == n):
+                progress(done, n, "estimating")
+                reported = done
     wall = time.perf_counter() - started
     theta, svmin = out.theta, out.svmin
     frequency, frequency_raw = out.frequency_hz, out.frequency_raw_hz

@@ -91,3 +91,17 @@ def test_tracking_band_gives_run_pipeline_in_blocks_of_64(recording):
     got_500 = np.concatenate([other.process(a[i : i + 500]).frequency_hz
                               for i in range(0, a.size, 500)])
     assert not np.array_equal(got_500, reference.frequency_hz)
+
+
+def test_long_recordings_report_progress_and_match_one_block(recording):
+    from dataclasses import replace
+
+    setup, settings, signals, _ = recording
+    n = 2 * 2**18 + 12345
+    rng = np.random.default_rng(3)
+    long = replace(signals, acceleration_m_s2=rng.standard_normal(n), true_position_m=None)
+    calls = []
+    result = run_pipeline(long, setup, settings, progress=lambda d, t, label: calls.append(d))
+    assert calls == [2**18, 2 * 2**18, n]  # after every block of 2^18, and at the end
+    whole = OnlineChain(setup, settings, long.fs_hz).process(long.acceleration_m_s2)
+    np.testing.assert_array_equal(result.frequency_hz, whole.frequency_hz)
