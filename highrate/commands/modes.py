@@ -47,5 +47,6 @@ def run(args: argparse.Namespace) -> int:
         kind = "rigid" if rig.pin.rigid else f"spring {rig.pin.stiffness_n_m:g} N/m"
         where = f"pin at {args.pin_position * 1e3:.1f} mm ({kind})"
     print(f"{rig.name}: {where}, {args.elements or rig.mesh.elements} elements")
-    print_table(["mode", "frequency_hz"], [[str(i + 1), f"{f:.4f}"] for i, f in enumerate(freqs)])
+    # six significant figures whatever the scale (a beam typed in mm as m has millihertz modes)
+    print_table(["mode", "frequency_hz"], [[str(i + 1), f"{f:#.6g}"] for i, f in enumerate(freqs)])
     return 0
