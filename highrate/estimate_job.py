@@ -223,7 +223,7 @@ def run_estimate_job(request: EstimateRequest) -> EstimateSummary:
             result,
             dwells,
             references,
-            title=f"{Path(request.data).name}: {settings.method}",
+            title=_plot_title(request, settings, acc),
             frequency_range_hz=(setup.position_map.frequency_range_hz
                                 if setup.position_map is not None else None),
         )
@@ -257,6 +257,16 @@ def run_estimate_job(request: EstimateRequest) -> EstimateSummary:
     if acc is not None:
         values["accuracy"] = acc.as_dict()
     return EstimateSummary(values)
+
+
+def _plot_title(request: EstimateRequest, settings: PipelineSettings, acc) -> str:
+    """What was run on what, and how well, in one line."""
+    model = request.rig or (Path(request.map).name if request.map else "[nominal]")
+    title = f"{Path(request.data).name}: {model}, method {settings.method}"
+    if acc is not None:
+        title += (f"; median error {100 * acc.median_error:.2f} % over {len(acc.dwells)} dwells, "
+                  f"position {acc.median_position_error_mm:.1f} mm")
+    return title
 
 
 def _band_note(setup: ModelSetup, settings: PipelineSettings, result: PipelineResult) -> str | None:

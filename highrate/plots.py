@@ -94,7 +94,7 @@ def plot_estimate(path, signals, result, dwells=None, references=None, title: st
     ax.set_ylabel("first-mode frequency (Hz)")
     ax.grid(True, alpha=0.3)
     ax.legend(loc="upper right", fontsize=8)
-    ax.set_title(title or "Online estimate")
+    ax.set_title(title or "Online estimate", fontsize=10)
     if has_position:
         ax2 = axes[1, 0]
         position_mm = 1e3 * result.position.position_m

@@ -43,7 +43,10 @@ def write_atomically(path: str | Path, write: Callable[[str], None]) -> Path:
     permissions (0666 less the umask), not mkstemp's private 0600.
     """
     path = check_output_path(path)
-    fd, tmp_name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        fd, tmp_name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    except OSError as exc:  # name the file asked for, not the temporary one
+        raise MapError(f"{path}: cannot write: {exc.strerror or exc}") from None
     os.close(fd)
     try:
         write(tmp_name)
@@ -51,6 +54,9 @@ def write_atomically(path: str | Path, write: Callable[[str], None]) -> Path:
         os.umask(umask)
         os.chmod(tmp_name, 0o666 & ~umask)
         os.replace(tmp_name, path)
+    except OSError as exc:
+        Path(tmp_name).unlink(missing_ok=True)
+        raise MapError(f"{path}: cannot write: {exc.strerror or exc}") from None
     except BaseException:
         Path(tmp_name).unlink(missing_ok=True)
         raise
