@@ -224,15 +224,24 @@ class Estimator:
 
         Keys: theta, cvec (c), gram (G), covariance (RLS), stack ((P + 1) x J: the stored
         sigma_j in rows 0..P-1, their targets y_j in row P), ints and floats (counters, observer
-        state, lambda_min; layouts in `estimator.kernels`), and config_ints, config_floats,
-        config_vecs: the configuration the state belongs to (checked by `load_state`).
+        state, lambda_min; layouts in `estimator.kernels`), and config_method, config_dt,
+        config_model: what gives the state its meaning (checked by `load_state`).
         """
         state = {key: view.copy() for key, view in self._views.items()}
-        # What the state means: method and stack codes, dt, gains, the nominal model's terms.
-        state["config_ints"] = self._ints[: K.S_COUNT].copy()
-        state["config_floats"] = self._floats[: K.T_ZHAT0].copy()
-        state["config_vecs"] = self._vecs[: K.V_THETA].copy()  # basis, Gamma, projection box
+        state.update({key: np.array(value) for key, value in self._meaning().items()})
         return state
+
+    def _meaning(self) -> dict[str, np.ndarray]:
+        """What gives the state its meaning: method, stack, time step, the nominal model's terms.
+
+        Gains and thresholds are not in it: a state may go on with other tuning.
+        """
+        return {
+            "config_method": self._ints[[K.I_METHOD, K.I_STACK]],
+            "config_dt": self._floats[[K.F_DT]],
+            "config_model": np.concatenate([self._floats[[K.F_KX, K.F_KV]],
+                                            self._vecs[K.R_BX], self._vecs[K.R_BV]]),
+        }
 
     def load_state(self, state: Mapping[str, np.ndarray]) -> None:
         """Restore a state saved by `state_dict` of an estimator with the same configuration.
@@ -241,8 +250,9 @@ class Estimator:
         ------
         ValueError
             A missing array, a shape that does not fit these settings, or a state saved by an
-            estimator with another method, stack, time step, gains or nominal model (the same
-            numbers would mean something else here).
+            estimator with another method, stack, time step or nominal model (the same numbers
+            would mean something else here). Other gains and thresholds are fine: tuning may
+            change while the estimate goes on.
         """
         for key, view in self._views.items():
             if key not in state:
@@ -251,18 +261,16 @@ class Estimator:
             if value.shape != view.shape:
                 raise ValueError(f"estimator state: {key} has shape {value.shape}, "
                                  f"expected {view.shape} for these settings")
-        own = {"config_ints": self._ints[: K.S_COUNT], "config_floats": self._floats[: K.T_ZHAT0],
-               "config_vecs": self._vecs[: K.V_THETA]}
-        for key, mine in own.items():
-            if key in state:  # states saved before the configuration was recorded have none
+        what = {"config_method": "method or stack", "config_dt": "time step dt",
+                "config_model": "nominal model (k0, m0, c0) or unknowns"}
+        for key, mine in self._meaning().items():
+            if key in state:  # states saved before this was recorded have none
                 theirs = np.asarray(state[key])
                 if theirs.shape != mine.shape or not np.array_equal(theirs, mine):
-                    bad = (np.flatnonzero(theirs != mine).tolist()
-                           if theirs.shape == mine.shape else "layout")
                     raise ValueError(
                         f"estimator state: saved by an estimator with another configuration "
-                        f"({key} differs at {bad}: method, stack, dt, gains or nominal model); "
-                        "load it into one built with the same settings, method, dt and model")
+                        f"(its {what[key]} differs): the same numbers would mean something else "
+                        "here; load it into one built with the same method, dt and model")
         for key, view in self._views.items():
             view[...] = np.asarray(state[key], dtype=view.dtype)
 

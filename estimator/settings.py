@@ -166,6 +166,8 @@ class EstimatorSettings:
             value = getattr(self, f.name)
             if value is None:  # TOML has no null: an unset optional key is simply absent
                 continue
+            if f.name == "rls_forgetting" and self.rls_memory_s is not None:
+                continue  # not in effect: the memory in seconds sets lambda
             out[f.name] = list(value) if isinstance(value, tuple) else value
         return out
 

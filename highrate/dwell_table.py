@@ -9,8 +9,12 @@ Volts stay volts (``pinloc_v``; the calibration fits m per V); metres stay metre
 
 from __future__ import annotations
 
+import csv
+import io
 from dataclasses import dataclass
 from pathlib import Path
+
+import numpy as np
 
 from highrate.errors import UserError
 from highrate.evaluation import detect_dwells_reference, reference_frequencies_hz
@@ -72,17 +76,20 @@ def measure_dwells(
     rows = [
         DwellRow(trial, d.index, d.start_s, d.stop_s, float(d.level), float(f))
         for d, f in zip(dwells, freqs, strict=True)
+        if np.isfinite(f)  # a dwell whose acceleration has no spectral peak has no f1
     ]
     return column, rows
 
 
 def dwell_table_csv(column: str, rows: list[DwellRow]) -> str:
     """The CSV text: trial, dwell_index, start_s, stop_s, <column>, frequency_hz."""
-    lines = [f"trial,dwell_index,start_s,stop_s,{column},frequency_hz"]
+    text = io.StringIO()
+    writer = csv.writer(text, lineterminator="\n")  # quotes a trial name with a comma
+    writer.writerow(["trial", "dwell_index", "start_s", "stop_s", column, "frequency_hz"])
     for r in rows:
-        lines.append(f"{r.trial},{r.dwell_index},{r.start_s:.4f},{r.stop_s:.4f},"
-                     f"{r.reading:.6g},{r.frequency_hz:.4f}")
-    return "\n".join(lines) + "\n"
+        writer.writerow([r.trial, r.dwell_index, f"{r.start_s:.4f}", f"{r.stop_s:.4f}",
+                         f"{r.reading:.6g}", f"{r.frequency_hz:.4f}"])
+    return text.getvalue()
 
 
 def trial_name(path: str | Path) -> str:

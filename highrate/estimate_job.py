@@ -128,7 +128,8 @@ def evaluate(signals: MeasuredSignals, result: PipelineResult,
     """Accuracy figures against dwell references, when the recording has the roller position.
 
     ``setup_range_hz`` (the position map's frequency range) bounds the reference's peak search
-    from below at 0.8 times its low end.
+    from below at half its low end. Dwells without a usable reference (no spectral peak, e.g.
+    an accelerometer that reads zero) are left out.
     """
     if signals.true_position_m is None:
         return None, None, None
@@ -137,13 +138,19 @@ def evaluate(signals: MeasuredSignals, result: PipelineResult,
     dwells = detect_dwells_reference(signals.true_position_m, signals.fs_hz)
     if not dwells:
         return None, None, None
-    # Mode 1 cannot lie far below the map's range: a low search limit there keeps the
-    # reference off slow components (kick harmonics, rocking) of a new rig's recordings.
+    # Mode 1 cannot lie far below the map's range: a search limit at half its low end keeps the
+    # reference off slow components (kick harmonics, rocking) of a new rig's recordings, with
+    # room for a map that covers only part of the travel or a model that is off by tens of %.
     min_search = 5.0
     if result.position is not None and setup_range_hz is not None:
-        min_search = max(min_search, 0.8 * setup_range_hz[0])
+        min_search = max(min_search, 0.5 * setup_range_hz[0])
     references = reference_frequencies_hz(signals.acceleration_m_s2, dwells,
                                           min_search_hz=min_search)
+    usable = np.isfinite(references)
+    dwells = [d for d, ok in zip(dwells, usable, strict=True) if ok]
+    references = references[usable]
+    if not dwells:
+        return None, None, None
     summary = accuracy(
         result.frequency_hz,
         dwells,

@@ -128,6 +128,12 @@ def detect_dwells_reference(
     p = np.asarray(position, dtype=float)
     if p.ndim != 1 or p.size < 3:
         raise ValueError("position must be a 1-D signal of at least 3 samples")
+    finite = np.isfinite(p)
+    if not finite.any():
+        return []
+    if not finite.all():  # missing samples: bridged linearly (offline, a reference only)
+        index = np.arange(p.size)
+        p = np.interp(index, index[finite], p[finite])
     width = max(3, round(smoothing_s * fs_hz))
     smooth = _moving_average(p, width)
     lag = max(1, width // 2)
@@ -187,8 +193,13 @@ def dwell_reference_frequency_hz(
     n = a.size
     if n < 16:
         raise ValueError("segment too short for a frequency reference (< 16 samples)")
+    finite = np.isfinite(a)
+    if not finite.any():
+        raise ValueError("no finite sample in the segment")
+    # Missing samples (NaN) count as zero after the mean is removed: a gap, not a spike.
+    centred = np.where(finite, a - np.mean(a[finite]), 0.0)
     nfft = 1 << int(math.ceil(math.log2(n * pad_factor)))
-    spectrum = np.abs(np.fft.rfft((a - a.mean()) * np.hanning(n), nfft))
+    spectrum = np.abs(np.fft.rfft(centred * np.hanning(n), nfft))
     freqs = np.fft.rfftfreq(nfft, 1.0 / fs_hz)
     if band_hz is None:
         weighted = spectrum / np.maximum(freqs, min_search_hz) ** 2
@@ -221,12 +232,19 @@ def reference_frequencies_hz(
     band_hz: tuple[float, float] | None = None,
     min_search_hz: float = 5.0,
 ) -> np.ndarray:
-    """Offline reference frequency of every dwell (see :func:`dwell_reference_frequency_hz`)."""
+    """Offline reference frequency of every dwell (see :func:`dwell_reference_frequency_hz`).
+
+    NaN for a dwell that has none (no spectral peak: a silent or all-missing accelerometer).
+    """
     a = np.asarray(acceleration, dtype=float)
-    return np.array(
-        [dwell_reference_frequency_hz(a[d.start : d.stop], d.fs_hz, band_hz,
-                                      min_search_hz=min_search_hz) for d in dwells]
-    )
+    out = np.full(len(dwells), math.nan)
+    for i, d in enumerate(dwells):
+        try:
+            out[i] = dwell_reference_frequency_hz(a[d.start : d.stop], d.fs_hz, band_hz,
+                                                  min_search_hz=min_search_hz)
+        except ValueError:
+            pass
+    return out
 
 
 @dataclass(frozen=True)

@@ -429,10 +429,15 @@ def read_csv(path: str | Path, fs_hz: float | None = None) -> TimeSeries:
         _check_time_finite(time, where, 2, names[col])
         if time.size < 2:
             raise UserError(f"{where}: one row only: cannot tell the sample rate from the time")
-        # The least-squares line through (n, t): timestamps that jitter about the grid do not
+        # The least-squares slope of t against n: timestamps that jitter about the grid do not
         # bias it, where the median step would (an error that then adds up along the file).
-        n_index = np.arange(time.size, dtype=float)
-        step = float(np.polyfit(n_index, time, 1)[0]) if time.size > 2 else float(time[1] - time[0])
+        # But a gap tilts the line; then the median step holds, and the uniformity check below
+        # names the line of the gap.
+        step_median = float(np.median(np.diff(time)))
+        centred = np.arange(time.size, dtype=float) - 0.5 * (time.size - 1)
+        step = float(centred @ (time - time.mean()) / (centred @ centred))
+        if not abs(step - step_median) <= 1e-3 * abs(step_median):
+            step = step_median
         if not step > 0:
             raise UserError(f"{where}: column {names[time_cols[0]]!r} does not increase")
         # Round a rate computed from a short decimal step (2e-4 -> 4999.99999999 -> 5000).

@@ -59,14 +59,20 @@ def test_save_and_restore_continue_exactly(short_signal):
     other = Estimator(CASE.settings.with_changes(stack_size=10), CASE.nominal, dt)
     with pytest.raises(ValueError, match="shape"):
         other.load_state(saved)
-    # same shapes, other meaning: another method, time step, gain or nominal model
-    for different in (Estimator(CASE.settings, CASE.nominal, dt, method="cl-svmax"),
-                      Estimator(CASE.settings, CASE.nominal, 2 * dt),
-                      Estimator(CASE.settings.with_changes(cl_gain=5.0), CASE.nominal, dt),
-                      Estimator(CASE.settings, dataclasses.replace(CASE.nominal, k_n_m=600.0), dt)):
-        with pytest.raises(ValueError, match="another configuration"):
+    # same shapes, other meaning: another method, time step or nominal model
+    for different, what in ((Estimator(CASE.settings, CASE.nominal, dt, method="cl-svmax"),
+                             "method"),
+                            (Estimator(CASE.settings, CASE.nominal, 2 * dt), "time step"),
+                            (Estimator(CASE.settings, dataclasses.replace(CASE.nominal,
+                                                                          k_n_m=600.0), dt),
+                             "nominal model")):
+        with pytest.raises(ValueError, match=f"another configuration \\(its {what}"):
             different.load_state(saved)
-    legacy = {k: v for k, v in saved.items() if not k.startswith("config_")}
+    # other tuning is not another meaning: the estimate may go on with another gain
+    retuned = Estimator(CASE.settings.with_changes(cl_gain=5.0, rls_initial_covariance=7.0),
+                        CASE.nominal, dt)
+    retuned.load_state(saved)
+    legacy = {k: val for k, val in saved.items() if not k.startswith("config_")}
     third = Estimator(CASE.settings, CASE.nominal, dt)
     third.load_state(legacy)  # states saved before the configuration was recorded still load
     assert np.array_equal(third.update(a[5000:], v[5000:], x[5000:])[0], batch.theta[5000:])

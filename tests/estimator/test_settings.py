@@ -164,3 +164,24 @@ def test_rls_memory_in_seconds_holds_at_any_sample_rate():
     assert EstimatorSettings(unknown=("stiffness",)).rls_lambda(1e-3) == 0.999  # per sample
     with pytest.raises(SettingsError, match="rls_memory_s"):
         EstimatorSettings(unknown=("stiffness",), rls_memory_s=0.0)
+
+
+def test_rls_memory_sets_the_estimators_forgetting_factor():
+    import numpy as np
+
+    from estimator import Estimator
+    from reduction.model import ReducedModel
+
+    rng = np.random.default_rng(0)
+    a, v, x = rng.standard_normal((3, 500))
+    nominal = ReducedModel(k_n_m=900.0, m_kg=1.0, c_ns_m=0.5)
+    dt = 1.0 / 5000.0
+    by_time = EstimatorSettings(unknown=("stiffness",), rls_memory_s=0.1)
+    by_factor = EstimatorSettings(unknown=("stiffness",), rls_forgetting=math.exp(-dt / 0.1))
+    other = EstimatorSettings(unknown=("stiffness",), rls_forgetting=0.99)
+    run = [Estimator(s, nominal, dt, method="rls").update(a, v, x)[0]
+           for s in (by_time, by_factor, other)]
+    np.testing.assert_array_equal(run[0], run[1])
+    assert not np.array_equal(run[0], run[2])
+    assert "rls_forgetting" not in by_time.to_dict()  # not in effect, so not reported
+    assert EstimatorSettings.from_mapping(by_time.to_dict()) == by_time

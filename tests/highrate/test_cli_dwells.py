@@ -62,3 +62,20 @@ def test_no_dwell_and_output_over_input_are_one_line_errors(tmp_path, capsys):
     assert len(err) == 1 and "no dwell found" in err[0]
     assert main(["dwells", str(still), "--out", str(still)]) == 2
     assert "would destroy the input" in capsys.readouterr().err
+
+
+def test_gaps_in_the_channels_and_a_comma_in_the_name(tmp_path, capsys):
+    fs = 5000.0
+    t = np.arange(int(3.0 * fs)) / fs
+    position = np.where(t < 1.0, 0.06, np.where(t < 1.2, 0.06 + 0.2 * (t - 1.0), 0.10))
+    a = np.where(t > 1.2, np.exp(-(t - 1.2)) * np.sin(2 * np.pi * 31.0 * t), 0.0)
+    a[10000] = np.nan  # a missing sample inside the dwell
+    position[12000] = np.nan  # and one of the transducer
+    path = write_time_series(tmp_path / "a,b.h5", {"acceleration": a, "pin_position": position},
+                             fs, {"acceleration": "m/s^2", "pin_position": "m"})
+    out = tmp_path / "m.csv"
+    assert main(["dwells", str(path), "--out", str(out)]) == 0
+    capsys.readouterr()
+    (row,) = _rows(out)
+    assert row["trial"] == "a,b"  # quoted in the CSV, read back whole
+    assert abs(float(row["frequency_hz"]) - 31.0) < 0.01
