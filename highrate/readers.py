@@ -142,7 +142,7 @@ def detect_format(path: str | Path) -> str:
             f"{path}: not a recording highrate reads (a DROPBEAR text file, a CSV file with a "
             "header row, or an HDF5 time-series file): it is binary"
         )
-    text = raw.decode("utf-8", errors="replace").splitlines()
+    text = raw.decode("utf-8-sig", errors="replace").splitlines()
     if len(text) >= 4 and _DROPBEAR_RATE.match(text[3]):
         return "dropbear"
     # A DROPBEAR file whose rate line is damaged still has tab-separated names on line 6 and
@@ -313,7 +313,7 @@ def read_dropbear(path: str | Path, fs_hz: float | None = None) -> TimeSeries:
     """
     path = Path(path)
     where = str(path)
-    text = _read_bytes(path).decode("utf-8", errors="replace")
+    text = _read_bytes(path).decode("utf-8-sig", errors="replace")
     lines = text.splitlines()
     if len(lines) < _DROPBEAR_HEADER_LINES:
         raise UserError(f"{where}: only {len(lines)} lines, a DROPBEAR header has 9 (truncated?)")
@@ -393,7 +393,7 @@ def read_csv(path: str | Path, fs_hz: float | None = None) -> TimeSeries:
     """
     path = Path(path)
     where = str(path)
-    text = _read_bytes(path).decode("utf-8", errors="replace")
+    text = _read_bytes(path).decode("utf-8-sig", errors="replace")
     lines = text.splitlines()
     if not lines or not lines[0].strip():
         raise UserError(f"{where}: empty file, a CSV needs a header row")

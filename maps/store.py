@@ -43,6 +43,10 @@ def write_atomically(path: str | Path, write: Callable[[str], None]) -> Path:
     permissions (0666 less the umask), not mkstemp's private 0600.
     """
     path = check_output_path(path)
+    if path.is_symlink():  # write the file the link points to; the link stays a link
+        path = Path(os.path.realpath(path))
+    if path.exists() and not path.is_file():
+        raise MapError(f"{path}: cannot write: it is not a regular file (a device or a pipe)")
     try:
         fd, tmp_name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     except OSError as exc:  # name the file asked for, not the temporary one

@@ -214,3 +214,13 @@ def test_a_band_that_does_not_cover_the_map_is_noted(recording, tmp_path, capsys
     assert main(["estimate", str(recording), "--rig", "dropbear-ds8", "--config",
                  str(config)]) == 0
     assert "does not cover the map's 25.3-46.3 Hz" in capsys.readouterr().out
+
+
+def test_an_output_behind_a_symlink_is_written_through_it(recording, tmp_path, capsys):
+    target = tmp_path / "real.h5"
+    target.write_bytes(b"old")
+    link = tmp_path / "link.h5"
+    link.symlink_to(target)
+    assert main(["estimate", str(recording), "--rig", "dropbear-ds8", "--out", str(link)]) == 0
+    capsys.readouterr()
+    assert link.is_symlink() and h5py.is_hdf5(target)

@@ -88,3 +88,11 @@ def test_millivolts_use_the_calibration_times_1e_3(tmp_path):
     signals = signals_from_series(read_time_series(path), DS8)
     assert signals.acceleration_m_s2[0] == pytest.approx(1.5 / 0.2039432)
     assert signals.true_position_m[0] == pytest.approx(1.5 * 0.05626 - 0.01078)
+
+
+def test_excel_utf8_csv_with_a_byte_order_mark(tmp_path):
+    path = tmp_path / "excel.csv"
+    rows = "\n".join(f"{i / 5000.0!r},0.0" for i in range(10))
+    path.write_bytes(b"\xef\xbb\xbf" + f"time,acceleration [m/s^2]\n{rows}\n".encode())
+    series = read_time_series(path)
+    assert series.fs_hz == pytest.approx(5000.0) and "acceleration" in series.channels
