@@ -45,6 +45,12 @@ _N_INTS = 4
 
 
 @njit(cache=True)
+def window_first(n: int, t0: int, skip: int, max_samples: int) -> int:
+    """First sample of the averaging window at sample n (the rule of the module notes)."""
+    return max(t0 + skip + 1, n - (n - t0) // 2, n - max_samples + 1)
+
+
+@njit(cache=True)
 def _dwell_average_kernel(values, reset, skip, max_samples, ints, total, ring, out):
     n = ints[_N]
     t0 = ints[_T0]
@@ -60,7 +66,7 @@ def _dwell_average_kernel(values, reset, skip, max_samples, ints, total, ring, o
             s = 0.0
         # Move the window's start to its bound first: the value leaving may share the ring slot
         # that sample n is about to take. Every m > t0 + skip before n is in the sum.
-        bound = max(t0 + skip + 1, n - (n - t0) // 2, n - max_samples + 1)
+        bound = window_first(n, t0, skip, max_samples)
         while lo < bound:
             if t0 + skip < lo < n:
                 old = ring[lo % max_samples]
@@ -89,11 +95,10 @@ def _dwell_average_kernel(values, reset, skip, max_samples, ints, total, ring, o
 def dwell_window_bounds(n: int, t0: int, skip: int, max_samples: int) -> tuple[int, int]:
     """First and last sample index (inclusive) of the averaging window at sample n.
 
-    ``first > last`` means the window is empty. The rule is the module's; this function states it
-    once for the offline reference and the tests.
+    ``first > last`` means the window is empty (`window_first` is the one statement of the rule,
+    shared with the compiled kernel).
     """
-    first = max(t0 + skip + 1, n - (n - t0) // 2, n - max_samples + 1)
-    return first, n
+    return int(window_first(n, t0, skip, max_samples)), n
 
 
 def dwell_average_reference(

@@ -197,6 +197,15 @@ class ConditioningSettings:
             kwargs[key] = _convert(key, value, where)
         return cls(**kwargs, source=source)
 
+    def centre_hz(self, default_hz: float) -> float:
+        """The fixed band's centre: ``center_hz`` when set, else `default_hz` (the nominal f1)."""
+        return self.center_hz if self.center_hz is not None else float(default_hz)
+
+    def band_hz(self, default_centre_hz: float) -> tuple[float, float]:
+        """The fixed band-pass corners (low, high) in Hz around `centre_hz`."""
+        fc = self.centre_hz(default_centre_hz)
+        return self.band_low_ratio * fc, self.band_high_ratio * fc
+
     def to_dict(self) -> dict[str, object]:
         """The ``[conditioning]`` keys and values (``center_hz`` omitted when None)."""
         out = {f.name: getattr(self, f.name) for f in fields(self) if f.name != "source"}
@@ -605,6 +614,11 @@ class Conditioner:
         self._run(a, fc, out)
         weight = out[5] if self._normalise_code == _NORMALISE_ENERGY else None
         return ConditionedSignals(out[0], out[1], out[2], out[3], out[4] > 0.5, weight)
+
+
+def unwarp_frequency_hz_scalar(frequency_hz: float, fs_hz: float) -> float:
+    """`unwarp_frequency_hz` for one frequency, with plain floats (a per-sample loop)."""
+    return fs_hz / math.pi * math.atan(math.pi * frequency_hz / fs_hz)
 
 
 def unwarp_frequency_hz(frequency_hz: np.ndarray | float, fs_hz: float) -> np.ndarray:

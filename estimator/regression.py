@@ -71,6 +71,12 @@ class Regression:
             f = np.sqrt(np.where(omega2 > 0.0, omega2, np.nan)) / (2.0 * math.pi)
         return f
 
+    def frequency_hz_scalar(self, theta: Sequence[float]) -> float:
+        """`frequency_hz` for one theta, with plain floats (a per-sample real-time loop)."""
+        tk = float(theta[self.unknown.index("stiffness")]) if "stiffness" in self.unknown else 1.0
+        omega2 = tk * (self.k0_n_m / self.m0_kg)
+        return math.sqrt(omega2) / (2.0 * math.pi) if omega2 > 0.0 else math.nan
+
     def model_for(self, theta: Sequence[float]) -> ReducedModel:
         """The reduced model (k, m0, c) that theta describes (mass held at the nominal m0)."""
 

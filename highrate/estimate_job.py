@@ -15,7 +15,7 @@ import numpy as np
 
 from highrate.errors import UserError
 from highrate.model_setup import ModelSetup, setup_from_map, setup_from_rig
-from highrate.pipeline import PipelineResult, run_pipeline
+from highrate.pipeline import PIPELINE_CHUNK, PipelineResult, informed, run_pipeline
 from highrate.settings_layers import PipelineSettings, resolve_settings
 from highrate.signals import MeasuredSignals, signals_from_series
 
@@ -82,12 +82,27 @@ class EstimateSummary:
         return out
 
 
-def _read_config(path: str | None) -> tuple[dict[str, Any] | None, str | None]:
+def load_settings_file(path: str | None) -> dict[str, Any] | None:
+    """A `--config` settings file as a TOML document (None without one); one-line errors.
+
+    Only ``[nominal]``, ``[estimator]`` and ``[conditioning]`` may be in it.
+    """
     if path is None:
-        return None, None
+        return None
+    document = _read_toml(path)
+    unknown = sorted(set(document) - CONFIG_SECTIONS)
+    if unknown:
+        raise UserError(
+            f"{path}: unknown section(s) {', '.join(f'[{u}]' for u in unknown)} "
+            f"(a settings file has {', '.join(f'[{k}]' for k in sorted(CONFIG_SECTIONS))})"
+        )
+    return document
+
+
+def _read_toml(path: str) -> dict[str, Any]:
     try:
         with Path(path).open("rb") as handle:
-            return tomllib.load(handle), path
+            return tomllib.load(handle)
     except FileNotFoundError:
         raise UserError(f"{path}: no such settings file") from None
     except IsADirectoryError:
@@ -99,10 +114,15 @@ def _read_config(path: str | None) -> tuple[dict[str, Any] | None, str | None]:
 
 
 def resolve_setup(request: EstimateRequest, config: dict[str, Any] | None) -> ModelSetup:
-    """The nominal model and map from --rig, --map or the config's [nominal]."""
+    """The nominal model and map from --rig, --map or the config's [nominal].
+
+    A ``[nominal]`` is validated even when --rig or --map overrides it (`run_notes` says so).
+    """
     from estimator import nominal_from_mapping
     from fem.rig import InstrumentationSpec
 
+    if config and "nominal" in config and (request.rig or request.map):
+        nominal_from_mapping(config["nominal"], request.config)  # wrong values fail even here
     if request.map:
         from maps import load_map
 
@@ -171,50 +191,22 @@ def run_estimate_job(request: EstimateRequest) -> EstimateSummary:
         {"DATA": request.data, "--config": request.config, "--map": request.map,
          "--rig": request.rig if request.rig and Path(request.rig).is_file() else None},
     )
-    config, config_source = _read_config(request.config)
-    if config:
-        unknown = sorted(set(config) - CONFIG_SECTIONS)
-        if unknown:
-            raise UserError(
-                f"{request.config}: unknown section(s) {', '.join(f'[{u}]' for u in unknown)} "
-                f"(a settings file has {', '.join(f'[{k}]' for k in sorted(CONFIG_SECTIONS))})"
-            )
+    config = load_settings_file(request.config)
     setup = resolve_setup(request, config)
-    ignored = []
-    if config and "nominal" in config and (request.rig or request.map):
-        from estimator import nominal_from_mapping
-
-        nominal_from_mapping(config["nominal"], request.config)  # wrong values fail even here
-        ignored.append(
-            f"[nominal] of {request.config} ignored: the model comes from "
-            f"{'--rig' if request.rig else '--map'}"
-        )
     settings = resolve_settings(
         setup.sections,
         config,
         request.method,
         base_source=request.rig or request.map,
-        override_source=config_source,
+        override_source=request.config,
     )
     series = read_time_series(request.data, fs_hz=request.fs_hz)
     signals = signals_from_series(series, setup.instrumentation, request.channel)
     from highrate.output import progress
 
-    result = run_pipeline(signals, setup, settings,
-                          progress=progress() if signals.samples > 4 * 2**18 else None)
-    if settings.conditioning.track and result.conditioned:
-        ignored.append("[conditioning] track = true: the band follows the estimate; on every "
-                       "DROPBEAR trial this did worse than a fixed band (docs, section 4)")
-    band_note = _band_note(setup, settings, result)
-    if band_note:
-        ignored.append(band_note)
-    if result.samples and not result.converged.any() and not np.all(
-            result.theta == result.theta[0]):
-        ignored.append("the estimate never converged (never within 1 % for 50 ms): treat the "
-                       "frequency and position as unreliable")
-    if result.samples and np.all(result.theta == result.theta[0]):
-        ignored.append("no excitation: the estimator never had information, so theta is still "
-                       "its initial value and the frequency and position are the nominal ones")
+    long_run = signals.samples > 4 * PIPELINE_CHUNK
+    result = run_pipeline(signals, setup, settings, progress=progress() if long_run else None)
+    notes = list(signals.notes) + run_notes(request, config, setup, settings, result)
     acc, dwells, references = evaluate(
         signals, result,
         setup.position_map.frequency_range_hz if setup.position_map is not None else None)
@@ -257,13 +249,37 @@ def run_estimate_job(request: EstimateRequest) -> EstimateSummary:
                            if result.position is not None and result.samples else None),
         "estimator_settings": settings.estimator.to_dict(),
         "conditioning_settings": settings.conditioning.to_dict(),
-        "notes": list(signals.notes) + ignored,
+        "notes": notes,
         "out": request.out,
         "plot": str(plot_path) if plot_path else None,
     }
     if acc is not None:
         values["accuracy"] = acc.as_dict()
     return EstimateSummary(values)
+
+
+def run_notes(request: EstimateRequest, config: dict[str, Any] | None, setup: ModelSetup,
+              settings: PipelineSettings, result: PipelineResult) -> list[str]:
+    """What a user should know about a run: overridden inputs, experimental options, a band
+    that misses the map, an estimate that never converged or never moved."""
+    notes = []
+    if config and "nominal" in config and (request.rig or request.map):
+        notes.append(f"[nominal] of {request.config} ignored: the model comes from "
+                     f"{'--rig' if request.rig else '--map'}")
+    if settings.conditioning.track and result.conditioned:
+        notes.append("[conditioning] track = true: the band follows the estimate; on every "
+                     "DROPBEAR trial this did worse than a fixed band (docs, section 4)")
+    band_note = _band_note(setup, settings, result)
+    if band_note:
+        notes.append(band_note)
+    moved = informed(result.theta, settings.estimator.initial_theta)
+    if result.samples and not moved.any():
+        notes.append("no excitation: the estimator never had information, so theta is still "
+                     "its initial value and the frequency and position are the nominal ones")
+    elif result.samples and not result.converged.any():
+        notes.append("the estimate never converged (never within 1 % for 50 ms): treat the "
+                     "frequency and position as unreliable")
+    return notes
 
 
 def _plot_title(request: EstimateRequest, settings: PipelineSettings, acc) -> str:
@@ -281,8 +297,8 @@ def _band_note(setup: ModelSetup, settings: PipelineSettings, result: PipelineRe
     if setup.position_map is None or not result.conditioned or settings.conditioning.track:
         return None
     c = settings.conditioning
-    fc = c.center_hz if c.center_hz is not None else setup.nominal.frequency_hz
-    lo, hi = c.band_low_ratio * fc, c.band_high_ratio * fc
+    fc = c.centre_hz(setup.nominal.frequency_hz)
+    lo, hi = c.band_hz(setup.nominal.frequency_hz)
     f_lo, f_hi = setup.position_map.frequency_range_hz
     if f_lo >= lo and f_hi <= hi:
         return None

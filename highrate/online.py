@@ -19,7 +19,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from estimator.averaging import DwellAverager
-from estimator.conditioning import Conditioner, unwarp_frequency_hz
+from estimator.conditioning import (
+    Conditioner,
+    unwarp_frequency_hz,
+    unwarp_frequency_hz_scalar,
+)
 from estimator.core import Estimator
 from highrate.model_setup import ModelSetup
 from highrate.settings_layers import PipelineSettings
@@ -80,14 +84,19 @@ class OnlineChain:
             if settings.estimator.dwell_average else None
         )
         self._track = bool(self.conditioner is not None and settings.conditioning.track)
-        self._centre = setup.nominal.frequency_hz
+        # a tracked band starts where the fixed one would be ([conditioning] center_hz if set)
+        self._centre = (self.conditioner.center_hz if self.conditioner is not None
+                        else setup.nominal.frequency_hz)
         pm = setup.position_map
         # The band may follow the estimate, but never beyond the frequencies the pin can give.
         self._band_limits = (pm.frequency_range_hz if pm is not None else (-math.inf, math.inf))
-        k0, m0 = setup.nominal.k_n_m, setup.nominal.m_kg
-        self._w2_nominal = k0 / m0
-        unknown = settings.estimator.unknown
-        self._k_index = unknown.index("stiffness") if "stiffness" in unknown else None
+
+    @property
+    def band_centre_hz(self) -> float | None:
+        """Centre of the conditioner's band for the next call (None with measured states)."""
+        if self.conditioner is None:
+            return None
+        return self._centre if self._track else self.conditioner.center_hz
 
     def _follow(self, raw_frequency_hz: float) -> None:
         if self._track and math.isfinite(raw_frequency_hz):
@@ -128,11 +137,9 @@ class OnlineChain:
         a, v, x = self.conditioner.step(acceleration, self._centre if self._track else None)
         moving = self.conditioner.last_motion
         theta = self.estimator.step(a, v, x, moving, self.conditioner.last_weight)
-        tk = 1.0 if self._k_index is None else float(theta[self._k_index])
-        w2 = tk * self._w2_nominal
-        f_est = math.sqrt(w2) / (2.0 * math.pi) if w2 > 0.0 else math.nan
+        f_est = self.estimator.regression.frequency_hz_scalar(theta)
         self._follow(f_est)
-        raw = self.fs_hz / math.pi * math.atan(math.pi * f_est / self.fs_hz)
+        raw = unwarp_frequency_hz_scalar(f_est, self.fs_hz)
         frequency = raw if self.averager is None else self.averager.step(raw, moving)
         if self.setup.position_map is None:
             return ChainSample(frequency, math.nan, False, moving)

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import numpy as np
 
@@ -55,50 +55,47 @@ class PipelineResult:
 
 
 #: Samples per call of the chain on a recording (bounds the intermediate signals' memory).
-_CHUNK = 1 << 18
+PIPELINE_CHUNK = 1 << 18
 
 
 @dataclass
 class _Outputs:
-    """The chain's per-sample outputs over a whole recording, filled block by block."""
+    """The chain's per-sample outputs over a whole recording, filled block by block.
 
-    theta: np.ndarray
-    svmin: np.ndarray
-    frequency_raw_hz: np.ndarray
-    frequency_hz: np.ndarray
-    position_m: np.ndarray | None
-    in_range: np.ndarray | None
-    motion: np.ndarray | None
+    The fields are `ChainBlock`'s (one list of names: a field added there is carried here).
+    """
+
+    arrays: dict[str, np.ndarray | None]
 
     @classmethod
     def empty(cls, n: int, p: int, with_position: bool) -> _Outputs:
-        return cls(np.empty((n, p)), np.empty(n), np.empty(n), np.empty(n),
-                   np.empty(n) if with_position else None,
-                   np.empty(n, dtype=bool) if with_position else None, np.empty(n, dtype=bool))
+        shapes = {"theta": ((n, p), float), "in_range": ((n,), bool), "motion": ((n,), bool)}
+        arrays: dict[str, np.ndarray | None] = {}
+        for f in fields(ChainBlock):
+            shape, dtype = shapes.get(f.name, ((n,), float))
+            wanted = with_position or f.name not in ("position_m", "in_range")
+            arrays[f.name] = np.empty(shape, dtype=dtype) if wanted else None
+        return cls(arrays)
 
     @classmethod
     def of(cls, block: ChainBlock) -> _Outputs:
-        return cls(block.theta, block.svmin, block.frequency_raw_hz, block.frequency_hz,
-                   block.position_m, block.in_range, block.motion)
+        return cls({f.name: getattr(block, f.name) for f in fields(ChainBlock)})
 
     def put(self, start: int, block: ChainBlock) -> None:
         stop = start + block.frequency_hz.size
-        for name in ("theta", "svmin", "frequency_raw_hz", "frequency_hz", "position_m",
-                     "in_range", "motion"):
-            target = getattr(self, name)
+        for name, target in self.arrays.items():
             if target is not None:
                 target[start:stop] = getattr(block, name)
 
 
-def _informed(theta: np.ndarray) -> np.ndarray:
-    """True from the first sample at which theta has left its initial value (causal).
+
+def informed(theta: np.ndarray, initial_theta: tuple[float, ...]) -> np.ndarray:
+    """True from the first sample at which theta has left `initial_theta` (causal).
 
     Before that the estimator has had no information: a constant initial guess is steady, but
     it is not a converged estimate.
     """
-    if theta.shape[0] == 0:
-        return np.zeros(0, dtype=bool)
-    moved = np.any(theta != theta[0], axis=1)
+    moved = np.any(theta != np.asarray(initial_theta, dtype=float), axis=1)
     return np.logical_or.accumulate(moved)
 
 
@@ -142,20 +139,21 @@ def run_pipeline(
         # Blocks of the signal go through one after another into preallocated outputs: the
         # conditioner's intermediate signals exist for one block only. Any blocking gives the
         # same numbers, except with a tracking band, whose centre moves once per block.
-        step = block_size if settings.conditioning.track else _CHUNK
+        step = block_size if settings.conditioning.track else PIPELINE_CHUNK
         out = _Outputs.empty(n, settings.estimator.n_parameters, setup.position_map is not None)
         reported = 0
         for i in range(0, n, step):
             out.put(i, chain.process(signals.acceleration_m_s2[i : i + step]))
             done = min(i + step, n)
-            if progress is not None and (done - reported >= _CHUNK or done == n):
+            if progress is not None and (done - reported >= PIPELINE_CHUNK or done == n):
                 progress(done, n, "estimating")
                 reported = done
     wall = time.perf_counter() - started
-    theta, svmin = out.theta, out.svmin
-    frequency, frequency_raw = out.frequency_hz, out.frequency_raw_hz
+    got = out.arrays
+    theta, svmin = got["theta"], got["svmin"]
+    frequency, frequency_raw = got["frequency_hz"], got["frequency_raw_hz"]
     position = (
-        PositionLookup(position_m=out.position_m, in_range=out.in_range)
+        PositionLookup(position_m=got["position_m"], in_range=got["in_range"])
         if setup.position_map is not None else None
     )
     estimation = EstimationResult(
@@ -175,10 +173,11 @@ def run_pipeline(
         theta=theta,
         frequency_hz=frequency,
         frequency_raw_hz=frequency_raw,
-        motion=out.motion,
+        motion=got["motion"],
         svmin=svmin,
         # no sample without an input of its own counts as converged (a gap holds the estimate)
-        converged=(convergence_flag(frequency, signals.fs_hz) & _informed(theta)
+        converged=(convergence_flag(frequency, signals.fs_hz)
+                   & informed(theta, settings.estimator.initial_theta)
                    & np.isfinite(signals.acceleration_m_s2)),
         position=position,
         estimation=estimation,

@@ -105,3 +105,16 @@ def test_long_recordings_report_progress_and_match_one_block(recording):
     assert calls == [2**18, 2 * 2**18, n]  # after every block of 2^18, and at the end
     whole = OnlineChain(setup, settings, long.fs_hz).process(long.acceleration_m_s2)
     np.testing.assert_array_equal(result.frequency_hz, whole.frequency_hz)
+
+
+def test_a_tracked_band_starts_at_the_configured_centre(recording):
+    setup, _, signals, _ = recording
+    tracked = resolve_settings(setup.sections, {"conditioning": {"track": True,
+                                                                  "center_hz": 25.0}}, None)
+    chain = OnlineChain(setup, tracked, signals.fs_hz)
+    assert chain.band_centre_hz == 25.0  # not the nominal model's 34.2 Hz
+    chain.process(signals.acceleration_m_s2[:6000])
+    lo, hi = setup.position_map.frequency_range_hz
+    assert lo <= chain.band_centre_hz <= hi  # then it follows the estimate, inside the map
+    fixed = OnlineChain(setup, resolve_settings(setup.sections, None, None), signals.fs_hz)
+    assert fixed.band_centre_hz == pytest.approx(setup.nominal.frequency_hz)
