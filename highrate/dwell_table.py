@@ -16,11 +16,18 @@ from pathlib import Path
 
 import numpy as np
 
-from highrate.errors import UserError
-from highrate.evaluation import detect_dwells_reference, reference_frequencies_hz
+from highrate.evaluation import (
+    MIN_SEARCH_HZ,
+    detect_dwells_reference,
+    reference_frequencies_hz,
+)
 from highrate.readers import TimeSeries
-from highrate.signals import ACCELERATION_CHANNELS, POSITION_CHANNELS, TRANSDUCER_CHANNELS
-from highrate.units import si_factor, volt_factor
+from highrate.signals import (
+    ACCELERATION_CHANNELS,
+    POSITION_CHANNELS,
+    pick_channel,
+    transducer_reading,
+)
 
 
 @dataclass(frozen=True)
@@ -31,32 +38,8 @@ class DwellRow:
     dwell_index: int
     start_s: float
     stop_s: float
-    reading: float  # mean transducer reading over the dwell (V or m, see `reading_column`)
+    reading: float  # mean transducer reading over the dwell (V or m: `transducer_reading`)
     frequency_hz: float
-
-
-def _pick(series: TimeSeries, wanted: str | None, candidates: tuple[str, ...], what: str) -> str:
-    if wanted is not None:
-        series.channel(wanted)  # names the file and the channels when missing
-        return wanted
-    for name in candidates:
-        if name in series.channels:
-            return name
-    raise UserError(
-        f"{series.source}: no {what} channel (looked for "
-        f"{', '.join(repr(c) for c in candidates)}); name one "
-        f"(channels: {', '.join(repr(c) for c in series.channels)})"
-    )
-
-
-def reading_column(series: TimeSeries, position_channel: str) -> tuple[str, float]:
-    """``("pinloc_v", factor to V)`` for a transducer in volts, else ``("position_m", to m)``."""
-    unit = series.unit(position_channel)
-    volts = volt_factor(unit)
-    if volts is not None or (position_channel in TRANSDUCER_CHANNELS and not unit.strip()):
-        return "pinloc_v", volts or 1.0
-    return "position_m", si_factor(unit, "length", f"{series.source}: channel "
-                                                    f"'{position_channel}'")
 
 
 def measure_dwells(
@@ -64,12 +47,14 @@ def measure_dwells(
     trial: str,
     acceleration_channel: str | None = None,
     position_channel: str | None = None,
-    min_search_hz: float = 5.0,
+    min_search_hz: float = MIN_SEARCH_HZ,
 ) -> tuple[str, list[DwellRow]]:
     """The dwells of one recording: (reading column name, rows)."""
-    acc = _pick(series, acceleration_channel, ACCELERATION_CHANNELS, "acceleration")
-    pos = _pick(series, position_channel, POSITION_CHANNELS, "position")
-    column, factor = reading_column(series, pos)
+    acc = pick_channel(series, acceleration_channel, ACCELERATION_CHANNELS, "acceleration",
+                       "--channel")
+    pos = pick_channel(series, position_channel, POSITION_CHANNELS, "position",
+                       "--position-channel")
+    column, factor = transducer_reading(series, pos)
     position = series.channel(pos) * factor
     dwells = detect_dwells_reference(position, series.fs_hz)
     freqs = reference_frequencies_hz(series.channel(acc), dwells, min_search_hz=min_search_hz)

@@ -153,7 +153,12 @@ def evaluate(signals: MeasuredSignals, result: PipelineResult,
     """
     if signals.true_position_m is None:
         return None, None, None
-    from highrate.evaluation import accuracy, detect_dwells_reference, reference_frequencies_hz
+    from highrate.evaluation import (
+        MIN_SEARCH_HZ,
+        accuracy,
+        detect_dwells_reference,
+        reference_frequencies_hz,
+    )
 
     dwells = detect_dwells_reference(signals.true_position_m, signals.fs_hz)
     if not dwells:
@@ -161,7 +166,7 @@ def evaluate(signals: MeasuredSignals, result: PipelineResult,
     # Mode 1 cannot lie far below the map's range: a search limit at half its low end keeps the
     # reference off slow components (kick harmonics, rocking) of a new rig's recordings, with
     # room for a map that covers only part of the travel or a model that is off by tens of %.
-    min_search = 5.0
+    min_search = MIN_SEARCH_HZ
     if result.position is not None and setup_range_hz is not None:
         min_search = max(min_search, 0.5 * setup_range_hz[0])
     references = reference_frequencies_hz(signals.acceleration_m_s2, dwells,
@@ -183,13 +188,13 @@ def evaluate(signals: MeasuredSignals, result: PipelineResult,
 
 def run_estimate_job(request: EstimateRequest) -> EstimateSummary:
     """Read the recording, run the chain, evaluate, and write what was asked for."""
-    from highrate.output import check_outputs
+    from highrate.output_paths import check_outputs
     from highrate.readers import read_time_series
 
     check_outputs(  # fail before the work, not after it
         {"--out": request.out, "--plot": request.plot},
         {"DATA": request.data, "--config": request.config, "--map": request.map,
-         "--rig": request.rig if request.rig and Path(request.rig).is_file() else None},
+         "--rig": request.rig},
     )
     config = load_settings_file(request.config)
     setup = resolve_setup(request, config)

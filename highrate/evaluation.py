@@ -61,6 +61,10 @@ class Dwell:
         return (self.stop - self.start) / self.fs_hz
 
 
+#: Lowest frequency the FFT reference looks at by default (below: drift and leakage from DC).
+MIN_SEARCH_HZ = 5.0
+
+
 def _moving_average(x: np.ndarray, width: int) -> np.ndarray:
     """Centred moving average of odd ``width``, edges padded with the end values."""
     width = max(1, int(width) | 1)
@@ -174,7 +178,7 @@ def dwell_reference_frequency_hz(
     fs_hz: float,
     band_hz: tuple[float, float] | None = None,
     *,
-    min_search_hz: float = 5.0,
+    min_search_hz: float = MIN_SEARCH_HZ,
     pad_factor: int = 16,
 ) -> float:
     """Offline reference: first-mode frequency of a stationary segment from its FFT peak.
@@ -230,7 +234,7 @@ def reference_frequencies_hz(
     acceleration: np.ndarray,
     dwells: Sequence[Dwell],
     band_hz: tuple[float, float] | None = None,
-    min_search_hz: float = 5.0,
+    min_search_hz: float = MIN_SEARCH_HZ,
 ) -> np.ndarray:
     """Offline reference frequency of every dwell (see :func:`dwell_reference_frequency_hz`).
 

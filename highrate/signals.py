@@ -52,6 +52,34 @@ def _in_si(series: TimeSeries, name: str, quantity: str, notes: list[str]) -> np
     return np.asarray(series.channel(name), dtype=float) * factor
 
 
+def pick_channel(series: TimeSeries, wanted: str | None, candidates: tuple[str, ...], what: str,
+                 option: str) -> str:
+    """`wanted` if the file has it, else the first of `candidates` it has (one-line errors)."""
+    if wanted is not None:
+        series.channel(wanted)  # names the file and its channels when missing
+        return wanted
+    for name in candidates:
+        if name in series.channels:
+            return name
+    raise UserError(
+        f"{series.source}: no {what} channel (looked for "
+        f"{', '.join(repr(c) for c in candidates)}); name one with {option} "
+        f"(channels: {', '.join(repr(c) for c in series.channels)})"
+    )
+
+
+def transducer_reading(series: TimeSeries, name: str) -> tuple[str, float]:
+    """How a position channel reads: ``("pinloc_v", factor to V)`` or ``("position_m", to m)``.
+
+    Volts (V, mV) are a transducer's output; so is a unitless `TRANSDUCER_CHANNELS` channel.
+    """
+    unit = series.unit(name)
+    volts = volt_factor(unit)
+    if volts is not None or (name in TRANSDUCER_CHANNELS and not unit.strip()):
+        return "pinloc_v", volts or 1.0
+    return "position_m", si_factor(unit, "length", f"{series.source}: channel '{name}'")
+
+
 def signals_from_series(
     series: TimeSeries, instrumentation: InstrumentationSpec, channel: str | None = None
 ) -> MeasuredSignals:
@@ -62,15 +90,7 @@ def signals_from_series(
     UserError
         The channel is missing, or it is in volts and no accelerometer sensitivity is known.
     """
-    if channel is None:
-        found = [c for c in ACCELERATION_CHANNELS if c in series.channels]
-        if not found:
-            raise UserError(
-                f"{series.source}: no acceleration channel (looked for "
-                f"{', '.join(repr(c) for c in ACCELERATION_CHANNELS)}); name one with --channel "
-                f"(channels: {', '.join(repr(c) for c in series.channels)})"
-            )
-        channel = found[0]
+    channel = pick_channel(series, channel, ACCELERATION_CHANNELS, "acceleration", "--channel")
     raw = series.channel(channel)
     notes = []
     if _is_volts(series.unit(channel)):
@@ -97,21 +117,19 @@ def signals_from_series(
     for name in POSITION_CHANNELS:
         if name not in series.channels:
             continue
-        values = series.channel(name)
-        unitless_transducer = name in TRANSDUCER_CHANNELS and not series.unit(name).strip()
-        if unitless_transducer:
+        kind, factor = transducer_reading(series, name)
+        if not series.unit(name).strip() and kind == "pinloc_v":
             notes.append(f"'{name}' has no unit: read as transducer volts")
-        if unitless_transducer or _is_volts(series.unit(name)):
+        if kind == "pinloc_v":
             if instrumentation.position_m_per_v is None:
                 notes.append(
                     f"'{name}' in volts but no [instrumentation] position_m_per_v: "
                     "no position ground truth"
                 )
                 continue
-            volts = values * (volt_factor(series.unit(name)) or 1.0)  # 1: unitless transducer
-            truth = position_from_volts(
-                volts, instrumentation.position_m_per_v, instrumentation.position_offset_m
-            )
+            truth = position_from_volts(series.channel(name) * factor,
+                                        instrumentation.position_m_per_v,
+                                        instrumentation.position_offset_m)
         else:
             truth = _in_si(series, name, "length", notes)
         break

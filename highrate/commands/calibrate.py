@@ -53,7 +53,8 @@ def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from fem.rig import rig_to_toml
-    from highrate.output import check_outputs, print_json
+    from highrate.output import print_json
+    from highrate.output_paths import check_outputs
     from highrate.rigs import resolve_rig
     from maps import write_text_atomically
     from maps.calibration import calibrate, read_measurements
@@ -61,7 +62,7 @@ def run(args: argparse.Namespace) -> int:
     check_outputs(
         {"--out": args.out},
         {"--measurements": args.measurements,
-         "RIG": args.rig if Path(args.rig).is_file() else None},
+         "RIG": args.rig},
     )
     out = Path(args.out)
     rig = resolve_rig(args.rig)

@@ -18,7 +18,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    "(default: 'pin_position', else 'PinLoc')")
     p.add_argument("--fs", type=float, default=None, dest="fs_hz",
                    help="sample rate in Hz (a CSV file without a time column)")
-    p.add_argument("--min-search-hz", type=float, default=5.0, metavar="F",
+    p.add_argument("--min-search-hz", type=float, default=None, metavar="F",
                    help="lowest frequency the first mode can have (default 5 Hz); raise it "
                    "above slow components of the rig (rocking, the rate of kicks)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
@@ -30,10 +30,14 @@ def run(args: argparse.Namespace) -> int:
 
     from highrate.dwell_table import dwell_table_csv, measure_dwells, trial_name
     from highrate.errors import UserError
-    from highrate.output import check_outputs, print_json
+    from highrate.evaluation import MIN_SEARCH_HZ
+    from highrate.output import print_json
+    from highrate.output_paths import check_outputs
     from highrate.readers import read_time_series
     from maps import write_text_atomically
 
+    if args.min_search_hz is None:
+        args.min_search_hz = MIN_SEARCH_HZ
     if not (math.isfinite(args.min_search_hz) and args.min_search_hz > 0):
         raise UserError(f"--min-search-hz must be a positive number of Hz, got "
                         f"{args.min_search_hz!r}")

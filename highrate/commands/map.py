@@ -33,15 +33,15 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     import time
-    from pathlib import Path
 
-    from highrate.output import check_outputs, print_json, progress
+    from highrate.output import print_json, progress
+    from highrate.output_paths import check_outputs
     from highrate.rigs import resolve_rig
     from maps import build_position_map, save_map
 
     check_outputs(  # fail before the work, not after it
         {"--out": args.out, "--plot": args.plot},
-        {"RIG": args.rig if Path(args.rig).is_file() else None},
+        {"RIG": args.rig},
     )
     rig = resolve_rig(args.rig)
     started = time.perf_counter()
