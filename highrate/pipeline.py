@@ -36,7 +36,7 @@ class PipelineResult:
     time_s: np.ndarray
     theta: np.ndarray
     frequency_hz: np.ndarray  # the output: dwell-averaged when the settings ask for it
-    frequency_raw_hz: np.ndarray  # the estimator's own frequency, from theta (unwarped)
+    frequency_raw_hz: np.ndarray  # the estimator's own, from theta (unwarped when conditioned)
     motion: np.ndarray | None  # the conditioner's move flags (None with measured states)
     svmin: np.ndarray
     converged: np.ndarray
@@ -107,24 +107,28 @@ def _warm_up(setup: ModelSetup, settings: PipelineSettings, fs_hz: float,
     """
     zeros = np.zeros(2)
     chain = OnlineChain(setup, settings, fs_hz, measured_states=measured_states)
-    chain.process(zeros, zeros, zeros) if measured_states else chain.process(zeros)
+    if measured_states:
+        chain.process(zeros, zeros, zeros)
+    else:
+        chain.process(zeros)
 
 
 def run_pipeline(
     signals: MeasuredSignals,
     setup: ModelSetup,
     settings: PipelineSettings,
-    block_size: int = 64,
+    tracking_block_size: int = 64,
     progress: Callable[[int, int, str], None] | None = None,
 ) -> PipelineResult:
     """Run the online chain (`highrate.online.OnlineChain`) over a recorded signal.
 
     With measured velocity and displacement (the paper's numerical cases) they are used as the
     states directly. Otherwise the conditioner derives them from the acceleration; the frequency
-    then has the trapezoidal rule's warping removed (`unwarp_frequency_hz`). The whole signal
-    goes through in blocks of 2^18 samples, or of `block_size` when the band follows the
-    estimate (its centre moves between calls). ``progress(done, total, label)`` is called after
-    every 2^18 samples or so (a long recording on a terminal shows a bar).
+    then has the trapezoidal rule's warping removed (`unwarp_frequency_hz`). A conditioned
+    signal goes through in blocks of 2^18 samples, or of `tracking_block_size` when the band
+    follows the estimate (its centre moves between calls); measured states in one call.
+    ``progress(done, total, label)`` is called after every 2^18 samples or so (a long recording
+    on a terminal shows a bar).
     """
     dt = 1.0 / signals.fs_hz
     n = signals.samples
@@ -139,7 +143,7 @@ def run_pipeline(
         # Blocks of the signal go through one after another into preallocated outputs: the
         # conditioner's intermediate signals exist for one block only. Any blocking gives the
         # same numbers, except with a tracking band, whose centre moves once per block.
-        step = block_size if settings.conditioning.track else PIPELINE_CHUNK
+        step = tracking_block_size if settings.conditioning.track else PIPELINE_CHUNK
         out = _Outputs.empty(n, settings.estimator.n_parameters, setup.position_map is not None)
         reported = 0
         for i in range(0, n, step):

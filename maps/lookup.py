@@ -92,16 +92,22 @@ class PositionMap:
 
     @property
     def frequency_range_hz(self) -> tuple[float, float]:
+        """Lowest and highest first-mode frequency of the map (Hz)."""
         return float(self.frequency_hz.min()), float(self.frequency_hz.max())
 
     @property
     def position_range_m(self) -> tuple[float, float]:
+        """First and last pin position of the map (m)."""
         return float(self.pin_position_m[0]), float(self.pin_position_m[-1])
 
     def frequency_at(self, position_m: np.ndarray | float) -> np.ndarray:
         """f_1 at pin positions (PCHIP); positions outside the map are clamped to its ends."""
         a = np.clip(np.asarray(position_m, dtype=float), *self.position_range_m)
-        return PchipInterpolator(self.pin_position_m, self.frequency_hz)(a)
+        return self._forward(a)
+
+    @cached_property
+    def _forward(self) -> PchipInterpolator:
+        return PchipInterpolator(self.pin_position_m, self.frequency_hz)
 
     def position_at(self, frequency_hz: np.ndarray | float) -> PositionLookup:
         """Pin position for given first-mode frequencies (PCHIP on the inverse table).

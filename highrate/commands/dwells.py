@@ -27,6 +27,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     import math
+    from dataclasses import asdict
 
     from highrate.dwell_table import dwell_table_csv, measure_dwells, trial_name
     from highrate.errors import UserError
@@ -61,7 +62,7 @@ def run(args: argparse.Namespace) -> int:
     write_text_atomically(args.out, dwell_table_csv(column, rows))
     if args.json:
         print_json({"out": args.out, "column": column, "dwells": len(rows),
-                    "rows": [r.__dict__ for r in rows]})
+                    "rows": [asdict(r) for r in rows]})
         return 0
     for r in rows:
         print(f"  {r.trial:24s} dwell {r.dwell_index:2d} {r.start_s:7.3f}-{r.stop_s:7.3f} s "
