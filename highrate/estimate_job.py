@@ -55,7 +55,8 @@ class EstimateSummary:
             f"  method {s['method']}: {s['wall_s']:.3f} s, {s['us_per_sample']:.3f} us per "
             f"sample, {s['skipped']} non-finite samples skipped",
             f"  final theta {', '.join(f'{t:.4g}' for t in s['final_theta'])} "
-            f"({', '.join(s.get('parameters', ()))}), frequency {s['final_frequency_hz']:.3f} Hz"
+            f"({', '.join(s.get('parameters', ()))}), frequency "
+            + ("-" if s["final_frequency_hz"] is None else f"{s['final_frequency_hz']:.3f} Hz")
             + (
                 f", position {1e3 * s['final_position_m']:.1f} mm"
                 + ("" if s.get("final_in_range", True) else " (outside the map: its end)")
