@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -42,9 +43,8 @@ class ChainBlock:
     motion: np.ndarray | None  # the conditioner's move flags (None with measured states)
 
 
-@dataclass(frozen=True)
-class ChainSample:
-    """What the chain gives for one sample."""
+class ChainSample(NamedTuple):
+    """What the chain gives for one sample (a named tuple: cheap to make once per sample)."""
 
     frequency_hz: float
     position_m: float  # NaN without a map
