@@ -12,23 +12,13 @@ Run:  python bench/bench_dwell_average.py [--repeat 5]
 from __future__ import annotations
 
 import argparse
-import statistics
-import time
 
 import numpy as np
+from timing import median_us  # bench/timing.py (the script's own folder)
 
 from estimator.averaging import DwellAverager, dwell_average_reference
 
 FS = 5000.0
-
-
-def _median_us(fn, samples: int, repeat: int) -> float:
-    times = []
-    for _ in range(repeat):
-        start = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - start)
-    return 1e6 * statistics.median(times) / samples
 
 
 def main() -> None:
@@ -59,10 +49,10 @@ def main() -> None:
 
     reference_n = 6000
     rows = [
-        ("process, whole signal", _median_us(whole, n, args.repeat)),
-        ("process, blocks of 64", _median_us(blocks, n, args.repeat)),
-        ("step, per sample", _median_us(steps, n, args.repeat)),
-        ("reference (NumPy, per window)", _median_us(
+        ("process, whole signal", median_us(whole, n, args.repeat)),
+        ("process, blocks of 64", median_us(blocks, n, args.repeat)),
+        ("step, per sample", median_us(steps, n, args.repeat)),
+        ("reference (NumPy, per window)", median_us(
             lambda: dwell_average_reference(values[:reference_n], reset[:reference_n], skip,
                                             longest), reference_n, max(1, args.repeat // 2))),
     ]

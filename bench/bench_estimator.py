@@ -18,10 +18,9 @@ from __future__ import annotations
 import argparse
 import json
 import platform
-import statistics
-import time
 
 import numpy as np
+from timing import median_us  # bench/timing.py (the script's own folder)
 
 from estimator import Estimator, estimate
 from estimator.reference import reference_estimate
@@ -29,15 +28,6 @@ from highrate.paper import case_4_2
 
 PAPER_US = {10: 64.0, 30: 95.0, 50: 112.0}
 BLOCK = 256
-
-
-def _median_us(fn, samples: int, repeat: int) -> float:
-    times = []
-    for _ in range(repeat):
-        start = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - start)
-    return 1e6 * statistics.median(times) / samples
 
 
 def bench(repeat: int = 5, method: str = "cl-svmax") -> list[dict[str, float]]:
@@ -51,12 +41,12 @@ def bench(repeat: int = 5, method: str = "cl-svmax") -> list[dict[str, float]]:
     for j in (10, 30, 50):
         settings = case.settings.with_changes(stack_size=j)
         estimate(a[:100], v[:100], x[:100], sim.dt, settings, case.nominal, method)  # compile
-        batch = _median_us(lambda s=settings: estimate(a, v, x, sim.dt, s, case.nominal, method),
+        batch = median_us(lambda s=settings: estimate(a, v, x, sim.dt, s, case.nominal, method),
                            n, repeat)
-        forget = _median_us(
+        forget = median_us(
             lambda s=settings: estimate(a, v, x, sim.dt, s, case.nominal, "cl-forget"),
             n, repeat)
-        reset = _median_us(
+        reset = median_us(
             lambda s=settings: estimate(a, v, x, sim.dt, s, case.nominal, "cl-reset"),
             n, repeat)
 
@@ -71,9 +61,9 @@ def bench(repeat: int = 5, method: str = "cl-svmax") -> list[dict[str, float]]:
             for lo in range(0, n, BLOCK):
                 est.update(a[lo:lo + BLOCK], v[lo:lo + BLOCK], x[lo:lo + BLOCK])
 
-        step_us = _median_us(online_steps, n_online, repeat)
-        block_us = _median_us(online_blocks, n, repeat)
-        ref_us = _median_us(
+        step_us = median_us(online_steps, n_online, repeat)
+        block_us = median_us(online_blocks, n, repeat)
+        ref_us = median_us(
             lambda s=settings: reference_estimate(a[:n_online], v[:n_online], x[:n_online],
                                                   sim.dt, s, case.nominal, method),
             n_online, 1)
@@ -82,9 +72,9 @@ def bench(repeat: int = 5, method: str = "cl-svmax") -> list[dict[str, float]]:
                      "online_step_us": step_us,
                      "online_block_us": block_us, "reference_us": ref_us,
                      "reference_over_batch": ref_us / batch})
-    no_cl = _median_us(lambda: estimate(a, v, x, sim.dt, case.settings, case.nominal, "no-cl"),
+    no_cl = median_us(lambda: estimate(a, v, x, sim.dt, case.settings, case.nominal, "no-cl"),
                        n, repeat)
-    rls = _median_us(lambda: estimate(a, v, x, sim.dt, case.settings, case.nominal, "rls"),
+    rls = median_us(lambda: estimate(a, v, x, sim.dt, case.settings, case.nominal, "rls"),
                      n, repeat)
     rows.append({"J": 0, "paper_us": 6.0, "batch_us": no_cl, "rls_us": rls})
     return rows

@@ -116,11 +116,12 @@ class OnlineChain:
             block = self.conditioner.process(acceleration, self._centre if self._track else None)
             theta, svmin = self.estimator.update(block.acceleration, block.velocity,
                                                  block.displacement, block.motion, block.weight)
-            raw = unwarp_frequency_hz(self.estimator.frequency_hz(theta), self.fs_hz)
+            estimated = self.estimator.frequency_hz(theta)
+            raw = unwarp_frequency_hz(estimated, self.fs_hz)
             motion = block.motion
             if raw.size:
                 # the centre follows the estimator's own frequency before unwarping (as built)
-                self._follow(float(self.estimator.frequency_hz(theta[-1:])[0]))
+                self._follow(float(estimated[-1]))
         frequency = raw if self.averager is None else self.averager.process(raw, motion)
         position = in_range = None
         if self.setup.position_map is not None:

@@ -37,10 +37,6 @@ class MeasuredSignals:
         return int(self.acceleration_m_s2.size)
 
 
-def _is_volts(unit: str) -> bool:
-    return volt_factor(unit) is not None
-
-
 def _in_si(series: TimeSeries, name: str, quantity: str, notes: list[str]) -> np.ndarray:
     """Channel `name` in SI units; a note when it had no unit or was converted."""
     unit = series.unit(name)
@@ -93,13 +89,14 @@ def signals_from_series(
     channel = pick_channel(series, channel, ACCELERATION_CHANNELS, "acceleration", "--channel")
     raw = series.channel(channel)
     notes = []
-    if _is_volts(series.unit(channel)):
+    to_volts = volt_factor(series.unit(channel))
+    if to_volts is not None:
         if instrumentation.accelerometer_v_per_m_s2 is None:
             raise UserError(
                 f"{series.source}: channel '{channel}' is in volts, but the rig has no "
                 "[instrumentation] accelerometer_v_per_m_s2"
             )
-        volts = raw * volt_factor(series.unit(channel))
+        volts = raw * to_volts
         acceleration = acceleration_from_volts(volts, instrumentation.accelerometer_v_per_m_s2)
         notes.append(
             f"'{channel}' V -> m/s^2 at {instrumentation.accelerometer_v_per_m_s2:g} V per m/s^2"

@@ -44,6 +44,17 @@ def shipped_recording() -> Iterator[Callable[[str], Path]]:
 
         yield get
 
+
+def write_excerpt(source: Path, target: Path, samples: int) -> Path:
+    """The first `samples` rows of a gzipped DROPBEAR recording (its 9 header lines kept)."""
+    import gzip
+
+    with gzip.open(source, "rt") as handle:
+        lines = [next(handle) for _ in range(9 + samples)]
+    with gzip.open(target, "wt") as handle:
+        handle.writelines(lines)
+    return target
+
 STEEL_BEAM_TOML = """
 name = "test-beam"
 [beam]

@@ -18,7 +18,7 @@ from highrate.paper import case_4_1
 from highrate.rigs import resolve_rig
 from highrate.settings_layers import resolve_settings
 from highrate.timeseries_io import write_time_series
-from tests.conftest import SHARED_DATA, SHIPPED_RECORDINGS
+from tests.conftest import SHARED_DATA, SHIPPED_RECORDINGS, write_excerpt
 
 CONFIG_4_1 = """
 [nominal]
@@ -92,12 +92,8 @@ def test_hdf5_series_with_measured_states_equals_direct_estimator(paper_series, 
 @pytest.fixture(scope="module")
 def dropbear_file(tmp_path_factory, shipped_recording):
     # a 4 s excerpt of the shipped trial keeps the test fast; the reader must take gzip too
-    path = tmp_path_factory.mktemp("db") / "steps10_head.txt.gz"
-    with gzip.open(shipped_recording("steps10_test0"), "rt") as source:
-        lines = [next(source) for _ in range(9 + 20000)]
-    with gzip.open(path, "wt") as handle:
-        handle.writelines(lines)
-    return path
+    return write_excerpt(shipped_recording("steps10_test0"),
+                         tmp_path_factory.mktemp("db") / "steps10_head.txt.gz", 20000)
 
 
 def test_dropbear_file_with_rig_gives_frequency_and_position_per_sample(

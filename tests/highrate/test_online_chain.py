@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import gzip
-
 import numpy as np
 import pytest
 
@@ -15,16 +13,14 @@ from highrate.readers import read_time_series
 from highrate.rigs import resolve_rig
 from highrate.settings_layers import resolve_settings
 from highrate.signals import signals_from_series
+from tests.conftest import write_excerpt
 
 
 @pytest.fixture(scope="module")
 def recording(tmp_path_factory, shipped_recording):
     # 2.4 s of the shipped 10steps trial: the first move and dwell, with the rig's settings
-    path = tmp_path_factory.mktemp("online") / "head.txt.gz"
-    with gzip.open(shipped_recording("steps10_test0"), "rt") as source:
-        lines = [next(source) for _ in range(9 + 12000)]
-    with gzip.open(path, "wt") as handle:
-        handle.writelines(lines)
+    path = write_excerpt(shipped_recording("steps10_test0"),
+                         tmp_path_factory.mktemp("online") / "head.txt.gz", 12000)
     setup = setup_from_rig(resolve_rig("dropbear-ds8"))
     signals = signals_from_series(read_time_series(path), setup.instrumentation)
     settings = resolve_settings(setup.sections, None, None)
