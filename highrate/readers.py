@@ -43,6 +43,8 @@ STANDARD_GRAVITY_M_S2 = 9.80665
 
 _GZIP_MAGIC = b"\x1f\x8b"
 _HDF5_MAGIC = b"\x89HDF\r\n\x1a\n"
+#: Byte-order marks of UTF-16 text (Excel's "Unicode text", some Windows tools).
+_UTF16_BOMS = (b"\xff\xfe", b"\xfe\xff")
 _DROPBEAR_HEADER_LINES = 9
 _DROPBEAR_RATE = re.compile(r"^\s*Sampling Frequency\s*-\s*(\S+)\s*$")
 # Column names that mean "time in seconds" in a CSV header (compared in lower case).
@@ -104,16 +106,24 @@ class TimeSeries:
 
 
 def _read_bytes(path: Path) -> bytes:
-    """Whole file as bytes, decompressed when it is gzip."""
+    """Whole file as bytes, decompressed when it is gzip, and UTF-16 text as UTF-8."""
     try:
         raw = path.read_bytes()
     except IsADirectoryError:
         raise UserError(f"{path}: is a directory, not a time-series file") from None
     if raw[:2] == _GZIP_MAGIC:
         try:
-            return gzip.decompress(raw)
+            raw = gzip.decompress(raw)
         except (OSError, EOFError) as exc:
             raise UserError(f"{path}: damaged gzip file ({exc})") from None
+    if raw[:2] in _UTF16_BOMS:
+        # UTF-16 text has a zero byte in every ASCII character: without this it would read as
+        # binary. The byte-order mark says which of the two byte orders it is.
+        try:
+            return raw.decode("utf-16").encode("utf-8")
+        except UnicodeDecodeError as exc:
+            raise UserError(f"{path}: UTF-16 text (by its byte-order mark) that does not "
+                            f"decode at byte {exc.start}: a truncated or damaged file") from None
     return raw
 
 

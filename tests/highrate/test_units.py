@@ -96,3 +96,23 @@ def test_excel_utf8_csv_with_a_byte_order_mark(tmp_path):
     path.write_bytes(b"\xef\xbb\xbf" + f"time,acceleration [m/s^2]\n{rows}\n".encode())
     series = read_time_series(path)
     assert series.fs_hz == pytest.approx(5000.0) and "acceleration" in series.channels
+
+
+@pytest.mark.parametrize("encoding", ["utf-16-le", "utf-16-be"])
+def test_utf16_csv_with_a_byte_order_mark_reads_like_utf8(tmp_path, encoding):
+    rows = "\n".join(f"{i / 5000.0!r},{0.1 * i!r}" for i in range(10))
+    text = f"time,acceleration [m/s^2]\n{rows}\n"
+    bom = b"\xff\xfe" if encoding == "utf-16-le" else b"\xfe\xff"
+    wide, plain = tmp_path / "wide.csv", tmp_path / "plain.csv"
+    wide.write_bytes(bom + text.encode(encoding))
+    plain.write_text(text)
+    a, b = read_time_series(wide), read_time_series(plain)
+    assert a.fs_hz == b.fs_hz and np.array_equal(a.channels["acceleration"],
+                                                 b.channels["acceleration"])
+
+
+def test_truncated_utf16_file_is_named(tmp_path):
+    path = tmp_path / "cut.csv"
+    path.write_bytes(b"\xff\xfe" + "time,a\n0.0,1.0\n".encode("utf-16-le") + b"\x00\xd8")
+    with pytest.raises(UserError, match="cut.csv: UTF-16"):
+        read_time_series(path)
