@@ -1,6 +1,13 @@
 """Euler-Bernoulli beam with clamp, tip mass and a movable pin, assembled with scikit-fem."""
 
-from fem.beam import BeamModel, PinnedSystem, apply_pin, assemble_beam, rigid_pin_transform
+from fem.beam import (
+    BeamModel,
+    PinnedSystem,
+    apply_pin,
+    assemble_beam,
+    check_rigid_pin_element,
+    rigid_pin_transform,
+)
 from fem.errors import RigError
 from fem.modal import Modes, solve_modes
 from fem.rig import (
@@ -35,6 +42,7 @@ __all__ = [
     "SensorSpec",
     "TipSpec",
     "apply_pin",
+    "check_rigid_pin_element",
     "assemble_beam",
     "check_pin_position",
     "load_rig_file",

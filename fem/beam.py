@@ -21,7 +21,7 @@ from skfem import Basis, BilinearForm, ElementLineHermite, MeshLine, asm
 from skfem.helpers import dd, ddot
 
 from fem.errors import RigError
-from fem.rig import Rig, _element_count_problem, check_pin_position
+from fem.rig import MAX_ELEMENTS, Rig, _element_count_problem, check_pin_position
 
 
 @BilinearForm
@@ -74,6 +74,11 @@ class BeamModel:
             raise RigError(f"{self.rig.source}: positions {x} must lie on the beam [0, {length}] m")
         rows = self.basis.probes(x[np.newaxis, :]).tocsc()[:, self.free_dofs]
         return rows.tocsr()
+
+    @property
+    def first_node_m(self) -> float:
+        """Position of the first node after the clamp (the end of the first element)."""
+        return float(np.sort(self.basis.mesh.p[0])[1])
 
     def expand(self, free_vectors: np.ndarray) -> np.ndarray:
         """Free-DOF vectors (n_free x k) -> full-DOF vectors (basis.N x k), clamp DOFs zero."""
@@ -176,6 +181,41 @@ def rigid_pin_transform(probe_row: np.ndarray) -> tuple[sp.csr_matrix, int]:
     return t.tocsr(), j
 
 
+def check_rigid_pin_element(model: BeamModel, pin_position_m: float) -> None:
+    """Refuse a rigid pin strictly inside the first element next to a rigid clamp.
+
+    There the clamped element's cubic is w = c x^2 (1 - x / a) once w(a) = 0 is imposed, which
+    ties node 2 by w(h) = (h / 3) w'(h) however small a is: the constraint does not fade as the
+    pin approaches the clamp (f_1 about 0.5 % off at 100 elements for a -> 0), where physically a
+    pin at the clamp changes nothing. A pin on or beyond the first node converges normally; so
+    the message names the mesh that puts the first node at or before the pin.
+
+    Raises
+    ------
+    RigError
+        The pin lies in (0, first node) of a beam with a rigid clamp.
+    """
+    if not math.isinf(model.rig.clamp.rotational_stiffness_n_m_per_rad):
+        return  # a spring clamp: the pin at a -> 0 tends to the rigid clamp, as it should
+    first = model.first_node_m
+    if not 0.0 < pin_position_m < first * (1.0 - 1e-12):
+        return
+    length = model.rig.beam.length_m
+    needed = math.ceil(length / pin_position_m * (1.0 - 1e-12))
+    remedy = (
+        f"set [mesh] elements >= {needed} (or move the pin)"
+        if needed <= MAX_ELEMENTS
+        else f"closer than L / {MAX_ELEMENTS} = {length / MAX_ELEMENTS:g} m, the pin makes the "
+        "beam a cantilever of length L - a on a near-rigid clamp (f_1 about 2 a / L above the "
+        "pin-free beam's): model it so, without the pin, or move the pin farther out"
+    )
+    raise RigError(
+        f"{model.rig.source}: a rigid pin at {pin_position_m:g} m lies inside the first element "
+        f"(0, {first:g}) m next to the clamp, where the cubic element cannot represent the "
+        f"short clamped-pinned span; {remedy}"
+    )
+
+
 def apply_pin(
     model: BeamModel, pin_position_m: float | None, stiffness_n_m: float | None = None
 ) -> PinnedSystem:
@@ -198,6 +238,7 @@ def apply_pin(
     k_pin = model.rig.pin.stiffness_n_m if stiffness_n_m is None else float(stiffness_n_m)
     g = model.probe_rows(a).toarray().ravel()
     if math.isinf(k_pin):
+        check_rigid_pin_element(model, a)
         t, _ = rigid_pin_transform(g)
         tt = t.T.tocsr()
         k = (tt @ model.stiffness @ t).tocsr()

@@ -31,10 +31,14 @@ def software_version() -> str:
 
 
 def rising_branch_end(rig: Rig, model: BeamModel | None = None, samples: int = 400) -> float:
-    """Pin position where f_1(a) stops rising (its maximum), from a coarse sweep over (0, L]."""
+    """Pin position where f_1(a) stops rising (its maximum), from a coarse sweep over (0, L].
+
+    The sweep starts at the first node: a rigid pin inside the first element is not modelled
+    (`fem.check_rigid_pin_element`), and f_1 only rises there.
+    """
     model = model or assemble_beam(rig)
     length = rig.beam.length_m
-    a = np.linspace(length / samples, length, samples)
+    a = np.linspace(max(length / samples, model.first_node_m), length, samples)
     f = sweep_first_mode(model, a).frequency_hz
     n = monotone_prefix(f)
     return float(a[n - 1])

@@ -24,7 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fem import BeamModel, check_pin_position
+from fem import BeamModel, check_pin_position, check_rigid_pin_element
 from fem.linalg import RefinedSolver
 from maps.errors import MapError
 
@@ -113,6 +113,9 @@ def sweep_first_mode(
         check_pin_position(rig, float(a))
     k_pin = rig.pin.stiffness_n_m if pin_stiffness_n_m is None else float(pin_stiffness_n_m)
     rigid = math.isinf(k_pin)
+    if rigid:
+        for a in positions:
+            check_rigid_pin_element(model, float(a))
 
     solver = RefinedSolver(model.stiffness)
 

@@ -127,3 +127,54 @@ def test_mode_shape_matches_closed_form_cantilever_shape(steel_rig):
     exact = np.cosh(b * x) - np.cos(b * x) - sigma * (np.sinh(b * x) - np.sin(b * x))
     fe = solve_modes(apply_pin(assemble_beam(steel_rig), None), 1).deflection_at(x)[:, 0]
     assert np.max(np.abs(fe / fe[-1] - exact / exact[-1])) < 1e-6
+
+
+def _spring_root_cantilever_hz(rig, length_m, k_rot):
+    """f_1 of a cantilever of this length on a root rotational spring k_rot (closed form).
+
+    w = A cos bx + B sin bx + C cosh bx + D sinh bx with w(0) = 0, EI w''(0) = k w'(0) and a
+    free tip (w'' = w''' = 0); the lowest root b of the 4 x 4 determinant.
+    """
+    ei, rho_a = rig.beam.bending_stiffness_n_m2, rig.beam.mass_per_length_kg_m
+
+    def det(b):
+        c, s = np.cos(b * length_m), np.sin(b * length_m)
+        ch, sh = np.cosh(b * length_m), np.sinh(b * length_m)
+        return np.linalg.det(np.array([
+            [1.0, 0.0, 1.0, 0.0],
+            [-ei * b * b, -k_rot * b, ei * b * b, -k_rot * b],
+            [-c, -s, ch, sh],
+            [s, -c, sh, ch],
+        ]))
+
+    b = brentq(det, 1.0 / length_m, 2.5 / length_m)
+    return b * b * np.sqrt(ei / rho_a) / (2.0 * np.pi)
+
+
+@pytest.mark.parametrize("a, elements", [(0.01, 100), (0.004, 250)])
+def test_pin_next_to_the_clamp_matches_a_cantilever_on_a_spring(steel_rig, a, elements):
+    # A rigid pin at a from a rigid clamp: the short clamped-pinned span [0, a] holds the rest
+    # with w(a) = 0 and a rotational stiffness 4 EI / a (far end fixed), its own mass negligible.
+    f = solve_modes(apply_pin(assemble_beam(steel_rig, elements), a), 1).frequencies_hz[0]
+    ei = steel_rig.beam.bending_stiffness_n_m2
+    expected = _spring_root_cantilever_hz(steel_rig, steel_rig.beam.length_m - a, 4.0 * ei / a)
+    assert f == pytest.approx(expected, rel=1e-6)
+
+
+def test_rigid_pin_inside_the_first_element_is_refused_naming_the_mesh(steel_rig):
+    from fem import RigError
+    from maps.sweep import sweep_first_mode
+
+    model = assemble_beam(steel_rig, 100)  # first node at 10 mm
+    with pytest.raises(RigError, match=r"0.004 m lies inside the first element .*elements >= 250"):
+        apply_pin(model, 0.004)
+    with pytest.raises(RigError, match="elements >= 250"):
+        sweep_first_mode(model, np.array([0.004, 0.5]))
+    with pytest.raises(RigError, match="closer than L / 1000"):
+        apply_pin(model, 0.0005)
+    # on the first node, a spring pin, or a spring clamp: allowed (those fade or converge)
+    apply_pin(model, 0.01)
+    apply_pin(model, 0.004, stiffness_n_m=1e6)
+    soft = dataclasses.replace(steel_rig, clamp=dataclasses.replace(
+        steel_rig.clamp, rotational_stiffness_n_m_per_rad=1e4))
+    apply_pin(assemble_beam(soft, 100), 0.004)
