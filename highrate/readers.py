@@ -19,6 +19,7 @@ import gzip
 import io
 import math
 import re
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -234,44 +235,68 @@ def _check_time_column(
         )
 
 
+def _without_trailing_blank_lines(text: str) -> str:
+    """The text without trailing empty or whitespace-only lines (an empty line inside stays)."""
+    while text:
+        head, newline, last = text.rpartition("\n")
+        if last.strip():
+            break
+        text = head if newline else ""
+    return text
+
+
+def _parse_fast(body: str, ncol: int, sep: str | None) -> np.ndarray | None:
+    """All numbers of a block in one C pass (`numpy.fromstring`, no Python object per value).
+
+    None when the block does not parse whole, or does not hold ``ncol`` values per line: then
+    the line-by-line walk finds and names the problem. (Peak memory is the text and the array:
+    the old route through ``str.split`` built a Python string per value, about 0.5 kB per row.)
+    """
+    rows = body.count("\n") + 1
+    text = body if sep is None else body.replace("\n", sep)
+    try:
+        with warnings.catch_warnings():
+            # numpy warns (and will raise) when the text does not parse to its end
+            warnings.simplefilter("error")
+            flat = np.fromstring(text, dtype=float, sep=" " if sep is None else sep)
+    except (ValueError, DeprecationWarning):
+        return None
+    if flat.size != rows * ncol:
+        return None
+    return flat.reshape(rows, ncol)
+
+
 def _parse_numbers(
-    lines: list[str],
+    body: str,
     first_line: int,
     ncol: int,
     where: str,
     sep: str | None,
     missing_as_nan: bool = False,
 ) -> np.ndarray:
-    """Parse rows of numbers fast; on failure, find and name the bad line.
+    """Parse the data lines (one text, ``first_line`` = the file's line number of its first).
 
-    The fast path hands the whole block to numpy in one call; only when that fails are the rows
+    The fast path parses the whole block in one C call; only when that fails are the lines
     walked one by one, to report the first bad line (truncated last row, junk, wrong width).
 
     With ``missing_as_nan`` (CSV), an empty cell and the text ``nan`` (any case) are a missing
     sample and read as NaN; anything else that is not a number is still an error, and so is
     an infinite value. Without it (DROPBEAR files), every value must be finite.
     """
-    body = list(lines)
     # Strip trailing empty lines only: an empty line inside the data is malformed.
-    while body and not body[-1].strip():
-        body.pop()
-    if not body:
+    body = _without_trailing_blank_lines(body)
+    if not body.strip():
         raise UserError(f"{where}: no data rows after the header (file truncated?)")
-    text = "\n".join(body)
-    try:
-        if sep is None:
-            flat = np.array(text.split(), dtype=float)
-        else:
-            flat = np.array(text.replace("\n", sep).split(sep), dtype=float)
-        if flat.size == len(body) * ncol:
-            data = flat.reshape(len(body), ncol)
-            bad = np.isinf(data) if missing_as_nan else ~np.isfinite(data)
-            if not bad.any():
-                return data
-    except ValueError:
-        pass
-    data = np.empty((len(body), ncol))
-    for i, line in enumerate(body):
+    if "\n" not in body and "\r" in body:  # classic Mac line ends
+        body = body.replace("\r", "\n")
+    data = _parse_fast(body, ncol, sep)
+    if data is not None:
+        bad = np.isinf(data) if missing_as_nan else ~np.isfinite(data)
+        if not bad.any():
+            return data
+    lines = body.splitlines()
+    data = np.empty((len(lines), ncol))
+    for i, line in enumerate(lines):
         number = first_line + i
         if not line.strip():
             hint = " (write nan for a missing value)" if missing_as_nan else ""
@@ -324,9 +349,17 @@ def read_dropbear(path: str | Path, fs_hz: float | None = None) -> TimeSeries:
     path = Path(path)
     where = str(path)
     text = _read_bytes(path).decode("utf-8-sig", errors="replace")
-    lines = text.splitlines()
+    # The header's lines, and the data as one text: no Python string per line of a long file.
+    parts = text.split("\n", _DROPBEAR_HEADER_LINES)
+    if len(parts) <= _DROPBEAR_HEADER_LINES and len(text.splitlines()) > len(parts):
+        parts = text.splitlines()  # other line ends (CR only, as classic Mac OS wrote)
+        parts = parts[:_DROPBEAR_HEADER_LINES] + ["\n".join(parts[_DROPBEAR_HEADER_LINES:])]
+    del text
+    lines = [line.rstrip("\r") for line in parts[:_DROPBEAR_HEADER_LINES]]
     if len(lines) < _DROPBEAR_HEADER_LINES:
         raise UserError(f"{where}: only {len(lines)} lines, a DROPBEAR header has 9 (truncated?)")
+    body = parts[_DROPBEAR_HEADER_LINES] if len(parts) > _DROPBEAR_HEADER_LINES else ""
+    del parts
     match = _DROPBEAR_RATE.match(lines[3])
     if not match:
         raise UserError(
@@ -348,7 +381,7 @@ def read_dropbear(path: str | Path, fs_hz: float | None = None) -> TimeSeries:
     unit_fields = [u.strip() for u in lines[6].split("\t")]
     units_raw = (unit_fields + [""] * len(names))[: len(names)]
     first = _DROPBEAR_HEADER_LINES + 1
-    data = _parse_numbers(lines[_DROPBEAR_HEADER_LINES:], first, len(names), where, None)
+    data = _parse_numbers(body, first, len(names), where, None)
     return _assemble(data, names, units_raw, fs_file, where, _DROPBEAR_HEADER_LINES + 1)
 
 
@@ -404,8 +437,12 @@ def read_csv(path: str | Path, fs_hz: float | None = None) -> TimeSeries:
     path = Path(path)
     where = str(path)
     text = _read_bytes(path).decode("utf-8-sig", errors="replace")
-    lines = text.splitlines()
-    if not lines or not lines[0].strip():
+    first_line, _, body = text.partition("\n")
+    if "\r" in first_line.rstrip("\r"):  # CR-only line ends: split the usual way
+        first_line, _, body = "\n".join(text.splitlines()).partition("\n")
+    del text
+    lines = [first_line.rstrip("\r")]
+    if not lines[0].strip():
         raise UserError(f"{where}: empty file, a CSV needs a header row")
     header = next(csv.reader(io.StringIO(lines[0])))
     if len(header) == 1:
@@ -429,7 +466,7 @@ def read_csv(path: str | Path, fs_hz: float | None = None) -> TimeSeries:
         raise UserError(f"{where}: line 1 should be a header row of column names, got numbers")
     if len(set(names)) != len(names):
         raise UserError(f"{where}: line 1 names a column twice: {names}")
-    data = _parse_numbers(lines[1:], 2, len(names), where, ",", missing_as_nan=True)
+    data = _parse_numbers(body, 2, len(names), where, ",", missing_as_nan=True)
     time_cols = [j for j, n in enumerate(names) if n.lower() in _TIME_NAMES]
     if time_cols:
         col = time_cols[0]

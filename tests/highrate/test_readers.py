@@ -64,6 +64,49 @@ def test_dropbear_gzip_copy_reads_the_same(tmp_path: Path) -> None:
         np.testing.assert_array_equal(plain.channels[name], packed.channels[name])
 
 
+@pytest.mark.parametrize("newline", ["\r\n", "\r"])
+def test_dropbear_windows_and_classic_mac_line_ends_read_the_same(tmp_path: Path,
+                                                                  newline: str) -> None:
+    text = _dropbear_text()
+    (tmp_path / "unix.txt").write_text(text)
+    (tmp_path / "other.txt").write_bytes(text.replace("\n", newline).encode())
+    unix, other = read_time_series(tmp_path / "unix.txt"), read_time_series(tmp_path / "other.txt")
+    assert other.fs_hz == unix.fs_hz and list(other.channels) == list(unix.channels)
+    for name in unix.channels:
+        np.testing.assert_array_equal(other.channels[name], unix.channels[name])
+
+
+@pytest.mark.parametrize("newline", ["\r\n", "\r"])
+def test_csv_windows_and_classic_mac_line_ends_read_the_same(tmp_path: Path,
+                                                             newline: str) -> None:
+    text = "time,a,b\n" + "".join(f"{i / 100.0!r},{i}.5,{-i}\n" for i in range(20))
+    (tmp_path / "unix.csv").write_text(text)
+    (tmp_path / "other.csv").write_bytes(text.replace("\n", newline).encode())
+    unix, other = read_time_series(tmp_path / "unix.csv"), read_time_series(tmp_path / "other.csv")
+    assert other.fs_hz == unix.fs_hz == 100.0
+    for name in ("a", "b"):
+        np.testing.assert_array_equal(other.channels[name], unix.channels[name])
+
+
+def test_one_pass_parse_equals_the_line_by_line_walk() -> None:
+    # The C fast path and the fallback walk (which names bad lines) read numbers alike.
+    from highrate.readers import _parse_fast, _parse_numbers
+
+    rng = np.random.default_rng(3)
+    values = rng.standard_normal((500, 4)) * 10.0 ** rng.integers(-6, 6, (500, 4))
+    body = "\n".join("\t".join(f"{v:.5E}" for v in row) for row in values)
+    fast = _parse_fast(body, 4, None)
+    assert fast is not None
+    slow = np.array([[float(v) for v in line.split()] for line in body.splitlines()])
+    np.testing.assert_array_equal(fast, slow)
+    np.testing.assert_allclose(fast, values, rtol=5e-6)
+    # a block that does not parse whole, or not ncol per line: no fast result
+    assert _parse_fast(body + "\n1\t2\t3", 4, None) is None
+    assert _parse_fast(body.replace("E", "x", 1), 4, None) is None
+    with pytest.raises(UserError, match="line 510 has 3 values"):
+        _parse_numbers(body + "\n1\t2\t3", 10, 4, "x", None)
+
+
 def test_dropbear_truncated_last_line_names_the_line(tmp_path: Path) -> None:
     text = _dropbear_text(n=20)
     path = tmp_path / "cut.txt"
