@@ -147,6 +147,19 @@ class ConditioningSettings:
         See motion_reset. Defaults 3 f_c (above the band, below mode 2 at >= 4.7 f_c), 5, 5 ms
         and 50 ms (measured on DS8: e_hf / e_band stays below 1-4 while the beam rings freely
         and rises to 7-90 during a move).
+    motion_end_ratio, motion_end_threshold
+        When a move ends (0 = off: when the flag above drops). e_hf above includes mode 2,
+        whose ring-down after the jolt decides when that flag drops, not the roller: on DS8 it
+        drops up to 60 ms before a slowing roller stops, or 100 ms after it stopped. With
+        motion_end_ratio > 0 a flagged move goes on while e_end > motion_end_threshold *
+        (e_band + normalise_floor_m_s2), e_end the RMS over motion_hf_time_s of the raw
+        acceleration high-passed (Butterworth, order 4) at motion_end_ratio * f_c: above the
+        modes that ring for long (stiffness-proportional damping: zeta_n = beta w_n / 2), so
+        e_end is the rolling contact's broadband noise, which stops with the roller. It only
+        prolongs a move; it never starts one (rolling noise alone would flag the beam's own
+        quiet bursts). The `dropbear-ds8` rig uses 20 f_c (685 Hz, between mode 2 at <= 310 Hz
+        and mode 4, 2.2x above mode 2's top) and 0.3 (measured: e_end / e_band is 1-3 while the
+        roller rolls, 0.05-0.1 once it stands).
     """
 
     center_hz: float | None = None
@@ -166,6 +179,8 @@ class ConditioningSettings:
     motion_threshold: float = 5.0
     motion_hf_time_s: float = 0.005
     motion_band_time_s: float = 0.05
+    motion_end_ratio: float = 0.0
+    motion_end_threshold: float = 0.3
     source: str | None = field(default=None, compare=False)
 
     def __post_init__(self) -> None:
@@ -268,10 +283,14 @@ def _validate(s: ConditioningSettings) -> None:
         "motion_threshold",
         "motion_hf_time_s",
         "motion_band_time_s",
+        "motion_end_threshold",
     ):
         value = getattr(s, name)
         if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
             fail(name, f"must be a finite number > 0, got {value!r}")
+    if not (math.isfinite(s.motion_end_ratio) and s.motion_end_ratio >= 0):
+        fail("motion_end_ratio", f"must be a finite number >= 0 (0 = off), got "
+             f"{s.motion_end_ratio!r}")
     if s.center_hz is not None and not (math.isfinite(s.center_hz) and s.center_hz > 0):
         fail("center_hz", f"must be a finite number > 0, got {s.center_hz!r}")
     if not s.band_low_ratio < 1.0 < s.band_high_ratio:
@@ -340,7 +359,9 @@ class ConditionedSignals:
 (_S_I1_IN, _S_I1_OUT, _S_D1, _S_I2_IN, _S_I2_OUT, _S_D2, _S_D3, _S_D4, _S_D5, _S_POW) = range(10)
 # the move detector: two TPT sections of the order-4 high-pass, then the two mean squares
 (_S_M0, _S_M1, _S_M2, _S_M3, _S_PHF, _S_PBAND) = range(10, 16)
-_N_FIXED = 16
+# the move-end detector: its high-pass sections, its mean square, the last sample's flag
+(_S_E0, _S_E1, _S_E2, _S_E3, _S_PEND, _S_FLAG) = range(16, 22)
+_N_FIXED = 22
 
 
 @njit(cache=True)
@@ -454,7 +475,19 @@ def _condition_kernel(
             pb = state[base + _S_PBAND] + mparams[4] * (y * y - state[base + _S_PBAND])
             state[base + _S_PBAND] = pb
             lim = mparams[5] * (math.sqrt(pb) + mparams[6])
-            out_m[n] = 1.0 if ph > lim * lim else 0.0
+            flag = ph > lim * lim
+            if mparams[7] > 0.0:
+                # the move-end detector (mparams[7:9]: g of its high-pass, its threshold) runs
+                # on every sample, so that its filters have settled when a move ends
+                e = _svf(raw, mparams[7], mparams[1], state, base + _S_E0, True)
+                e = _svf(e, mparams[7], mparams[2], state, base + _S_E2, True)
+                pe = state[base + _S_PEND] + mparams[3] * (e * e - state[base + _S_PEND])
+                state[base + _S_PEND] = pe
+                if not flag and state[base + _S_FLAG] > 0.5:  # it prolongs, never starts
+                    lim = mparams[8] * (math.sqrt(pb) + mparams[6])
+                    flag = pe > lim * lim
+            state[base + _S_FLAG] = 1.0 if flag else 0.0
+            out_m[n] = 1.0 if flag else 0.0
         else:
             out_m[n] = 0.0
 
@@ -519,12 +552,21 @@ class Conditioner:
                 f"the Nyquist frequency {fs_hz / 2:g} Hz: lower motion_hf_ratio or set "
                 "motion_reset = false"
             )
+        end = settings.motion_end_ratio * fc
+        if settings.motion_reset and end >= 0.49 * fs_hz:
+            raise SettingsError(
+                f"conditioning: [conditioning] motion_end_ratio x centre = {end:g} Hz is not "
+                f"below the Nyquist frequency {fs_hz / 2:g} Hz: lower motion_end_ratio, or set "
+                "it to 0 (a move then ends when the move flag drops)"
+            )
         q_m = butterworth_q(4)
         self._mparams = np.array([
             math.tan(math.pi * min(hf, 0.49 * fs_hz) / fs_hz), 1.0 / q_m[0], 1.0 / q_m[1],
             1.0 - math.exp(-1.0 / (settings.motion_hf_time_s * fs_hz)),
             1.0 - math.exp(-1.0 / (settings.motion_band_time_s * fs_hz)),
             settings.motion_threshold, settings.normalise_floor_m_s2,
+            math.tan(math.pi * end / fs_hz) if end > 0 else 0.0,  # 0: no move-end detector
+            settings.motion_end_threshold,
         ])
         self.reset()
 

@@ -37,9 +37,11 @@ def test_motion_flags_the_burst_only():
     assert np.array_equal(off.displacement, out.displacement)  # flags change nothing else
 
 
-def test_motion_blocks_are_bit_identical():
+@pytest.mark.parametrize("move_end", [False, True])
+def test_motion_blocks_are_bit_identical(move_end):
     a, _ = _record(1)
-    settings = ConditioningSettings(motion_reset=True)
+    settings = ConditioningSettings(motion_reset=True,
+                                    motion_end_ratio=20.0 if move_end else 0.0)
     whole = Conditioner(settings, FS, center_hz=30.0).process(a)
     cond = Conditioner(settings, FS, center_hz=30.0)
     cuts = np.sort(np.random.default_rng(3).choice(np.arange(1, a.size), 30, replace=False))
@@ -92,3 +94,77 @@ def test_state_round_trip_keeps_the_reset_counter():
     t2, _ = second.update(out.acceleration[n:], out.velocity[n:], out.displacement[n:],
                           out.motion[n:])
     assert np.array_equal(t1, t2)
+
+
+def _record_with_rolling_tail(seed=0, burst_level=10.0):
+    """Ringing at 28 Hz; a loud 100 ms burst (a jolt), then 80 ms of quieter broadband noise
+    (the roller slowing down: below the move flag's threshold, above the move-end one), then
+    free ringing."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(int(1.0 * FS)) / FS
+    a = 1.5 * np.exp(-1.0 * t) * np.cos(2 * math.pi * 28.0 * t)
+    burst = slice(int(0.4 * FS), int(0.5 * FS))
+    tail = slice(burst.stop, burst.stop + int(0.08 * FS))
+    a[burst] += burst_level * rng.standard_normal(burst.stop - burst.start)
+    a[tail] += 1.0 * rng.standard_normal(tail.stop - tail.start)
+    return a + 1e-3 * rng.standard_normal(t.size), burst, tail
+
+
+END = {"motion_reset": True, "motion_end_ratio": 20.0, "motion_end_threshold": 0.3}
+
+
+def test_move_end_detector_holds_the_flag_while_the_roller_rolls():
+    a, burst, tail = _record_with_rolling_tail()
+    main_only = Conditioner(ConditioningSettings(motion_reset=True), FS, 30.0).process(a).motion
+    held = Conditioner(ConditioningSettings(**END), FS, 30.0).process(a).motion
+    assert main_only[tail].mean() < 0.2  # the move flag alone drops while the roller still rolls
+    assert held[tail].all()  # the move-end detector holds it to the end of the rolling noise
+    assert not held[tail.stop + int(0.02 * FS) :].any()  # and lets go within 20 ms
+    before = slice(int(0.05 * FS), burst.start)  # after the filters' start-up, before the jolt
+    assert not held[before].any() and not main_only[before].any()
+    # rolling noise alone (no jolt before it) never starts a move (after the filters' start-up)
+    quiet, _, _ = _record_with_rolling_tail(burst_level=0.0)
+    flags = Conditioner(ConditioningSettings(**END), FS, 30.0).process(quiet).motion
+    assert not flags[int(0.05 * FS) :].any()
+
+
+def test_move_flags_match_an_independent_filter_bank():
+    # The kernel's TPT filters are the bilinear Butterworths scipy designs: the flags of the
+    # move detector and the move-end detector recomputed from scipy.signal agree.
+    from scipy import signal
+
+    a, _, _ = _record_with_rolling_tail(seed=5)
+    s = ConditioningSettings(**END)
+    fc = 30.0
+
+    def sos(kind, corner):
+        return signal.butter(4, corner, kind, fs=FS, output="sos")
+
+    def mean_square(x, time_s):
+        alpha = 1.0 - math.exp(-1.0 / (time_s * FS))
+        return signal.lfilter([alpha], [1.0, alpha - 1.0], x * x)
+
+    band = signal.sosfilt(sos("highpass", s.band_low_ratio * fc),
+                          signal.sosfilt(sos("lowpass", s.band_high_ratio * fc), a))
+    p_hf = mean_square(signal.sosfilt(sos("highpass", s.motion_hf_ratio * fc), a),
+                       s.motion_hf_time_s)
+    p_end = mean_square(signal.sosfilt(sos("highpass", s.motion_end_ratio * fc), a),
+                        s.motion_hf_time_s)
+    level = np.sqrt(mean_square(band, s.motion_band_time_s)) + s.normalise_floor_m_s2
+    main = p_hf > (s.motion_threshold * level) ** 2
+    expected = main.copy()
+    for n in range(1, a.size):
+        expected[n] = main[n] or (expected[n - 1] and p_end[n] > (s.motion_end_threshold
+                                                                  * level[n]) ** 2)
+    got = Conditioner(s, FS, fc).process(a).motion
+    assert main.any() and (expected & ~main).sum() > 0.05 * FS  # the end detector acts
+    assert np.count_nonzero(got != expected) <= 2  # at most rounding at a threshold crossing
+
+
+def test_move_end_detector_is_checked_against_nyquist():
+    from estimator.errors import SettingsError
+
+    with pytest.raises(SettingsError, match="motion_end_ratio"):
+        Conditioner(ConditioningSettings(**END), 1000.0, 30.0)  # 600 Hz > 500 Hz
+    with pytest.raises(SettingsError, match="motion_end_ratio"):
+        ConditioningSettings(motion_end_ratio=-1.0)
