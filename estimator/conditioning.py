@@ -160,6 +160,12 @@ class ConditioningSettings:
         quiet bursts). The `dropbear-ds8` rig uses 20 f_c (685 Hz, between mode 2 at <= 310 Hz
         and mode 4, 2.2x above mode 2's top) and 0.3 (measured: e_end / e_band is 1-3 while the
         roller rolls, 0.05-0.1 once it stands).
+    motion_end_max_s
+        The longest the move-end detector holds a move after the move flag dropped (0.1 s, the
+        memory; on DS8 it holds for up to 60 ms). A bound, so that an accelerometer whose noise
+        above the cut is large against a quiet beam cannot hold the flag, and the estimator's
+        memory, for good (measured with 0.1 m/s^2 of added white noise: without the bound two
+        random dwells never settle, with it one, as without the detector).
     """
 
     center_hz: float | None = None
@@ -181,6 +187,7 @@ class ConditioningSettings:
     motion_band_time_s: float = 0.05
     motion_end_ratio: float = 0.0
     motion_end_threshold: float = 0.3
+    motion_end_max_s: float = 0.1
     source: str | None = field(default=None, compare=False)
 
     def __post_init__(self) -> None:
@@ -284,6 +291,7 @@ def _validate(s: ConditioningSettings) -> None:
         "motion_hf_time_s",
         "motion_band_time_s",
         "motion_end_threshold",
+        "motion_end_max_s",
     ):
         value = getattr(s, name)
         if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
@@ -359,8 +367,8 @@ class ConditionedSignals:
 (_S_I1_IN, _S_I1_OUT, _S_D1, _S_I2_IN, _S_I2_OUT, _S_D2, _S_D3, _S_D4, _S_D5, _S_POW) = range(10)
 # the move detector: two TPT sections of the order-4 high-pass, then the two mean squares
 (_S_M0, _S_M1, _S_M2, _S_M3, _S_PHF, _S_PBAND) = range(10, 16)
-# the move-end detector: its high-pass sections, its mean square, the last sample's flag
-(_S_E0, _S_E1, _S_E2, _S_E3, _S_PEND, _S_FLAG) = range(16, 22)
+# the move-end detector: its high-pass sections, its mean square, samples held so far + 1
+(_S_E0, _S_E1, _S_E2, _S_E3, _S_PEND, _S_HELD) = range(16, 22)
 _N_FIXED = 22
 
 
@@ -477,16 +485,21 @@ def _condition_kernel(
             lim = mparams[5] * (math.sqrt(pb) + mparams[6])
             flag = ph > lim * lim
             if mparams[7] > 0.0:
-                # the move-end detector (mparams[7:9]: g of its high-pass, its threshold) runs
-                # on every sample, so that its filters have settled when a move ends
+                # the move-end detector (mparams[7:10]: g of its high-pass, threshold, most
+                # samples held) runs on every sample, so its filters have settled when needed
                 e = _svf(raw, mparams[7], mparams[1], state, base + _S_E0, True)
                 e = _svf(e, mparams[7], mparams[2], state, base + _S_E2, True)
                 pe = state[base + _S_PEND] + mparams[3] * (e * e - state[base + _S_PEND])
                 state[base + _S_PEND] = pe
-                if not flag and state[base + _S_FLAG] > 0.5:  # it prolongs, never starts
+                held = state[base + _S_HELD]  # samples the move has been held by it, + 1
+                if flag:
+                    state[base + _S_HELD] = 1.0
+                elif held > 0.5 and held <= mparams[9]:  # it prolongs, never starts
                     lim = mparams[8] * (math.sqrt(pb) + mparams[6])
                     flag = pe > lim * lim
-            state[base + _S_FLAG] = 1.0 if flag else 0.0
+                    state[base + _S_HELD] = held + 1.0 if flag else 0.0
+                else:
+                    state[base + _S_HELD] = 0.0
             out_m[n] = 1.0 if flag else 0.0
         else:
             out_m[n] = 0.0
@@ -567,6 +580,7 @@ class Conditioner:
             settings.motion_threshold, settings.normalise_floor_m_s2,
             math.tan(math.pi * end / fs_hz) if end > 0 else 0.0,  # 0: no move-end detector
             settings.motion_end_threshold,
+            round(settings.motion_end_max_s * fs_hz),
         ])
         self.reset()
 

@@ -128,6 +128,20 @@ def test_move_end_detector_holds_the_flag_while_the_roller_rolls():
     assert not flags[int(0.05 * FS) :].any()
 
 
+def test_move_end_hold_is_bounded():
+    # Rolling noise that never stops (or a noisy sensor on a quiet beam) holds the move for
+    # motion_end_max_s after the move flag dropped, and no longer.
+    a, burst, _ = _record_with_rolling_tail()
+    a[burst.stop :] += np.random.default_rng(9).standard_normal(a.size - burst.stop)
+    main_only = Conditioner(ConditioningSettings(motion_reset=True), FS, 30.0).process(a).motion
+    for hold in (0.05, 0.1):
+        held = Conditioner(ConditioningSettings(**END, motion_end_max_s=hold), FS,
+                           30.0).process(a).motion
+        dropped = int(np.flatnonzero(main_only)[-1]) + 1
+        assert held[dropped : dropped + round(hold * FS)].all()
+        assert not held[dropped + round(hold * FS) :].any()
+
+
 def test_move_flags_match_an_independent_filter_bank():
     # The kernel's TPT filters are the bilinear Butterworths scipy designs: the flags of the
     # move detector and the move-end detector recomputed from scipy.signal agree.
@@ -153,9 +167,13 @@ def test_move_flags_match_an_independent_filter_bank():
     level = np.sqrt(mean_square(band, s.motion_band_time_s)) + s.normalise_floor_m_s2
     main = p_hf > (s.motion_threshold * level) ** 2
     expected = main.copy()
+    cap, held = round(s.motion_end_max_s * FS), 0
     for n in range(1, a.size):
-        expected[n] = main[n] or (expected[n - 1] and p_end[n] > (s.motion_end_threshold
-                                                                  * level[n]) ** 2)
+        if main[n]:
+            held = 0
+        elif expected[n - 1] and held < cap and p_end[n] > (s.motion_end_threshold
+                                                             * level[n]) ** 2:
+            expected[n], held = True, held + 1
     got = Conditioner(s, FS, fc).process(a).motion
     assert main.any() and (expected & ~main).sum() > 0.05 * FS  # the end detector acts
     assert np.count_nonzero(got != expected) <= 2  # at most rounding at a threshold crossing
