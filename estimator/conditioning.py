@@ -370,6 +370,7 @@ class ConditionedSignals:
 # the move-end detector: its high-pass sections, its mean square, samples held so far + 1
 (_S_E0, _S_E1, _S_E2, _S_E3, _S_PEND, _S_HELD) = range(16, 22)
 _N_FIXED = 22
+_N_MOVE_END = 6  # the move-end detector's slots (states saved by earlier versions lack them)
 
 
 @njit(cache=True)
@@ -598,8 +599,11 @@ class Conditioner:
         return {"conditioner": self._state.copy()}
 
     def load_state(self, state: Mapping[str, np.ndarray]) -> None:
-        """Restore a state from `state_dict`."""
+        """Restore a state from `state_dict` (also one saved before the move-end detector)."""
         value = np.asarray(state["conditioner"], dtype=float)
+        if value.ndim == 1 and value.size == self._state.size - _N_MOVE_END:
+            # saved without the move-end detector's slots (they are last): that detector at rest
+            value = np.concatenate([value, np.zeros(_N_MOVE_END)])
         if value.shape != self._state.shape:
             raise ValueError(
                 f"conditioner state has shape {value.shape}, expected {self._state.shape}"

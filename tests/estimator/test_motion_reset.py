@@ -186,3 +186,27 @@ def test_move_end_detector_is_checked_against_nyquist():
         Conditioner(ConditioningSettings(**END), 1000.0, 30.0)  # 600 Hz > 500 Hz
     with pytest.raises(SettingsError, match="motion_end_ratio"):
         ConditioningSettings(motion_end_ratio=-1.0)
+
+
+def test_conditioner_state_round_trip_and_an_older_state_without_the_move_end_slots():
+    a, _, _ = _record_with_rolling_tail(seed=7)
+    n = int(0.55 * FS)  # inside the rolling tail: the hold is under way
+    whole = Conditioner(ConditioningSettings(**END), FS, 30.0).process(a)
+    first = Conditioner(ConditioningSettings(**END), FS, 30.0)
+    first.process(a[:n])
+    second = Conditioner(ConditioningSettings(**END), FS, 30.0)
+    second.load_state(first.state_dict())
+    rest = second.process(a[n:])
+    assert np.array_equal(rest.motion, whole.motion[n:])
+    assert np.array_equal(rest.displacement, whole.displacement[n:])
+    # a state saved by a version without the move-end detector: its six slots come last, and
+    # load at rest (the chain without the detector carries on bit-identically)
+    plain = Conditioner(ConditioningSettings(motion_reset=True), FS, 30.0)
+    plain.process(a[:n])
+    old = {"conditioner": plain.state_dict()["conditioner"][:-6]}
+    third = Conditioner(ConditioningSettings(motion_reset=True), FS, 30.0)
+    third.load_state(old)
+    fresh = Conditioner(ConditioningSettings(motion_reset=True), FS, 30.0).process(a)
+    assert np.array_equal(third.process(a[n:]).displacement, fresh.displacement[n:])
+    with pytest.raises(ValueError, match="conditioner state has shape"):
+        third.load_state({"conditioner": np.zeros(5)})
