@@ -335,6 +335,9 @@ def calibrate(
         lo.append(low), hi.append(high), x0.append(min(max(start, low), high))
     length = rig.beam.length_m
     _check_on_beam(axis0(measurements.reading), length, measurements, "the starting")
+    # Trial positions are clipped onto the modelled beam: a rigid pin is not modelled inside the
+    # first element (`fem.check_rigid_pin_element`), so the clip starts at the first node.
+    floor = max(1e-4 * length, length / rig.mesh.elements)
 
     def unpack(x: np.ndarray) -> dict[str, float]:
         return {p.name: (10.0**v if p.log10 else float(v)) for p, v in zip(params, x, strict=True)}
@@ -344,15 +347,32 @@ def calibrate(
             trial, axis = apply_parameters(rig, axis0, unpack(x))
         except RigError:
             return np.full(measurements.frequency_hz.size, 10.0)
-        a = np.clip(axis(measurements.reading), 1e-4 * length, length)
+        a = np.clip(axis(measurements.reading), floor, length)
         return model_frequencies(trial, a) / measurements.frequency_hz - 1.0
+
+    # Forward differences with a step of 1e-6 of each parameter's size, and of the beam length
+    # for the offset: a relative step alone (least_squares' diff_step) vanishes when the offset
+    # passes near zero, and the fit then stopped there with a zero Jacobian.
+    typical = np.array([length if p.name == "position_offset" else 0.0 for p in params])
+
+    def jacobian(x: np.ndarray) -> np.ndarray:
+        f0 = residuals(x)
+        columns = []
+        for i in range(x.size):
+            h = 1e-6 * max(abs(float(x[i])), typical[i], 1e-12)
+            if x[i] + h > hi[i]:  # step inwards at an upper bound
+                h = -h
+            shifted = x.copy()
+            shifted[i] += h
+            columns.append((residuals(shifted) - f0) / h)
+        return np.column_stack(columns)
 
     solution = least_squares(
         residuals,
         np.array(x0),
+        jac=jacobian,
         bounds=(lo, hi),
         x_scale="jac",
-        diff_step=1e-6,
         xtol=1e-12,
         ftol=1e-12,
         gtol=1e-12,
@@ -383,7 +403,7 @@ def calibrate(
             for p, v, e in zip(params, natural, errors, strict=True)
         ]
     )
-    positions = np.clip(axis(measurements.reading), 1e-4 * length, length)
+    positions = np.clip(axis(measurements.reading), floor, length)
     return CalibrationResult(
         rig=fitted_rig,
         axis=axis,

@@ -49,6 +49,21 @@ def test_recovers_volt_axis_and_reports_uncertainty(steel_rig):
     assert result.rig.instrumentation.position_m_per_v == result.axis.scale
 
 
+def test_a_start_near_the_clamp_still_converges(steel_rig):
+    # A rough starting axis that puts the lowest reading 2 mm from the clamp (inside the first
+    # element): the fit's trial positions are clipped to the first node, where the rigid pin is
+    # modelled, and the fit walks out to the true axis.
+    rig = dataclasses.replace(
+        steel_rig, instrumentation=InstrumentationSpec(position_m_per_v=0.1, position_offset_m=0.0)
+    )
+    volts = np.linspace(0.0, 4.0, 9)
+    freqs = model_frequencies(rig, 0.04 + 0.1 * volts)
+    start = dataclasses.replace(rig, instrumentation=InstrumentationSpec(
+        position_m_per_v=0.1, position_offset_m=0.002))
+    result = calibrate(start, Measurements(volts, freqs, "V"), ["position_offset"])
+    assert result.axis.offset_m == pytest.approx(0.04, abs=1e-6)
+
+
 def test_paper_table_1_within_half_a_percent_rms():
     result = calibrate(resolve_rig("dropbear"), TABLE_1, ["thickness", "tip_mass"])
     assert result.rms_percent < 0.5
