@@ -64,6 +64,20 @@ def test_a_start_near_the_clamp_still_converges(steel_rig):
     assert result.axis.offset_m == pytest.approx(0.04, abs=1e-6)
 
 
+@pytest.mark.parametrize("offset0", [-0.048, -0.02, 0.0, 0.01])
+def test_offset_fit_converges_from_either_side_of_zero(steel_rig, offset0):
+    # The fit's path crosses offset 0, where a relative difference step would vanish.
+    rig = dataclasses.replace(
+        steel_rig, instrumentation=InstrumentationSpec(position_m_per_v=0.1, position_offset_m=0.0)
+    )
+    volts = np.linspace(0.5, 4.5, 9)
+    freqs = model_frequencies(rig, 0.04 + 0.1 * volts)
+    start = dataclasses.replace(rig, instrumentation=InstrumentationSpec(
+        position_m_per_v=0.1, position_offset_m=offset0))
+    result = calibrate(start, Measurements(volts, freqs, "V"), ["position_offset"])
+    assert result.axis.offset_m == pytest.approx(0.04, abs=1e-6)
+
+
 def test_paper_table_1_within_half_a_percent_rms():
     result = calibrate(resolve_rig("dropbear"), TABLE_1, ["thickness", "tip_mass"])
     assert result.rms_percent < 0.5
