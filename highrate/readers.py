@@ -235,24 +235,55 @@ def _check_time_column(
         )
 
 
-def _without_trailing_blank_lines(text: str) -> str:
-    """The text without trailing empty or whitespace-only lines (an empty line inside stays)."""
-    while text:
-        head, newline, last = text.rpartition("\n")
-        if last.strip():
-            break
-        text = head if newline else ""
-    return text
+#: Characters of a text chunk checked at a time by `_fields_per_line_match` (bounds its memory).
+_CHECK_CHUNK = 1 << 22
+
+
+def _fields_per_line_match(body: str, ncol: int, sep: str | None) -> bool:
+    """Whether every line holds exactly ``ncol`` fields (vectorised, in chunks of lines).
+
+    Whitespace-separated: the starts of runs of non-space characters are counted per line;
+    with a separator, its occurrences (``ncol - 1`` per line). An empty line fails.
+    """
+    expected = ncol if sep is None else ncol - 1
+    start, n = 0, len(body)
+    while start <= n:
+        stop = body.find("\n", min(start + _CHECK_CHUNK, n))
+        stop = n if stop == -1 else stop
+        piece = np.frombuffer(body[start:stop].encode("utf-8", "replace"), dtype=np.uint8)
+        start = stop + 1
+        if piece.size == 0:
+            return False  # an empty line at the cut (or an empty body)
+        newline = piece == 10
+        if sep is None:
+            # white space and control bytes; a control byte numpy does not skip then fails the
+            # parse itself, so counting it as a separator here cannot pass a bad line
+            space = piece <= 32
+            marks = ~space
+            marks[1:] &= space[:-1]  # a field starts where a non-space follows a space
+        else:
+            marks = piece == ord(sep)
+        line_starts = np.r_[0, np.flatnonzero(newline) + 1]
+        if line_starts[-1] == piece.size:
+            return False  # the chunk ends with an empty line
+        counts = np.add.reduceat(marks, line_starts, dtype=np.int64)
+        if np.any(counts != expected):
+            return False
+    return True
 
 
 def _parse_fast(body: str, ncol: int, sep: str | None) -> np.ndarray | None:
     """All numbers of a block in one C pass (`numpy.fromstring`, no Python object per value).
 
-    None when the block does not parse whole, or does not hold ``ncol`` values per line: then
-    the line-by-line walk finds and names the problem. (Peak memory is the text and the array:
-    the old route through ``str.split`` built a Python string per value, about 0.5 kB per row.)
+    None when the block does not parse whole, does not hold ``ncol`` fields on every line, or
+    holds a form numpy reads but the line walk refuses (``nan(...)``): then the line-by-line
+    walk finds and names the problem. (Peak memory is the text and the array: the old route
+    through ``str.split`` built a Python string per value, about 0.5 kB per row.)
     """
     rows = body.count("\n") + 1
+    # "(" only in C's "nan(...)", which Python's float() refuses: let the walk name it
+    if "(" in body or not _fields_per_line_match(body, ncol, sep):
+        return None
     text = body if sep is None else body.replace("\n", sep)
     try:
         with warnings.catch_warnings():
@@ -283,8 +314,9 @@ def _parse_numbers(
     sample and read as NaN; anything else that is not a number is still an error, and so is
     an infinite value. Without it (DROPBEAR files), every value must be finite.
     """
-    # Strip trailing empty lines only: an empty line inside the data is malformed.
-    body = _without_trailing_blank_lines(body)
+    # Strip trailing empty lines (and the last line's trailing white space, which no field
+    # keeps) only: an empty line inside the data is malformed.
+    body = body.rstrip()
     if not body.strip():
         raise UserError(f"{where}: no data rows after the header (file truncated?)")
     if "\n" not in body and "\r" in body:  # classic Mac line ends

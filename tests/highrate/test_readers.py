@@ -326,3 +326,39 @@ def test_shipped_trial_reads_with_expected_shape(shipped_recording) -> None:
     # a 14-bit ADC over +-10 V: every value is a multiple of 1.2207 mV
     steps = ts.channel("Low G Accel") / (20.0 / 2**14)
     assert np.max(np.abs(steps - np.round(steps))) < 0.01
+
+
+@pytest.mark.parametrize("text, message", [
+    ("time,a\n0,1\n0.0002,2\n0.0004,3,\n", "line 4 has 3 values, expected 2"),  # last row
+    ("time,a\n0,1\n0.0002,nan(1)\n0.0004,3\n", "line 3 is not numeric"),  # C's NaN payload
+    ("a,b\n1,10\n2,20,99\n3\n4,40\n", "line 3 has 3 values, expected 2"),  # totals agree
+])
+def test_csv_rows_that_numpy_alone_would_accept_are_named(tmp_path: Path, text: str,
+                                                          message: str) -> None:
+    path = tmp_path / "bad.csv"
+    path.write_text(text)
+    with pytest.raises(UserError, match=rf"bad\.csv: {message}"):
+        read_time_series(path, fs_hz=5000.0)
+
+
+def test_dropbear_shifted_rows_are_named_not_read(tmp_path: Path) -> None:
+    # one row with a value too many and one with a value too few: the total count agrees
+    lines = _dropbear_text(n=12).splitlines()
+    lines[11] += "\t1.0"
+    lines[13] = lines[13].rsplit("\t", 1)[0]
+    path = tmp_path / "shift.txt"
+    path.write_text("\n".join(lines) + "\n")
+    with pytest.raises(UserError, match=r"shift\.txt: line 12 has 5 values, expected 4"):
+        read_time_series(path)
+
+
+def test_field_count_check_across_chunk_cuts(monkeypatch) -> None:
+    import highrate.readers as readers
+
+    monkeypatch.setattr(readers, "_CHECK_CHUNK", 5)  # cuts inside and between lines
+    good = "1 2\n3  4\n\t5 6\n7 8"
+    assert readers._fields_per_line_match(good, 2, None)
+    assert readers._fields_per_line_match("1,2\n3,4\n5,6", 2, ",")
+    for bad in ("1 2\n3\n5 6", "1 2\n\n5 6", "1 2\n3 4 5\n6 7", "1 2\n3 4\n\n"):
+        assert not readers._fields_per_line_match(bad, 2, None), bad
+    assert not readers._fields_per_line_match("1,2\n3,4,\n5,6", 2, ",")
