@@ -148,7 +148,8 @@ class ConditioningSettings:
         and 50 ms (measured on DS8: e_hf / e_band stays below 1-4 while the beam rings freely
         and rises to 7-90 during a move).
     motion_end_ratio, motion_end_threshold
-        When a move ends (0 = off: when the flag above drops). e_hf above includes mode 2,
+        When a move ends (0 = off: when the flag above drops; used with motion_reset only, and
+        the ratio must lie above the band). e_hf above includes mode 2,
         whose ring-down after the jolt decides when that flag drops, not the roller: on DS8 it
         drops up to 60 ms before a slowing roller stops, or 100 ms after it stopped. With
         motion_end_ratio > 0 a flagged move goes on while e_end > motion_end_threshold *
@@ -158,11 +159,14 @@ class ConditioningSettings:
         e_end is the rolling contact's broadband noise, which stops with the roller. It only
         prolongs a move; it never starts one (rolling noise alone would flag the beam's own
         quiet bursts). The `dropbear-ds8` rig uses 20 f_c (685 Hz, between mode 2 at <= 310 Hz
-        and mode 4, 2.2x above mode 2's top) and 0.3 (measured: e_end / e_band is 1-3 while the
-        roller rolls, 0.05-0.1 once it stands).
+        and mode 4; mode 2's top, 310 Hz, is 29 dB down, its 160-200 Hz 45-53 dB) and 0.3
+        (measured on the 10steps trials: e_end / e_band has median 0.6-0.8, 10-90 % 0.1-3, while
+        the roller rolls faster than 5 cm/s, and median 0.02, 90 % 0.07-0.1, once it stands).
     motion_end_max_s
         The longest the move-end detector holds a move after the move flag dropped (0.1 s, the
-        memory; on DS8 it holds for up to 60 ms). A bound, so that an accelerometer whose noise
+        memory; on DS8 it holds for up to 100 ms, the longest while the move flag dips in the
+        middle of a roll, and bounds 0.1-0.3 s give the same figures). A bound, so that an
+        accelerometer whose noise
         above the cut is large against a quiet beam cannot hold the flag, and the estimator's
         memory, for good (measured with 0.1 m/s^2 of added white noise: without the bound two
         random dwells never settle, with it one, as without the detector).
@@ -299,6 +303,10 @@ def _validate(s: ConditioningSettings) -> None:
     if not (math.isfinite(s.motion_end_ratio) and s.motion_end_ratio >= 0):
         fail("motion_end_ratio", f"must be a finite number >= 0 (0 = off), got "
              f"{s.motion_end_ratio!r}")
+    if 0 < s.motion_end_ratio <= s.band_high_ratio:
+        fail("motion_end_ratio", f"must lie above the band (band_high_ratio = "
+             f"{s.band_high_ratio}), got {s.motion_end_ratio}: there it would measure mode 1 "
+             "itself and hold every move to motion_end_max_s")
     if s.center_hz is not None and not (math.isfinite(s.center_hz) and s.center_hz > 0):
         fail("center_hz", f"must be a finite number > 0, got {s.center_hz!r}")
     if not s.band_low_ratio < 1.0 < s.band_high_ratio:
@@ -572,6 +580,12 @@ class Conditioner:
                 f"conditioning: [conditioning] motion_end_ratio x centre = {end:g} Hz is not "
                 f"below the Nyquist frequency {fs_hz / 2:g} Hz: lower motion_end_ratio, or set "
                 "it to 0 (a move then ends when the move flag drops)"
+            )
+        if settings.motion_reset and end > 0 and round(settings.motion_end_max_s * fs_hz) < 1:
+            raise SettingsError(
+                f"conditioning: [conditioning] motion_end_max_s = {settings.motion_end_max_s:g} s "
+                f"is shorter than one sample at {fs_hz:g} Hz (the move-end detector could never "
+                "hold a move): make it longer, or set motion_end_ratio = 0"
             )
         q_m = butterworth_q(4)
         self._mparams = np.array([

@@ -186,6 +186,10 @@ def test_move_end_detector_is_checked_against_nyquist():
         Conditioner(ConditioningSettings(**END), 1000.0, 30.0)  # 600 Hz > 500 Hz
     with pytest.raises(SettingsError, match="motion_end_ratio"):
         ConditioningSettings(motion_end_ratio=-1.0)
+    with pytest.raises(SettingsError, match="motion_end_ratio must lie above the band"):
+        ConditioningSettings(motion_end_ratio=1.2)  # inside the 0.7-1.5 f_c band
+    with pytest.raises(SettingsError, match="motion_end_max_s = 0.0001 s is shorter than one"):
+        Conditioner(ConditioningSettings(**END, motion_end_max_s=1e-4), FS, 30.0)
 
 
 def test_conditioner_state_round_trip_and_an_older_state_without_the_move_end_slots():
