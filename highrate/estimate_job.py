@@ -206,9 +206,11 @@ def run_estimate_job(request: EstimateRequest) -> EstimateSummary:
         base_source=request.rig or request.map,
         override_source=request.config,
     )
+    from highrate.output import announce_large_read, progress
+
+    announce_large_read(request.data)
     series = read_time_series(request.data, fs_hz=request.fs_hz)
     signals = signals_from_series(series, setup.instrumentation, request.channel)
-    from highrate.output import progress
 
     long_run = signals.samples > 4 * PIPELINE_CHUNK
     result = run_pipeline(signals, setup, settings, progress=progress() if long_run else None)

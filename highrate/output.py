@@ -61,3 +61,21 @@ def progress(stream: TextIO | None = None) -> Callable[[int, int, str], None] | 
 
     return report
 
+
+#: Files larger than this get a "reading ..." line on a terminal (a few seconds of parsing).
+LARGE_FILE_BYTES = 64 * 1024 * 1024
+
+
+def announce_large_read(path: str, stream: TextIO | None = None) -> None:
+    """On a terminal, say that a large recording is being read (parsing takes seconds)."""
+    import os
+
+    stream = stream or sys.stderr
+    try:
+        size = os.path.getsize(path)
+    except OSError:
+        return  # the reader names a missing file
+    if size > LARGE_FILE_BYTES and stream.isatty():
+        stream.write(f"reading {path} ({size / 1e6:.0f} MB) ...\n")
+        stream.flush()
+

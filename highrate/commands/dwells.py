@@ -32,7 +32,7 @@ def run(args: argparse.Namespace) -> int:
     from highrate.dwell_table import dwell_table_csv, measure_dwells, trial_name
     from highrate.errors import UserError
     from highrate.evaluation import MIN_SEARCH_HZ
-    from highrate.output import print_json
+    from highrate.output import announce_large_read, print_json
     from highrate.output_paths import check_outputs
     from highrate.readers import read_time_series
     from maps import write_text_atomically
@@ -46,6 +46,7 @@ def run(args: argparse.Namespace) -> int:
     column = None
     rows = []
     for path in args.data:
+        announce_large_read(path)
         series = read_time_series(path, fs_hz=args.fs_hz)
         this_column, these = measure_dwells(series, trial_name(path), args.channel,
                                             args.position_channel, args.min_search_hz)

@@ -224,3 +224,23 @@ def test_an_output_behind_a_symlink_is_written_through_it(recording, tmp_path, c
     assert main(["estimate", str(recording), "--rig", "dropbear-ds8", "--out", str(link)]) == 0
     capsys.readouterr()
     assert link.is_symlink() and h5py.is_hdf5(target)
+
+
+def test_a_large_recording_is_announced_on_a_terminal_only(tmp_path, monkeypatch):
+    import io
+
+    import highrate.output as output
+
+    path = tmp_path / "big.csv"
+    path.write_text("time,a\n0,1\n")
+    monkeypatch.setattr(output, "LARGE_FILE_BYTES", 5)
+
+    class Terminal(io.StringIO):
+        def isatty(self):
+            return True
+
+    term, pipe = Terminal(), io.StringIO()
+    output.announce_large_read(str(path), term)
+    output.announce_large_read(str(path), pipe)
+    output.announce_large_read(str(tmp_path / "missing.csv"), term)  # the reader names it
+    assert term.getvalue() == f"reading {path} (0 MB) ...\n" and pipe.getvalue() == ""
