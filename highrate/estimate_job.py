@@ -277,6 +277,10 @@ def run_notes(request: EstimateRequest, config: dict[str, Any] | None, setup: Mo
     if settings.conditioning.track and result.conditioned:
         notes.append("[conditioning] track = true: the band follows the estimate; on every "
                      "DROPBEAR trial this did worse than a fixed band (docs, section 4)")
+    c = settings.conditioning
+    if result.conditioned and not c.motion_reset and c.motion_end_ratio > 0:
+        notes.append("[conditioning] motion_end_ratio has no effect without motion_reset = true "
+                     "(it only prolongs the move flags that restart the memory)")
     band_note = _band_note(setup, settings, result)
     if band_note:
         notes.append(band_note)

@@ -244,3 +244,13 @@ def test_a_large_recording_is_announced_on_a_terminal_only(tmp_path, monkeypatch
     output.announce_large_read(str(path), pipe)
     output.announce_large_read(str(tmp_path / "missing.csv"), term)  # the reader names it
     assert term.getvalue() == f"reading {path} (0 MB) ...\n" and pipe.getvalue() == ""
+
+
+def test_move_end_keys_without_motion_reset_are_noted(recording, tmp_path, capsys):
+    config = tmp_path / "nomove.toml"
+    config.write_text("[conditioning]\nmotion_reset = false\n")  # the rig sets motion_end_ratio
+    assert main(["estimate", str(recording), "--rig", "dropbear-ds8", "--config",
+                 str(config)]) == 0
+    assert "motion_end_ratio has no effect without motion_reset" in capsys.readouterr().out
+    assert main(["estimate", str(recording), "--rig", "dropbear-ds8"]) == 0
+    assert "motion_end_ratio" not in capsys.readouterr().out
