@@ -149,9 +149,9 @@ class ConditioningSettings:
         and rises to 7-90 during a move).
     motion_end_ratio, motion_end_threshold
         When a move ends (0 = off: when the flag above drops; used with motion_reset only, and
-        the ratio must lie above the band). e_hf above includes mode 2,
-        whose ring-down after the jolt decides when that flag drops, not the roller: on DS8 it
-        drops up to 60 ms before a slowing roller stops, or 100 ms after it stopped. With
+        the ratio must lie above the band). e_hf above includes mode 2, whose ring-down after
+        the jolt decides when that flag drops, not the roller: on DS8 it drops up to 60 ms
+        before a slowing roller stops, or 100 ms after it stopped. With
         motion_end_ratio > 0 a flagged move goes on while e_end > motion_end_threshold *
         (e_band + normalise_floor_m_s2), e_end the RMS over motion_hf_time_s of the raw
         acceleration high-passed (Butterworth, order 4) at motion_end_ratio * f_c: above the
@@ -166,10 +166,10 @@ class ConditioningSettings:
         The longest the move-end detector holds a move after the move flag dropped (0.1 s, the
         memory; on DS8 it holds for up to 100 ms, the longest while the move flag dips in the
         middle of a roll, and bounds 0.1-0.3 s give the same figures). A bound, so that an
-        accelerometer whose noise
-        above the cut is large against a quiet beam cannot hold the flag, and the estimator's
-        memory, for good (measured with 0.1 m/s^2 of added white noise: without the bound two
-        random dwells never settle, with it one, as without the detector).
+        accelerometer whose noise above the cut is large against a quiet beam cannot hold the
+        flag, and the estimator's memory, for good (measured with 0.1 m/s^2 of added white
+        noise: without the bound two random dwells never settle, with it one, as without the
+        detector).
     """
 
     center_hz: float | None = None
@@ -514,6 +514,15 @@ def _condition_kernel(
             out_m[n] = 0.0
 
 
+def _check_below_nyquist(key: str, corner_hz: float, fs_hz: float, alternative: str) -> None:
+    """A detector's corner (``key`` x centre) must lie below the Nyquist frequency."""
+    if corner_hz >= 0.49 * fs_hz:
+        raise SettingsError(
+            f"conditioning: [conditioning] {key} x centre = {corner_hz:g} Hz is not below the "
+            f"Nyquist frequency {fs_hz / 2:g} Hz: lower {key}, {alternative}"
+        )
+
+
 class Conditioner:
     """Causal conditioner with state: feed blocks of raw acceleration, get (a, v, x).
 
@@ -568,19 +577,11 @@ class Conditioner:
         )
         self._n_state = 2 * (self._q_hp.size + self._q_lp.size) + _N_FIXED
         hf = settings.motion_hf_ratio * fc
-        if settings.motion_reset and hf >= 0.49 * fs_hz:
-            raise SettingsError(
-                f"conditioning: [conditioning] motion_hf_ratio x centre = {hf:g} Hz is not below "
-                f"the Nyquist frequency {fs_hz / 2:g} Hz: lower motion_hf_ratio or set "
-                "motion_reset = false"
-            )
         end = settings.motion_end_ratio * fc
-        if settings.motion_reset and end >= 0.49 * fs_hz:
-            raise SettingsError(
-                f"conditioning: [conditioning] motion_end_ratio x centre = {end:g} Hz is not "
-                f"below the Nyquist frequency {fs_hz / 2:g} Hz: lower motion_end_ratio, or set "
-                "it to 0 (a move then ends when the move flag drops)"
-            )
+        if settings.motion_reset:
+            _check_below_nyquist("motion_hf_ratio", hf, fs_hz, "or set motion_reset = false")
+            _check_below_nyquist("motion_end_ratio", end, fs_hz,
+                                 "or set it to 0 (a move then ends when the move flag drops)")
         if settings.motion_reset and end > 0 and round(settings.motion_end_max_s * fs_hz) < 1:
             raise SettingsError(
                 f"conditioning: [conditioning] motion_end_max_s = {settings.motion_end_max_s:g} s "

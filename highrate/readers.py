@@ -44,7 +44,7 @@ STANDARD_GRAVITY_M_S2 = 9.80665
 
 _GZIP_MAGIC = b"\x1f\x8b"
 _HDF5_MAGIC = b"\x89HDF\r\n\x1a\n"
-#: Byte-order marks of UTF-16 text (Excel's "Unicode text", some Windows tools).
+#: Byte-order marks of UTF-16 text (a CSV saved as UTF-16 by Excel or other Windows tools).
 _UTF16_BOMS = (b"\xff\xfe", b"\xfe\xff")
 _DROPBEAR_HEADER_LINES = 9
 _DROPBEAR_RATE = re.compile(r"^\s*Sampling Frequency\s*-\s*(\S+)\s*$")
@@ -280,10 +280,10 @@ def _parse_fast(body: str, ncol: int, sep: str | None) -> np.ndarray | None:
     walk finds and names the problem. (Peak memory is the text and the array: the old route
     through ``str.split`` built a Python string per value, about 0.5 kB per row.)
     """
-    rows = body.count("\n") + 1
     # "(" only in C's "nan(...)", which Python's float() refuses: let the walk name it
     if "(" in body or not _fields_per_line_match(body, ncol, sep):
         return None
+    rows = body.count("\n") + 1
     text = body if sep is None else body.replace("\n", sep)
     try:
         with warnings.catch_warnings():
@@ -317,7 +317,7 @@ def _parse_numbers(
     # Strip trailing empty lines (and the last line's trailing white space, which no field
     # keeps) only: an empty line inside the data is malformed.
     body = body.rstrip()
-    if not body.strip():
+    if not body:
         raise UserError(f"{where}: no data rows after the header (file truncated?)")
     if "\n" not in body and "\r" in body:  # classic Mac line ends
         body = body.replace("\r", "\n")
@@ -473,13 +473,13 @@ def read_csv(path: str | Path, fs_hz: float | None = None) -> TimeSeries:
     if "\r" in first_line.rstrip("\r"):  # CR-only line ends: split the usual way
         first_line, _, body = "\n".join(text.splitlines()).partition("\n")
     del text
-    lines = [first_line.rstrip("\r")]
-    if not lines[0].strip():
+    header_line = first_line.rstrip("\r")
+    if not header_line.strip():
         raise UserError(f"{where}: empty file, a CSV needs a header row")
-    header = next(csv.reader(io.StringIO(lines[0])))
+    header = next(csv.reader(io.StringIO(header_line)))
     if len(header) == 1:
         for sep, label in ((";", "semicolons"), ("\t", "tabs")):
-            if sep in lines[0]:
+            if sep in header_line:
                 raise UserError(f"{where}: line 1: columns are separated by {label}; a CSV file "
                                 "here separates them by commas")
     names: list[str] = []

@@ -109,12 +109,11 @@ def sweep_first_mode(
     """
     rig = model.rig
     positions = np.atleast_1d(np.asarray(pin_positions_m, dtype=float))
-    for a in positions:
-        check_pin_position(rig, float(a))
     k_pin = rig.pin.stiffness_n_m if pin_stiffness_n_m is None else float(pin_stiffness_n_m)
     rigid = math.isinf(k_pin)
-    if rigid:
-        for a in positions:
+    for a in positions:
+        check_pin_position(rig, float(a))
+        if rigid:
             check_rigid_pin_element(model, float(a))
 
     solver = RefinedSolver(model.stiffness)
