@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import sys
+import textwrap
 from collections.abc import Sequence
 
 from highrate import __version__
@@ -14,10 +15,18 @@ from highrate.errors import user_error_types
 COMMANDS = ("modes", "reduce", "map", "dwells", "calibrate", "estimate", "paper", "demo")
 
 
+class _HelpFormatter(argparse.HelpFormatter):
+    """Wraps option help without breaking names such as ``cl-forget`` at their hyphen."""
+
+    def _split_lines(self, text: str, width: int) -> list[str]:
+        return textwrap.wrap(" ".join(text.split()), width, break_on_hyphens=False)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser with every available sub-command registered."""
     parser = argparse.ArgumentParser(
         prog="highrate",
+        formatter_class=_HelpFormatter,
         description="Roller position on a vibrating beam from one accelerometer: "
         "beam modes, SEREP reduction, position maps, online estimation.",
     )
@@ -31,6 +40,8 @@ def build_parser() -> argparse.ArgumentParser:
                 continue
             raise
         module.add_parser(sub)
+    for command in sub.choices.values():
+        command.formatter_class = _HelpFormatter
     return parser
 
 

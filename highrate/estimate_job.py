@@ -33,6 +33,7 @@ class EstimateRequest:
     config: str | None = None
     method: str | None = None
     channel: str | None = None
+    position_channel: str | None = None
     fs_hz: float | None = None
     out: str | None = None
     plot: str | None = None
@@ -189,10 +190,10 @@ def evaluate(signals: MeasuredSignals, result: PipelineResult,
 
 def run_estimate_job(request: EstimateRequest) -> EstimateSummary:
     """Read the recording, run the chain, evaluate, and write what was asked for."""
-    from highrate.output_paths import check_outputs
+    from highrate.output_paths import check_outputs, replacing_note
     from highrate.readers import read_time_series
 
-    check_outputs(  # fail before the work, not after it
+    replaced = check_outputs(  # fail before the work, not after it
         {"--out": request.out, "--plot": request.plot},
         {"DATA": request.data, "--config": request.config, "--map": request.map,
          "--rig": request.rig},
@@ -210,7 +211,8 @@ def run_estimate_job(request: EstimateRequest) -> EstimateSummary:
 
     announce_large_read(request.data)
     series = read_time_series(request.data, fs_hz=request.fs_hz)
-    signals = signals_from_series(series, setup.instrumentation, request.channel)
+    signals = signals_from_series(series, setup.instrumentation, request.channel,
+                                  request.position_channel)
 
     long_run = signals.samples > 4 * PIPELINE_CHUNK
     result = run_pipeline(signals, setup, settings, progress=progress() if long_run else None)
@@ -218,6 +220,11 @@ def run_estimate_job(request: EstimateRequest) -> EstimateSummary:
     acc, dwells, references = evaluate(
         signals, result,
         setup.position_map.frequency_range_hz if setup.position_map is not None else None)
+    if acc is None and signals.true_position_m is not None:
+        notes.append("no dwell with a reference (the roller standing still for 0.3 s after a "
+                     "move, with a spectral peak): no accuracy figures")
+    if replacing_note(replaced):
+        notes.append(replacing_note(replaced))
     if request.out:
         write_result_file(request, signals, setup, settings, result)
     plot_path = None

@@ -111,7 +111,8 @@ def detect_dwells_reference(
 
     Runs shorter than ``min_duration_s`` are dropped, and so is a run that starts with the
     record (``include_initial=False``): no stop was observed there, and the beam was not jolted,
-    so it has no ringing to measure.
+    so it has no ringing to measure. A record shorter than ``min_duration_s`` or than two
+    smoothing windows has no dwells.
 
     Parameters
     ----------
@@ -130,17 +131,18 @@ def detect_dwells_reference(
         In time order, ``index`` counting from 0.
     """
     p = np.asarray(position, dtype=float)
-    if p.ndim != 1 or p.size < 3:
-        raise ValueError("position must be a 1-D signal of at least 3 samples")
+    if p.ndim != 1:
+        raise ValueError(f"position must be a 1-D signal, got shape {p.shape}")
+    width = max(3, round(smoothing_s * fs_hz))
+    lag = max(1, width // 2)
+    min_len = round(min_duration_s * fs_hz)
     finite = np.isfinite(p)
-    if not finite.any():
-        return []
+    if p.size <= max(2 * lag, min_len - 1) or not finite.any():
+        return []  # too short to measure a speed, or to hold a dwell
     if not finite.all():  # missing samples: bridged linearly (offline, a reference only)
         index = np.arange(p.size)
         p = np.interp(index, index[finite], p[finite])
-    width = max(3, round(smoothing_s * fs_hz))
     smooth = _moving_average(p, width)
-    lag = max(1, width // 2)
     # speed at n from smooth[n + lag] - smooth[n - lag]: a centred derivative over 'width'
     speed = np.zeros_like(smooth)
     speed[lag:-lag] = (smooth[2 * lag :] - smooth[: -2 * lag]) * fs_hz / (2 * lag)
@@ -153,7 +155,6 @@ def detect_dwells_reference(
     rounding = 1e-9 * float(np.max(np.abs(p))) * fs_hz
     tolerance = max(speed_fraction * np.max(abs_speed), noise_factor * noise, rounding)
     light = _moving_average(p, max(1, round(edge_smoothing_s * fs_hz)))
-    min_len = round(min_duration_s * fs_hz)
     dwells: list[Dwell] = []
     previous_stop = 0
     for start, stop in _runs(abs_speed < tolerance):

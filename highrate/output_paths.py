@@ -25,7 +25,7 @@ def check_outputs(
     outputs: Mapping[str, str | None],
     inputs: Mapping[str, str | None] | None = None,
     plots: tuple[str, ...] = ("--plot",),
-) -> None:
+) -> list[str]:
     """Refuse, before any work, outputs that cannot be written or would destroy another file.
 
     Parameters
@@ -37,6 +37,13 @@ def check_outputs(
         never matched); no output may be one of them.
     plots
         Which of the outputs are figures: their extension must be a format matplotlib writes.
+        The others are data files and must not have a figure's extension (``--out r.png`` is
+        ``--out`` and ``--plot`` swapped).
+
+    Returns
+    -------
+    list of str
+        The outputs that exist and will be replaced (``"--out r.h5"``), for the caller to say so.
 
     Raises
     ------
@@ -51,14 +58,6 @@ def check_outputs(
             check_output_path(path)
         except MapError as exc:
             raise UserError(f"{option} {exc}") from None
-        if option in plots:
-            ext = path.suffix.lower().lstrip(".")
-            if ext not in PLOT_EXTENSIONS:
-                raise UserError(
-                    f"{option} {path}: a plot needs one of the extensions "
-                    f"{', '.join('.' + e for e in PLOT_EXTENSIONS[:4])}, ... (got "
-                    f"{'.' + ext if ext else 'none'})"
-                )
     names = list(given)
     for i, a in enumerate(names):
         for b in names[i + 1 :]:
@@ -70,3 +69,22 @@ def check_outputs(
                 raise UserError(
                     f"{option} {path} is the input {source}: writing it would destroy the input"
                 )
+    for option, path in given.items():
+        ext = path.suffix.lower().lstrip(".")
+        if option in plots and ext not in PLOT_EXTENSIONS:
+            raise UserError(
+                f"{option} {path}: a plot needs one of the extensions "
+                f"{', '.join('.' + e for e in PLOT_EXTENSIONS[:4])}, ... (got "
+                f"{'.' + ext if ext else 'none'})"
+            )
+        if option not in plots and ext in PLOT_EXTENSIONS:
+            raise UserError(
+                f"{option} {path}: that is a figure's extension, but {option} writes a data "
+                f"file{' (did you mean --plot?)' if '--plot' in outputs else ''}"
+            )
+    return [f"{option} {path}" for option, path in given.items() if path.is_file()]
+
+
+def replacing_note(replaced: list[str]) -> str | None:
+    """One line saying which existing files a run replaces (None when it replaces none)."""
+    return f"replaced the existing {', '.join(replaced)}" if replaced else None

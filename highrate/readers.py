@@ -92,8 +92,8 @@ class TimeSeries:
             return self.channels[name]
         except KeyError:
             raise UserError(
-                f'select channel "{name}": not in file {self.source}; channels are '
-                + ", ".join(f'"{c}"' for c in self.channels)
+                f"{self.source}: no channel '{name}'; its channels: "
+                + ", ".join(f"'{c}'" for c in self.channels)
             ) from None
 
     def unit(self, name: str) -> str:
@@ -387,6 +387,8 @@ def read_dropbear(path: str | Path, fs_hz: float | None = None) -> TimeSeries:
         parts = text.splitlines()  # other line ends (CR only, as classic Mac OS wrote)
         parts = parts[:_DROPBEAR_HEADER_LINES] + ["\n".join(parts[_DROPBEAR_HEADER_LINES:])]
     del text
+    if len(parts) <= _DROPBEAR_HEADER_LINES and parts and parts[-1] == "":
+        parts.pop()  # the end of the last line, not a line
     lines = [line.rstrip("\r") for line in parts[:_DROPBEAR_HEADER_LINES]]
     if len(lines) < _DROPBEAR_HEADER_LINES:
         raise UserError(f"{where}: only {len(lines)} lines, a DROPBEAR header has 9 (truncated?)")
@@ -555,8 +557,9 @@ def _is_number(text: str) -> bool:
 def read_hdf5(path: str | Path, fs_hz: float | None = None) -> TimeSeries:
     """Read the HDF5 time-series layout: ``/channels/NAME/data``, attributes ``fs``, ``unit_str``.
 
-    All channels must share one rate and one length. NaN in a channel is a missing sample and
-    is kept (the conditioner and the estimator skip it); an infinite value is an error.
+    All channels must share one rate and one length; ``fs_hz`` stands in for a missing ``fs``
+    attribute and must agree with those present. NaN in a channel is a missing sample and is
+    kept (the conditioner and the estimator skip it); an infinite value is an error.
     """
     import h5py  # imported here: only this reader needs it
 
@@ -577,14 +580,18 @@ def read_hdf5(path: str | Path, fs_hz: float | None = None) -> TimeSeries:
             if not isinstance(item, h5py.Group) or "data" not in item:
                 raise UserError(f"{where}: /channels/{name} has no dataset 'data'")
             if "fs" not in item.attrs:
-                raise UserError(f"{where}: /channels/{name} has no attribute 'fs' (sample rate)")
-            try:
-                fs = float(np.asarray(item.attrs["fs"]).reshape(()))
-            except (TypeError, ValueError):
-                raise UserError(
-                    f"{where}: /channels/{name}: attribute 'fs' is not a number"
-                ) from None
-            rates[name] = _positive_rate(fs, f"{where}: /channels/{name}")
+                if fs_hz is None:
+                    raise UserError(f"{where}: /channels/{name} has no attribute 'fs' (sample "
+                                    "rate): add it, or give the rate (--fs)")
+                rates[name] = _positive_rate(fs_hz, "--fs")  # the caller's rate fills the gap
+            else:
+                try:
+                    fs = float(np.asarray(item.attrs["fs"]).reshape(()))
+                except (TypeError, ValueError):
+                    raise UserError(
+                        f"{where}: /channels/{name}: attribute 'fs' is not a number"
+                    ) from None
+                rates[name] = _positive_rate(fs, f"{where}: /channels/{name}")
             values = np.asarray(item["data"][()], dtype=float)
             if values.ndim != 1:
                 raise UserError(

@@ -77,14 +77,19 @@ def transducer_reading(series: TimeSeries, name: str) -> tuple[str, float]:
 
 
 def signals_from_series(
-    series: TimeSeries, instrumentation: InstrumentationSpec, channel: str | None = None
+    series: TimeSeries, instrumentation: InstrumentationSpec, channel: str | None = None,
+    position_channel: str | None = None,
 ) -> MeasuredSignals:
     """Pick the acceleration (and optional states and truth) from a time series, in SI units.
+
+    ``position_channel`` names the ground-truth position channel; by default the first of
+    `POSITION_CHANNELS` the file has, and a note when it has none (no accuracy figures then).
 
     Raises
     ------
     UserError
-        The channel is missing, or it is in volts and no accelerometer sensitivity is known.
+        A named channel is missing, or the acceleration is in volts and no accelerometer
+        sensitivity is known.
     """
     channel = pick_channel(series, channel, ACCELERATION_CHANNELS, "acceleration", "--channel")
     raw = series.channel(channel)
@@ -111,7 +116,17 @@ def signals_from_series(
     if (velocity is None) != (displacement is None):
         raise UserError(f"{series.source}: give both 'velocity' and 'displacement' or neither")
     truth = None
-    for name in POSITION_CHANNELS:
+    if position_channel is not None:
+        series.channel(position_channel)  # names the file and its channels when missing
+        candidates: tuple[str, ...] = (position_channel,)
+    else:
+        candidates = POSITION_CHANNELS
+        if not any(name in series.channels for name in candidates):
+            notes.append(
+                f"no position channel ({' or '.join(repr(c) for c in candidates)}): no ground "
+                "truth, so no accuracy figures (name one with --position-channel)"
+            )
+    for name in candidates:
         if name not in series.channels:
             continue
         kind, factor = transducer_reading(series, name)

@@ -86,6 +86,10 @@ def build_position_map(
         # than the transducer (docs/maps.md)
         raise MapError(f"map count {count} is more than {MAX_MAP_COUNT} pin positions")
     model = model or assemble_beam(rig)
+    # where a bad range came from, for the message: the caller's start/stop or the rig file's key
+    origin = None
+    if (start_m is None or stop_m is None) and rig.pin.range_m is not None:
+        origin = f"{rig.source}: 'pin.range_m' = {list(rig.pin.range_m)}"
     if start_m is None or stop_m is None:
         default_start, default_stop = default_range(rig, model)
         start_m = default_start if start_m is None else start_m
@@ -108,11 +112,15 @@ def build_position_map(
         "elements": str(model.basis.mesh.t.shape[1]),
         "sensor_position_m": repr(rig.sensor.position_m),
     }
-    return PositionMap(
-        pin_position_m=positions,
-        frequency_hz=sweep.frequency_hz,
-        k_n_m=sweep.k_n_m,
-        m_kg=sweep.m_kg,
-        c_ns_m=sweep.c_ns_m,
-        provenance=provenance,
-    )
+    try:
+        return PositionMap(
+            pin_position_m=positions,
+            frequency_hz=sweep.frequency_hz,
+            k_n_m=sweep.k_n_m,
+            m_kg=sweep.m_kg,
+            c_ns_m=sweep.c_ns_m,
+            provenance=provenance,
+        )
+    except MapError as exc:
+        origin = origin or f"map from {start_m:g} to {stop_m:g} m"
+        raise MapError(f"{origin}: {exc}") from None

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from collections.abc import Callable, Iterator
 from contextlib import ExitStack
 from importlib import resources
@@ -10,8 +11,10 @@ from pathlib import Path
 import pytest
 
 REPO = Path(__file__).resolve().parents[1]
-#: The full DROPBEAR data set (four trials) outside the repository; absent on CI.
-SHARED_DATA = REPO.parent / "shared" / "data" / "dropbear-ds8"
+#: The full DROPBEAR data set (four trials) outside the repository; absent on CI. A checkout
+#: elsewhere points at it with HIGHRATE_SHARED_DATA.
+SHARED_DATA = Path(os.environ.get("HIGHRATE_SHARED_DATA",
+                                  REPO.parent / "shared" / "data" / "dropbear-ds8"))
 #: The two trials the package ships (gzipped, byte-identical to the data set's files).
 SHIPPED_RECORDINGS = ("steps10_test0", "randdwell_set0_test0")
 

@@ -54,12 +54,12 @@ def run(args: argparse.Namespace) -> int:
 
     from fem.rig import rig_to_toml
     from highrate.output import print_json
-    from highrate.output_paths import check_outputs
+    from highrate.output_paths import check_outputs, replacing_note
     from highrate.rigs import resolve_rig
     from maps import write_text_atomically
     from maps.calibration import calibrate, read_measurements
 
-    check_outputs(
+    replaced = check_outputs(
         {"--out": args.out},
         {"--measurements": args.measurements,
          "RIG": args.rig},
@@ -84,6 +84,8 @@ def run(args: argparse.Namespace) -> int:
             f"{result.axis.scale:.6g} x reading"
         )
     write_text_atomically(out, rig_to_toml(result.rig, header))
+    if replacing_note(replaced):
+        print(f"highrate calibrate: note: {replacing_note(replaced)}", file=sys.stderr)
     if result.rms_percent > result.POOR_FIT_PERCENT:
         print(
             f"highrate calibrate: warning: rms residual {result.rms_percent:.2f} %", file=sys.stderr

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -33,7 +34,7 @@ def run(args: argparse.Namespace) -> int:
     from highrate.errors import UserError
     from highrate.evaluation import MIN_SEARCH_HZ
     from highrate.output import announce_large_read, print_json
-    from highrate.output_paths import check_outputs
+    from highrate.output_paths import check_outputs, replacing_note
     from highrate.readers import read_time_series
     from maps import write_text_atomically
 
@@ -42,7 +43,7 @@ def run(args: argparse.Namespace) -> int:
     if not (math.isfinite(args.min_search_hz) and args.min_search_hz > 0):
         raise UserError(f"--min-search-hz must be a positive number of Hz, got "
                         f"{args.min_search_hz!r}")
-    check_outputs({"--out": args.out}, {f"DATA {d}": d for d in args.data})
+    replaced = check_outputs({"--out": args.out}, {f"DATA {d}": d for d in args.data})
     column = None
     rows = []
     for path in args.data:
@@ -61,6 +62,8 @@ def run(args: argparse.Namespace) -> int:
         raise UserError("no dwell found in any recording (the transducer never stands still "
                         "after a move for 0.3 s)")
     write_text_atomically(args.out, dwell_table_csv(column, rows))
+    if replacing_note(replaced):
+        print(f"highrate dwells: note: {replacing_note(replaced)}", file=sys.stderr)
     if args.json:
         print_json({"out": args.out, "column": column, "dwells": len(rows),
                     "rows": [asdict(r) for r in rows]})

@@ -35,11 +35,19 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         help="acceleration channel (default: 'acceleration', else 'Low G Accel')",
     )
     p.add_argument(
+        "--position-channel",
+        default=None,
+        metavar="NAME",
+        help="ground-truth position channel, for the accuracy figures (default: "
+        "'pin_position', else 'PinLoc')",
+    )
+    p.add_argument(
         "--fs",
         type=float,
         default=None,
         metavar="HZ",
-        help="sample rate, for CSV files without a time column",
+        help="sample rate, for CSV files without a time column (or HDF5 channels without "
+        "an fs attribute)",
     )
     p.add_argument("--out", default=None, metavar="RESULT.h5", help="write the result file")
     p.add_argument("--plot", default=None, metavar="PNG", help="draw estimate vs reference")
@@ -59,6 +67,7 @@ def run(args: argparse.Namespace) -> int:
             config=args.config,
             method=args.method,
             channel=args.channel,
+            position_channel=args.position_channel,
             fs_hz=args.fs,
             out=args.out,
             plot=args.plot,

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -35,11 +36,11 @@ def run(args: argparse.Namespace) -> int:
     import time
 
     from highrate.output import print_json, progress
-    from highrate.output_paths import check_outputs
+    from highrate.output_paths import check_outputs, replacing_note
     from highrate.rigs import resolve_rig
     from maps import build_position_map, save_map
 
-    check_outputs(  # fail before the work, not after it
+    replaced = check_outputs(  # fail before the work, not after it
         {"--out": args.out, "--plot": args.plot},
         {"RIG": args.rig},
     )
@@ -47,6 +48,8 @@ def run(args: argparse.Namespace) -> int:
     started = time.perf_counter()
     position_map = build_position_map(rig, args.start, args.stop, args.count, progress=progress())
     save_map(position_map, args.out)
+    if replacing_note(replaced):
+        print(f"highrate map: note: {replacing_note(replaced)}", file=sys.stderr)
     wall = time.perf_counter() - started
     if args.plot:
         from highrate.plots import plot_position_map

@@ -24,7 +24,14 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def _fmt(value: object) -> str:
-    return "never" if value is None else f"{value:.0f}"
+    if value is None:
+        return "never"
+    return "0*" if round(value) == 0 else f"{value:.0f}"
+
+
+#: What a 0 in the table means (docs/estimator.md, the table of Section 4).
+ZERO_FOOTNOTE = ("* 0 ms: theta was already within 5 % when the impulse arrived (it had "
+                 "re-converged from the free vibration before it)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -75,5 +82,7 @@ def run(args: argparse.Namespace) -> int:
         for r in rows
     ]
     print_table(headers, table)
+    if any("0*" in row for row in table):
+        print(ZERO_FOOTNOTE)
     print(f"figures: {figures['5']}, {figures['8']}  ({wall:.1f} s)")
     return 0

@@ -193,7 +193,7 @@ def test_csv_with_missing_samples_is_conditioned_skipped_and_counted(
 @pytest.mark.parametrize(
     ("args", "message"),
     [
-        (["--rig", "dropbear-ds8", "--channel", "Nope"], 'select channel "Nope"'),
+        (["--rig", "dropbear-ds8", "--channel", "Nope"], "no channel 'Nope'"),
         ([], "no model"),
         (["--rig", "dropbear-ds8", "--method", "magic"], "unknown estimator method 'magic'"),
     ],
@@ -255,6 +255,6 @@ def test_shipped_recordings_are_byte_identical_to_the_dataset(name, shipped_reco
     # data set is at hand (not on CI)
     source = SHARED_DATA / f"{name}.txt"
     if not source.exists():
-        pytest.skip("shared DROPBEAR data not present")
+        pytest.skip(f"shared DROPBEAR data not present at {SHARED_DATA} (set HIGHRATE_SHARED_DATA)")
     with gzip.open(shipped_recording(name)) as handle:
         assert handle.read() == source.read_bytes()

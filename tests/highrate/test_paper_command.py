@@ -26,6 +26,8 @@ def test_paper_text_summary(capsys, tmp_path):
     assert main(["paper", "--out", str(tmp_path / "figs")]) == 0
     text = capsys.readouterr().out
     assert "paper" in text and "never" in text and "figure-8.png" in text
+    # cl-reset has re-converged before segment 3's impulse: its 0 carries the footnote
+    assert " 0* " in text and "* 0 ms: theta was already within 5 %" in text
 
 
 def test_paper_out_must_be_a_directory(capsys, tmp_path):

@@ -168,7 +168,7 @@ def test_missing_channel_message_lists_channels(tmp_path: Path) -> None:
     path = tmp_path / "t.txt"
     path.write_text(_dropbear_text())
     ts = read_time_series(path)
-    with pytest.raises(UserError, match=r'select channel "Speed": not in file .*t\.txt; channels'):
+    with pytest.raises(UserError, match=r"t\.txt: no channel 'Speed'; its channels: "):
         ts.channel("Speed")
 
 
@@ -286,8 +286,17 @@ def test_hdf5_errors(tmp_path: Path) -> None:
     path = tmp_path / "nofs.h5"
     with h5py.File(path, "w") as f:
         f.create_group("channels/a").create_dataset("data", data=np.zeros(3))
-    with pytest.raises(UserError, match=r"nofs\.h5: /channels/a has no attribute 'fs'"):
+    with pytest.raises(UserError, match=r"nofs\.h5: /channels/a has no attribute 'fs' .*--fs"):
         read_time_series(path)
+    # the caller's rate fills a missing attribute, and must agree with the ones that are there
+    assert read_time_series(path, fs_hz=250.0).fs_hz == 250.0
+    with h5py.File(path, "a") as f:
+        g = f.create_group("channels/b")
+        g.create_dataset("data", data=np.ones(3))
+        g.attrs["fs"] = 100.0
+    with pytest.raises(UserError, match="different rates"):
+        read_time_series(path, fs_hz=250.0)
+    assert read_time_series(path, fs_hz=100.0).fs_hz == 100.0
 
 
 def test_hdf5_nan_is_a_missing_sample_inf_is_refused(tmp_path: Path) -> None:

@@ -1,0 +1,139 @@
+"""What a new user gets wrong, found by a review that used the tool on the shipped data.
+
+Each case ran into a traceback, a silent surprise or a misleading message before; now it is one
+line naming the file, option or key (exit 2), or a note in the run's summary (exit 0).
+"""
+
+from __future__ import annotations
+
+import gzip
+import json
+
+import numpy as np
+import pytest
+
+from highrate.cli import main
+from highrate.evaluation import detect_dwells_reference
+from highrate.rigs import builtin_rig_text
+
+
+def _one_line_error(capsys) -> str:
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "Traceback" not in err[0], err
+    return err[0]
+
+
+def _head(shipped_recording, tmp_path, lines: int, edit=None):
+    """The first `lines` lines of the shipped 10steps trial as a plain DROPBEAR text file."""
+    with gzip.open(shipped_recording("steps10_test0"), "rt") as handle:
+        text = [next(handle) for _ in range(lines)]
+    if edit:
+        text = edit(text)
+    path = tmp_path / f"head{lines}.txt"
+    path.write_text("".join(text))
+    return path
+
+
+@pytest.mark.parametrize("rows", [2, 50, 130])
+def test_a_recording_too_short_for_a_dwell_runs_without_accuracy_figures(
+        shipped_recording, tmp_path, capsys, rows):
+    # 2-130 samples (under 26 ms): shorter than the dwell detector's 50 ms smoothing; before,
+    # a ValueError or an IndexError came out of the evaluation
+    path = _head(shipped_recording, tmp_path, 9 + rows)
+    assert main(["estimate", str(path), "--rig", "dropbear-ds8", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["samples"] == rows and "accuracy" not in out
+    assert any("no dwell with a reference" in n for n in out["notes"])
+    assert main(["dwells", str(path), "--out", str(tmp_path / "d.csv")]) == 2
+    assert "no dwell found" in _one_line_error(capsys)
+    assert not (tmp_path / "d.csv").exists()
+
+
+def test_dwell_detector_on_records_shorter_than_its_windows():
+    fs = 5000.0
+    for n in (1, 2, 3, 124, 250, 1499):  # under two 50 ms windows, or under 0.3 s
+        assert detect_dwells_reference(np.zeros(n), fs) == []
+    with pytest.raises(ValueError, match="1-D"):
+        detect_dwells_reference(np.zeros((3, 3)), fs)
+
+
+def test_a_renamed_position_channel_is_noted_and_can_be_named(shipped_recording, tmp_path,
+                                                               capsys):
+    def rename(text):
+        text[5] = text[5].replace("PinLoc", "Pos")
+        return text
+
+    path = _head(shipped_recording, tmp_path, 9 + 15000, rename)
+    args = ["estimate", str(path), "--rig", "dropbear-ds8", "--json"]
+    assert main(args) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert "accuracy" not in out
+    assert any("no position channel" in n and "--position-channel" in n for n in out["notes"])
+    assert main([*args, "--position-channel", "Pos"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["accuracy"]["median_error"] < 0.005  # the first two dwells of the trial
+    assert main([*args, "--position-channel", "Nope"]) == 2
+    assert "no channel 'Nope'; its channels: 'Low G Accel', 'Accel', 'Pos'" in _one_line_error(
+        capsys)
+
+
+def test_an_existing_output_is_replaced_with_a_note(shipped_recording, tmp_path, capsys):
+    path = _head(shipped_recording, tmp_path, 9 + 2000)
+    result = tmp_path / "r.h5"
+    args = ["estimate", str(path), "--rig", "dropbear-ds8", "--out", str(result), "--json"]
+    assert main(args) == 0
+    assert not any("replaced" in n for n in json.loads(capsys.readouterr().out)["notes"])
+    assert main(args) == 0
+    notes = json.loads(capsys.readouterr().out)["notes"]
+    assert f"replaced the existing --out {result}" in notes
+    out = tmp_path / "m.h5"
+    for expected in ("", f"highrate map: note: replaced the existing --out {out}"):
+        assert main(["map", "dropbear-ds8", "--out", str(out), "--count", "11"]) == 0
+        assert capsys.readouterr().err.strip() == expected
+
+
+@pytest.mark.parametrize("command", [["estimate", "DATA", "--rig", "dropbear-ds8"],
+                                     ["map", "dropbear-ds8"]])
+def test_a_figure_extension_for_a_data_output_is_refused(shipped_recording, tmp_path, capsys,
+                                                         command):
+    data = _head(shipped_recording, tmp_path, 9 + 100)
+    args = [str(data) if a == "DATA" else a for a in command]
+    assert main([*args, "--out", str(tmp_path / "r.png")]) == 2
+    assert "that is a figure's extension, but --out writes a data file (did you mean --plot?)" \
+        in _one_line_error(capsys)
+    assert not (tmp_path / "r.png").exists()
+
+
+def test_a_range_over_the_peak_names_the_rig_key(tmp_path, capsys):
+    rig = tmp_path / "range.toml"
+    rig.write_text(builtin_rig_text("dropbear-ds8").replace("range_m = [0.05, 0.20]",
+                                                            "range_m = [0.05, 0.45]"))
+    assert main(["map", str(rig), "--out", str(tmp_path / "m.h5")]) == 2
+    message = _one_line_error(capsys)
+    assert message.startswith(f"highrate map: error: {rig}: 'pin.range_m' = [0.05, 0.45]: ")
+    assert "it turns at a = 0.39" in message
+    assert main(["map", "dropbear-ds8", "--out", str(tmp_path / "m.h5"),
+                 "--start", "0.05", "--stop", "0.45"]) == 2
+    assert "map from 0.05 to 0.45 m: f1 is not monotone" in _one_line_error(capsys)
+
+
+def test_a_map_given_as_rig_says_to_use_map(shipped_recording, tmp_path, capsys):
+    position_map = tmp_path / "m.h5"
+    assert main(["map", "dropbear-ds8", "--out", str(position_map), "--count", "11"]) == 0
+    capsys.readouterr()
+    data = _head(shipped_recording, tmp_path, 9 + 100)
+    assert main(["estimate", str(data), "--rig", str(position_map)]) == 2
+    assert "an HDF5 file, not a rig file (TOML text); a position map from `highrate map` " \
+        "goes to --map" in _one_line_error(capsys)
+
+
+@pytest.mark.parametrize("lines", [4, 7, 8])
+def test_a_cut_dropbear_header_counts_its_lines(shipped_recording, tmp_path, capsys, lines):
+    # from line 4 on ('Sampling Frequency - 5000') the file is recognised as DROPBEAR text; the
+    # newline that ends the last line is no line of its own (an 8-line file said 'no data rows')
+    path = _head(shipped_recording, tmp_path, lines)
+    assert main(["estimate", str(path), "--rig", "dropbear-ds8"]) == 2
+    assert f"only {lines} lines, a DROPBEAR header has 9" in _one_line_error(capsys)
+    path.write_text(path.read_text().rstrip("\n"))
+    assert main(["estimate", str(path), "--rig", "dropbear-ds8"]) == 2
+    assert f"only {lines} lines, a DROPBEAR header has 9" in _one_line_error(capsys)
