@@ -97,17 +97,24 @@ def run_demo(out_dir: str | Path, echo: Callable[[str], None] | None = print) ->
         "wall_s": time.perf_counter() - started,
         "attribution": ATTRIBUTION,
     }
+    say(WHY_BOTH)
     (out / "summary.json").write_text(json.dumps(result, indent=2, default=str) + "\n")
     lines = [f"highrate demo ({result['wall_s']:.1f} s): rig {DEMO_RIG}", ATTRIBUTION, "",
              f"map: {map_path} ({position_map.pin_position_m.size} positions)", "",
              "Accuracy against the per-dwell FFT references (median and p90 over dwells of the "
              "per-dwell median relative error, from 100 ms after each dwell start; settle: "
-             "median time to stay within 1 %):", *table, "",
+             "median time to stay within 1 %):", *table, WHY_BOTH, "",
              "Files: " + ", ".join(sorted(p.name for p in out.iterdir() if p.is_file()))]
     (out / "summary.txt").write_text("\n".join(lines) + "\n")
     say(f"plots, result files and summary in {out.resolve()}/  ({result['wall_s']:.1f} s)")
     say(ATTRIBUTION)
     return result
+
+
+#: Why the two methods agree, and why the default is still the paper's estimator.
+WHY_BOTH = ("cl (the paper's MRAS + concurrent learning, the default) and rls (the baseline) "
+            "fit the same forgetting memory on the same chain, so their figures agree; cl's gain "
+            "makes it follow that fit without lag (the rig's [estimator] comments)")
 
 
 def _accuracy_line(stem: str, summary: dict) -> str:

@@ -500,6 +500,7 @@ def read_csv(path: str | Path, fs_hz: float | None = None) -> TimeSeries:
         raise UserError(f"{where}: line 1 should be a header row of column names, got numbers")
     if len(set(names)) != len(names):
         raise UserError(f"{where}: line 1 names a column twice: {names}")
+    _check_first_row_has_a_number(body, where)
     data = _parse_numbers(body, 2, len(names), where, ",", missing_as_nan=True)
     time_cols = [j for j, n in enumerate(names) if n.lower() in _TIME_NAMES]
     if time_cols:
@@ -540,6 +541,19 @@ def read_csv(path: str | Path, fs_hz: float | None = None) -> TimeSeries:
             )
         fs_file = _positive_rate(fs_hz, where)
     return _assemble(data, names, units, fs_file, where, 2)
+
+
+def _check_first_row_has_a_number(body: str, where: str) -> None:
+    """A text that is no recording (a licence, a README) fails here, not as a damaged CSV."""
+    skipped = len(body) - len(body.lstrip())
+    first, _, _ = body.lstrip().partition("\n")
+    cells = [c.strip() for c in first.split(",")]
+    if first.strip() and not any(c == "" or _is_number(c) for c in cells):  # "" is missing
+        line = 2 + body[:skipped].count("\n")
+        raise UserError(
+            f"{where}: line {line} holds no number ({first.strip()[:40]!r}): this does not look "
+            "like a recording (a header row of column names, then rows of numbers)"
+        )
 
 
 def _is_number(text: str) -> bool:

@@ -137,3 +137,15 @@ def test_a_cut_dropbear_header_counts_its_lines(shipped_recording, tmp_path, cap
     path.write_text(path.read_text().rstrip("\n"))
     assert main(["estimate", str(path), "--rig", "dropbear-ds8"]) == 2
     assert f"only {lines} lines, a DROPBEAR header has 9" in _one_line_error(capsys)
+
+
+def test_a_text_that_is_no_recording_says_so(tmp_path, capsys):
+    licence = tmp_path / "LICENSE.txt"
+    licence.write_text("Attribution-ShareAlike 4.0 International\n\n=====\n\nCreative Commons\n")
+    assert main(["estimate", str(licence), "--rig", "dropbear-ds8", "--fs", "5000"]) == 2
+    assert "line 3 holds no number ('=====')" in _one_line_error(capsys)
+    # a first row of missing values is data, not prose
+    gaps = tmp_path / "gaps.csv"
+    gaps.write_text("time,acceleration\n0,\n" + "".join(f"{n / 5000},0.5\n" for n in range(1, 40)))
+    assert main(["estimate", str(gaps), "--rig", "dropbear-ds8", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["samples"] == 40
