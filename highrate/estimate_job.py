@@ -213,6 +213,7 @@ def run_estimate_job(request: EstimateRequest) -> EstimateSummary:
     series = read_time_series(request.data, fs_hz=request.fs_hz)
     signals = signals_from_series(series, setup.instrumentation, request.channel,
                                   request.position_channel)
+    del series  # every channel the run needs is in `signals` (in SI units, own arrays)
 
     long_run = signals.samples > 4 * PIPELINE_CHUNK
     result = run_pipeline(signals, setup, settings, progress=progress() if long_run else None)
