@@ -28,17 +28,28 @@ def _times(case, result):
 
 
 def test_simulation_is_the_true_sdof(sim_4_2):
-    # Exact discretisation: the sampled states satisfy m a + c v + k x = r at every sample,
-    # and integrating the acceleration reproduces the velocity (no integrator drift).
+    # Exact discretisation: between impulses the sampled states are the closed-form damped free
+    # response of m x'' + c x' + k x = 0 from any earlier sample (to rounding, over 5600
+    # samples), and the acceleration is the equation of motion's (force included).
     s = sim_4_2
     t = s.time_s
     k = np.where((t >= 0.3 - 1e-9) & (t < 0.55 - 1e-9), 500.0, 750.0)
     m = np.where((t >= 0.3 - 1e-9) & (t < 0.55 - 1e-9), 0.5, 1.0)
     assert np.allclose(m * s.a + s.v + k * s.x, s.force_n, atol=1e-9)
-    quiet = slice(1400, 7000)
-    dv = np.diff(s.v[quiet])
-    trapezoid = 0.5 * (s.a[quiet][1:] + s.a[quiet][:-1]) * s.dt
-    assert np.allclose(dv, trapezoid, rtol=1e-3, atol=1e-6)
+    # first segment (k 750, m 1, c 1), after the impulse at 50 ms and before the change at 0.3 s
+    n0, n1 = 1400, 7000
+    wn = np.sqrt(750.0)
+    zeta = 1.0 / (2.0 * wn)
+    wd = wn * np.sqrt(1 - zeta**2)
+    tau = t[n0:n1] - t[n0]
+    x0, v0 = s.x[n0], s.v[n0]
+    envelope = np.exp(-zeta * wn * tau)
+    x = envelope * (x0 * np.cos(wd * tau) + (v0 + zeta * wn * x0) / wd * np.sin(wd * tau))
+    v = envelope * (v0 * np.cos(wd * tau) - (wn * x0 + zeta * v0) / np.sqrt(1 - zeta**2)
+                    * np.sin(wd * tau))
+    amplitude = np.abs(s.x[n0:n1]).max()
+    np.testing.assert_allclose(s.x[n0:n1], x, rtol=0, atol=1e-9 * amplitude)
+    np.testing.assert_allclose(s.v[n0:n1], v, rtol=0, atol=1e-9 * wn * amplitude)
     assert s.v[1280] == 0.0 and s.v[1281] > 0.03  # the 100 g_n impulse at 50 ms, one sample
 
 
@@ -151,3 +162,25 @@ def test_semi_implicit_cl_step_is_stable_where_explicit_euler_is_not(sim_4_1):
     assert np.all(np.isfinite(theta))
     assert abs(theta[-1, 0] - 0.8) < 1e-3
     assert np.all(theta[:, 0] < 0.8 * 1.05)  # no overshoot from the CL term
+
+
+def test_convergence_time_on_curves_with_known_entry_times():
+    from highrate.paper import convergence_time_s
+
+    fs = 1000.0
+    t = np.arange(1000) / fs
+    # 1 + 0.2 exp(-(t - 0.1)/0.02) from the impulse at 0.1 s: inside 5 % from 0.02 ln 4 after it
+    theta = np.where(t < 0.1, 1.2, 1.0 + 0.2 * np.exp(-(t - 0.1) / 0.02))
+    tc = convergence_time_s(t, theta, 1.0, 0.1, 0.9)
+    assert tc == pytest.approx(0.02 * np.log(4.0), abs=1 / fs)
+    assert convergence_time_s(t, theta, 1.0, 0.1, 0.9, tolerance=0.10) == pytest.approx(
+        0.02 * np.log(2.0), abs=1 / fs)
+    # a later excursion out of the band moves the time to its end; one at the window's end: None
+    bumped = theta.copy()
+    bumped[400:410] = 1.07
+    assert convergence_time_s(t, bumped, 1.0, 0.1, 0.9) == pytest.approx(0.41 - 0.1, abs=1e-12)
+    bumped[895:900] = 1.07
+    assert convergence_time_s(t, bumped, 1.0, 0.1, 0.9) is None
+    # samples after end_s do not count; inside from the start is 0
+    assert convergence_time_s(t, bumped, 1.0, 0.1, 0.895) == pytest.approx(0.31, abs=1e-12)
+    assert convergence_time_s(t, np.ones_like(t), 1.0, 0.1, 0.9) == 0.0

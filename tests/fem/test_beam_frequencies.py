@@ -63,14 +63,41 @@ def test_cantilever_with_tip_mass_matches_frequency_equation(steel_rig):
     assert f == pytest.approx(closed_form_hz(rig, beta_l), rel=1e-6)
 
 
-def test_tip_rotary_inertia_lowers_the_frequency(steel_rig):
+def _tip_body_determinant(u: float, mu: float, j: float) -> float:
+    """Cantilever with a rigid body at x = L: mass ratio mu = M / (rho A L), j = J / (rho A L^3).
+
+    W = A (cosh - cos) + B (sinh - sin) clamps x = 0. Hamilton's principle gives at x = L
+    EI W'' = J w^2 W' (the body's rotary inertia) and EI W''' = -M w^2 W (its mass); with
+    w^2 = beta^4 EI / (rho A) and u = beta L these are the two rows below.
+    """
+    ch, sh, c, s = np.cosh(u), np.sinh(u), np.cos(u), np.sin(u)
+    rows = np.array([
+        [(ch + c) - j * u**3 * (sh + s), (sh + s) - j * u**3 * (ch - c)],
+        [(sh - s) + mu * u * (ch - c), (ch + c) + mu * u * (sh - s)],
+    ])
+    return float(np.linalg.det(rows))
+
+
+def test_tip_rotary_inertia_matches_the_rigid_body_frequency_equation(steel_rig):
     beam = steel_rig.beam
-    m_tip = 0.5 * beam.mass_per_length_kg_m * beam.length_m
-    plain = dataclasses.replace(steel_rig, tip=TipSpec(mass_kg=m_tip))
-    rotary = dataclasses.replace(steel_rig, tip=TipSpec(mass_kg=m_tip, rotary_inertia_kg_m2=1e-3))
-    f_plain = natural_frequencies_hz(plain, None, 2)
-    f_rot = natural_frequencies_hz(rotary, None, 2)
-    assert np.all(f_rot < f_plain)
+    m_beam = beam.mass_per_length_kg_m * beam.length_m
+    mu, j = 0.5, 0.05  # tip mass / beam mass; J / (beam mass L^2)
+    rotary = dataclasses.replace(steel_rig, tip=TipSpec(
+        mass_kg=mu * m_beam, rotary_inertia_kg_m2=j * m_beam * beam.length_m**2))
+    # without rotary inertia the determinant is the tip-mass equation (the test above) times 2,
+    # so the rows are right
+    for u in (0.9, 1.7, 2.3):
+        assert _tip_body_determinant(u, 0.8, 0.0) == pytest.approx(
+            2 * (1 + np.cos(u) * np.cosh(u) + 0.8 * u * (np.cos(u) * np.sinh(u)
+                                                          - np.sin(u) * np.cosh(u))), rel=1e-12)
+    roots = [brentq(_tip_body_determinant, lo, hi, args=(mu, j), xtol=1e-14)
+             for lo, hi in [(0.5, 1.8), (1.9, 4.6)]]
+    f = natural_frequencies_hz(rotary, None, count=2)
+    np.testing.assert_allclose(f, closed_form_hz(rotary, roots), rtol=1e-6)
+    # and it matters: the second mode drops by far more than the tolerance
+    f_plain = natural_frequencies_hz(dataclasses.replace(
+        steel_rig, tip=TipSpec(mass_kg=mu * m_beam)), None, count=2)
+    assert f[1] < 0.8 * f_plain[1]
 
 
 def test_propped_cantilever_rigid_pin_at_the_tip(steel_rig):

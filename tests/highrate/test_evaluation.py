@@ -96,18 +96,30 @@ def test_accuracy_figures_on_a_known_estimate() -> None:
     t0 = np.arange(2000) / FS
     # dwell 0: exponential approach, error 10 % * exp(-t/0.05): inside 1 % after 0.05 ln 10
     f[1000:3000] = 30.0 * (1 + 0.1 * np.exp(-t0 / 0.05))
-    # dwell 1: constant 0.5 % high, then a late excursion to 2 % in its last 10 samples
-    f[4000:7000] = 40.0 * 1.005
-    f[6990:7000] = 40.0 * 1.02
+    # dwell 1: error ramps 0.5 -> 0.9 %, then a late excursion to 2 % in its last 10 samples
+    k = np.arange(3000)
+    e1 = np.where(k < 2990, 0.005 + 0.004 * k / 3000, 0.02)
+    f[4000:7000] = 40.0 * (1 + e1)
     summary = accuracy(f, dwells, ref)
     d0, d1 = summary.dwells
     assert d0.settle_time_s == pytest.approx(0.05 * math.log(10), abs=2 / FS)
     assert not d1.settled and summary.never_settled == 1
     assert summary.median_settle_s == pytest.approx(d0.settle_time_s)
-    # dwell 0 from 100 ms: errors 10 % e^{-t/50ms}, t in [0.1, 0.4) s; median at t = 0.25 s
+    # dwell 0 from 100 ms: errors 10 % e^{-t/50ms}, t in [0.1, 0.4) s, falling with t; the median
+    # sits at t = 0.25 s, the 90th percentile at t = 0.1 + 0.1 (0.3 s) = 0.13 s
     assert d0.median_error == pytest.approx(0.1 * math.exp(-0.25 / 0.05), rel=3e-3)
-    assert d1.median_error == pytest.approx(0.005, rel=1e-9)
-    assert summary.median_error == pytest.approx(np.median([d0.median_error, 0.005]))
+    assert d0.p90_error == pytest.approx(0.1 * math.exp(-0.12998 / 0.05), rel=1e-4)
+    # dwell 1 from 100 ms (k >= 500): 2490 ramp values, then the 10 excursion samples on top
+    assert d1.median_error == pytest.approx(0.005 + 0.004 * (500 + 1249.5) / 3000, rel=1e-9)
+    assert d1.p90_error == pytest.approx(0.005 + 0.004 * (500 + 2249.1) / 3000, rel=1e-9)
+    medians = [d0.median_error, d1.median_error]
+    assert summary.median_error == pytest.approx(0.5 * sum(medians))
+    assert summary.p90_error == pytest.approx(medians[0] + 0.9 * (medians[1] - medians[0]))
+    # pooled over both dwells' evaluated samples (1500 + 2500), from the closed forms
+    pooled = np.concatenate([0.1 * np.exp(-t0[500:] / 0.05), e1[500:]])
+    assert summary.pooled_median_error == pytest.approx(np.percentile(pooled, 50), rel=1e-9)
+    assert summary.pooled_p90_error == pytest.approx(np.percentile(pooled, 90), rel=1e-9)
+    assert summary.pooled_p90_error > summary.pooled_median_error * 1.2
 
 
 def test_accuracy_position_error_and_missing_estimates() -> None:
@@ -115,10 +127,12 @@ def test_accuracy_position_error_and_missing_estimates() -> None:
     f = np.full(8000, 30.0)
     f[4000:7000] = 40.0
     truth = np.zeros(8000)
-    est = truth + 0.002  # 2 mm off everywhere
+    est = truth + 0.001  # 1 mm off, and 10 mm off at every 10th sample: median 1, mean 1.9 mm
+    est[::10] = 0.010
     summary = accuracy(f, dwells, ref, position_m=est, true_position_m=truth)
     assert summary.median_error == 0.0 and summary.median_settle_s == 0.0
-    assert summary.median_position_error_mm == pytest.approx(2.0)
+    assert [d.position_error_mm for d in summary.dwells] == pytest.approx([1.0, 1.0])
+    assert summary.median_position_error_mm == pytest.approx(1.0)
     f[4000:7000] = np.nan  # no estimate: never settled, infinite error
     summary = accuracy(f, dwells, ref)
     assert summary.never_settled == 1 and math.isinf(summary.dwells[1].median_error)

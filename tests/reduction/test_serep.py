@@ -88,3 +88,27 @@ def test_modal_form_equals_matrix_form(pinned):
     np.testing.assert_allclose(a.mass, b.mass, rtol=1e-10)
     np.testing.assert_allclose(a.stiffness, b.stiffness, rtol=1e-7)
     np.testing.assert_allclose(a.transform, b.transform, rtol=1e-10, atol=1e-14)
+
+
+def test_damping_and_loads_are_projected_by_the_same_transform(pinned):
+    _, model, modes = pinned
+    masters = model.probe_rows([0.9137, 0.6021])
+    stiffness, mass = modes.system.free_stiffness, model.mass
+    alpha, beta = 2e-5, 0.3
+    red = serep(stiffness, mass, modes.free_shapes[:, :2], masters,
+                damping=alpha * stiffness + beta * mass)
+    # Rayleigh damping stays Rayleigh with the same coefficients (T^T (a K + b M) T is linear)
+    np.testing.assert_allclose(red.damping, alpha * red.stiffness + beta * red.mass,
+                               rtol=1e-10, atol=1e-12 * np.abs(red.damping).max())
+    # a single dashpot c0 at DOF i reduces to c0 t_i t_i^T, t_i the i-th row of T
+    i, c0 = 57, 3.5
+    dashpot = np.zeros((model.dof_count, model.dof_count))
+    dashpot[i, i] = c0
+    local = serep(stiffness, mass, modes.free_shapes[:, :2], masters, damping=dashpot)
+    np.testing.assert_allclose(local.damping, c0 * np.outer(red.transform[i], red.transform[i]),
+                               rtol=1e-12)
+    # a load does the same virtual work on any master displacement u as r does on T u
+    rng = np.random.default_rng(4)
+    load, u = rng.standard_normal(model.dof_count), rng.standard_normal(2)
+    assert red.force_map(load) @ u == pytest.approx(load @ (red.transform @ u), rel=1e-12)
+    np.testing.assert_array_equal(red.force_map(np.eye(model.dof_count)[i]), red.transform[i])
