@@ -1,5 +1,7 @@
 """Euler-Bernoulli beam with clamp, tip mass and a movable pin, assembled with scikit-fem."""
 
+import numpy as np
+
 from fem.beam import (
     BeamModel,
     PinnedSystem,
@@ -55,7 +57,24 @@ __all__ = [
 
 def natural_frequencies_hz(
     rig: Rig, pin_position_m: float | None = None, count: int = 3, elements: int | None = None
-):
-    """Convenience: the lowest `count` natural frequencies (Hz) of the rig with the pin at a."""
+) -> np.ndarray:
+    """The lowest natural frequencies of the rig's beam with the pin at one position.
+
+    Parameters
+    ----------
+    rig
+        The rig (beam, clamp, tip, pin stiffness, mesh).
+    pin_position_m
+        Pin position a from the clamp in metres; None for no pin.
+    count
+        How many frequencies, lowest first.
+    elements
+        Number of beam elements; None for the rig's ``[mesh] elements``.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``count`` undamped natural frequencies in Hz, ascending.
+    """
     system = apply_pin(assemble_beam(rig, elements), pin_position_m)
     return solve_modes(system, count).frequencies_hz

@@ -58,6 +58,7 @@ class BeamModel:
 
     @property
     def dof_count(self) -> int:
+        """Number of free DOFs (the size of `stiffness` and `mass`)."""
         return int(self.free_dofs.size)
 
     def probe_rows(self, positions_m: np.ndarray | float) -> sp.csr_matrix:

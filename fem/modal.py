@@ -40,6 +40,7 @@ class Modes:
 
     @property
     def count(self) -> int:
+        """Number of modes held."""
         return int(self.eigenvalues.size)
 
     def deflection_at(self, positions_m: np.ndarray | float) -> np.ndarray:

@@ -71,6 +71,7 @@ class PinSpec:
 
     @property
     def rigid(self) -> bool:
+        """True for a rigid pin (stiffness "rigid", infinite): a constraint, not a spring."""
         return math.isinf(self.stiffness_n_m)
 
 

@@ -9,7 +9,7 @@ import math
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -18,6 +18,9 @@ from highrate.model_setup import ModelSetup, setup_from_map, setup_from_rig
 from highrate.pipeline import PIPELINE_CHUNK, PipelineResult, informed, run_pipeline
 from highrate.settings_layers import PipelineSettings, resolve_settings
 from highrate.signals import MeasuredSignals, signals_from_series
+
+if TYPE_CHECKING:  # the evaluation is imported when a run has ground truth
+    from highrate.evaluation import AccuracySummary, Dwell
 
 #: The tables a `--config` settings file may have.
 CONFIG_SECTIONS = frozenset({"nominal", "estimator", "conditioning"})
@@ -46,9 +49,11 @@ class EstimateSummary:
     values: dict[str, Any] = field(default_factory=dict)
 
     def as_dict(self) -> dict[str, Any]:
+        """The summary as one JSON-ready dictionary (a copy)."""
         return dict(self.values)
 
     def lines(self) -> list[str]:
+        """The summary as the lines `highrate estimate` prints."""
         s = self.values
         out = [
             f"{s['data']}: {s['samples']} samples at {s['fs_hz']:g} Hz, channel '{s['channel']}'",
@@ -146,12 +151,24 @@ def resolve_setup(request: EstimateRequest, config: dict[str, Any] | None) -> Mo
 
 
 def evaluate(signals: MeasuredSignals, result: PipelineResult,
-             setup_range_hz: tuple[float, float] | None = None):
+             setup_range_hz: tuple[float, float] | None = None
+             ) -> tuple[AccuracySummary | None, list[Dwell] | None, np.ndarray | None]:
     """Accuracy figures against dwell references, when the recording has the roller position.
 
-    ``setup_range_hz`` (the position map's frequency range) bounds the reference's peak search
-    from below at half its low end. Dwells without a usable reference (no spectral peak, e.g.
-    an accelerometer that reads zero) are left out.
+    Parameters
+    ----------
+    signals, result
+        The recording (with ``true_position_m``) and the chain's run over it.
+    setup_range_hz
+        The position map's frequency range: it bounds the reference's peak search from below
+        at half its low end.
+
+    Returns
+    -------
+    (summary, dwells, references)
+        The accuracy summary, the dwells that have a reference, and those references (Hz);
+        three None without ground truth or without such a dwell. Dwells without a usable
+        reference (no spectral peak, e.g. an accelerometer that reads zero) are left out.
     """
     if signals.true_position_m is None:
         return None, None, None

@@ -47,10 +47,12 @@ class PipelineResult:
 
     @property
     def samples(self) -> int:
+        """Number of samples of the run."""
         return int(self.time_s.size)
 
     @property
     def us_per_sample(self) -> float:
+        """Wall time of the chain per sample, in microseconds."""
         return 1e6 * self.wall_s / max(self.samples, 1)
 
 

@@ -2,12 +2,22 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+if TYPE_CHECKING:  # annotations only: importing these here would pull in matplotlib's users
+    from matplotlib.figure import Figure
 
-def new_figure(**kwargs):
+    from highrate.evaluation import Dwell
+    from highrate.pipeline import PipelineResult
+    from highrate.signals import MeasuredSignals
+    from maps import PositionMap
+
+
+def new_figure(**kwargs: Any) -> Figure:
     """A matplotlib Figure that draws off-screen, without pyplot's global state or backend switch.
 
     Safe to call from a notebook or a GUI program: nothing is registered with pyplot.
@@ -17,14 +27,14 @@ def new_figure(**kwargs):
     return Figure(**kwargs)
 
 
-def save_figure(fig, path: str | Path) -> Path:
+def save_figure(fig: Figure, path: str | Path) -> Path:
     """Save a figure (format by extension, PNG at 150 dpi)."""
     path = Path(path)
     fig.savefig(path, dpi=150, bbox_inches="tight")
     return path
 
 
-def plot_position_map(position_map, path: str | Path, title: str = "") -> Path:
+def plot_position_map(position_map: PositionMap, path: str | Path, title: str = "") -> Path:
     """f_1(a) and df_1/da of a position map, two stacked panels sharing the position axis."""
     a_mm = position_map.pin_position_m * 1e3
     fine = np.linspace(*position_map.position_range_m, 1000)
@@ -54,7 +64,9 @@ def plot_position_map(position_map, path: str | Path, title: str = "") -> Path:
     return save_figure(fig, path)
 
 
-def plot_estimate(path, signals, result, dwells=None, references=None, title: str = "",
+def plot_estimate(path: str | Path, signals: MeasuredSignals, result: PipelineResult,
+                  dwells: Sequence[Dwell] | None = None,
+                  references: Sequence[float] | None = None, title: str = "",
                   frequency_range_hz: tuple[float, float] | None = None) -> Path:
     """Estimated vs reference frequency, and estimated vs measured position, over time.
 

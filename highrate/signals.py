@@ -34,6 +34,7 @@ class MeasuredSignals:
 
     @property
     def samples(self) -> int:
+        """Number of samples."""
         return int(self.acceleration_m_s2.size)
 
 

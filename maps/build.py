@@ -72,6 +72,10 @@ def build_position_map(
         of L to the peak of f_1).
     count
         Number of pin positions (>= 2), evenly spaced.
+    model
+        The rig's assembled beam, when the caller has it already (default: assembled here).
+    progress
+        Optional callback ``(done, total, label)`` for the sweep's iterations.
 
     Raises
     ------

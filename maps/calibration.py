@@ -253,10 +253,12 @@ class CalibrationResult:
 
     @property
     def relative_residuals(self) -> np.ndarray:
+        """Model over measured frequency, minus 1, per measurement (what the fit minimises)."""
         return self.model_hz / self.measured_hz - 1.0
 
     @property
     def rms_percent(self) -> float:
+        """Root mean square of the relative residuals, in percent."""
         return float(100.0 * np.sqrt(np.mean(self.relative_residuals**2)))
 
     def report_lines(self) -> list[str]:

@@ -41,6 +41,8 @@ class FirstModeSweep:
         lambda_1 = omega_1^2 ((rad/s)^2).
     sensor_deflection
         |phi_1(s)| of the mass-normalised mode at the sensor; NaN where the pin sits on it.
+    damping_alpha_s
+        The rig's stiffness-proportional damping alpha (s): c = alpha k at every position.
     iterations
         Inverse iterations used (all positions iterate together).
     """
@@ -53,6 +55,7 @@ class FirstModeSweep:
 
     @property
     def frequency_hz(self) -> np.ndarray:
+        """Undamped first-mode frequency sqrt(lambda_1) / (2 pi) in Hz."""
         return np.sqrt(self.eigenvalue) / (2.0 * np.pi)
 
     @property
@@ -98,6 +101,10 @@ def sweep_first_mode(
         relatively, then `extra_iterations` more, the last with refined solves
         (`fem.linalg.RefinedSolver`). Measured: eigenvalues within ~1e-11 of an 80-bit
         reference, mode shapes (hence k and m) within ~1e-9.
+    max_iterations
+        Most plain inverse iterations before the sweep gives up (`MapError`).
+    extra_iterations
+        Iterations after the tolerance is met (the last one refined).
     progress
         Optional callback ``(done_iterations, max_iterations, label)``.
 

@@ -44,13 +44,23 @@ class SerepReduction:
         return self.transform.T @ np.asarray(force)
 
 
-def modal_serep(eigenvalues: np.ndarray, shapes: np.ndarray, masters) -> SerepReduction:
+def modal_serep(eigenvalues: np.ndarray, shapes: np.ndarray,
+                masters: np.ndarray | sp.spmatrix) -> SerepReduction:
     """SEREP from mass-normalised modes and their eigenvalues (the paper's Eq. 11).
 
     ``M_r = Phi_mp^{+T} Phi_mp^+`` and ``K_r = Phi_mp^{+T} Lambda_p Phi_mp^+``. Algebraically equal
     to `serep` with the full matrices, but free of the cancellation in ``T^T K T`` (about
     cond(K) * eps relative), so the reduced frequency equals the modal one to round-off.
     Stiffness-proportional damping is ``alpha K_r``; build it from the result.
+
+    Parameters
+    ----------
+    eigenvalues
+        lambda_i = omega_i^2 of the p retained modes.
+    shapes
+        Their mass-normalised shapes (n x p).
+    masters
+        Master DOF indices, or an m x n matrix of rows that evaluate master displacements.
     """
     phi = np.atleast_2d(np.asarray(shapes, dtype=float).T).T
     phi_mp = _master_shapes(phi, masters)
@@ -89,11 +99,11 @@ def _master_shapes(phi: np.ndarray, masters, rcond: float = 1e-8) -> np.ndarray:
 
 
 def serep(
-    stiffness,
-    mass,
+    stiffness: np.ndarray | sp.spmatrix,
+    mass: np.ndarray | sp.spmatrix,
     shapes: np.ndarray,
-    masters,
-    damping=None,
+    masters: np.ndarray | sp.spmatrix,
+    damping: np.ndarray | sp.spmatrix | None = None,
     rcond: float = 1e-8,
 ) -> SerepReduction:
     """Reduce (K, M, C) onto master DOFs with the modes `shapes`.

@@ -6,6 +6,7 @@ import argparse
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
+    """Register `highrate calibrate` and its options on the sub-command parser."""
     from maps.calibration import PARAMETERS
 
     p = sub.add_parser("calibrate", help="fit rig parameters to measured (position, f1) pairs")
@@ -49,6 +50,7 @@ def _parse_bounds(items: list[str]) -> dict[str, tuple[float, float]]:
 
 
 def run(args: argparse.Namespace) -> int:
+    """Carry out `highrate calibrate` as parsed; return the exit code (errors raise)."""
     import sys
     from pathlib import Path
 

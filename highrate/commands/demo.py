@@ -6,6 +6,7 @@ import argparse
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
+    """Register `highrate demo` and its options on the sub-command parser."""
     p = sub.add_parser(
         "demo",
         help="the whole pipeline on shipped DROPBEAR data, with plots",
@@ -24,6 +25,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    """Carry out `highrate demo` as parsed; return the exit code (errors raise)."""
     from highrate.demo import run_demo
     from highrate.output import print_json
 

@@ -7,6 +7,7 @@ import sys
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
+    """Register `highrate dwells` and its options on the sub-command parser."""
     p = sub.add_parser(
         "dwells",
         help="measure f1 in every dwell of recordings (the table highrate calibrate fits)",
@@ -27,6 +28,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    """Carry out `highrate dwells` as parsed; return the exit code (errors raise)."""
     import math
     from dataclasses import asdict
 

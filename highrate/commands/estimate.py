@@ -6,6 +6,7 @@ import argparse
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
+    """Register `highrate estimate` and its options on the sub-command parser."""
     p = sub.add_parser(
         "estimate",
         help="run the online estimator over a recorded signal",
@@ -56,6 +57,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    """Carry out `highrate estimate` as parsed; return the exit code (errors raise)."""
     from highrate.estimate_job import EstimateRequest, run_estimate_job
     from highrate.output import print_json
 

@@ -7,6 +7,7 @@ import sys
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
+    """Register `highrate map` and its options on the sub-command parser."""
     p = sub.add_parser("map", help="frequency <-> pin-position lookup table (HDF5)")
     p.add_argument("rig", metavar="RIG", help="rig file (TOML) or built-in rig name")
     p.add_argument("--out", required=True, metavar="MAP.h5", help="map file to write")
@@ -33,6 +34,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    """Carry out `highrate map` as parsed; return the exit code (errors raise)."""
     import time
 
     from highrate.output import print_json, progress

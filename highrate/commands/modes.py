@@ -6,6 +6,7 @@ import argparse
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
+    """Register `highrate modes` and its options on the sub-command parser."""
     p = sub.add_parser("modes", help="natural frequencies of a rig, with or without the pin")
     p.add_argument("rig", metavar="RIG", help="rig file (TOML) or built-in rig name")
     p.add_argument(
@@ -22,6 +23,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    """Carry out `highrate modes` as parsed; return the exit code (errors raise)."""
     from fem import apply_pin, assemble_beam, solve_modes
     from highrate.output import print_json, print_table
     from highrate.rigs import resolve_rig

@@ -6,6 +6,7 @@ import argparse
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
+    """Register `highrate paper` and its options on the sub-command parser."""
     p = sub.add_parser(
         "paper",
         help="re-run the paper's numerical cases (Sec. 4.1, 4.2) and redraw Figs. 5 and 8",
@@ -35,6 +36,7 @@ ZERO_FOOTNOTE = ("* 0 ms: theta was already within 5 % when the impulse arrived 
 
 
 def run(args: argparse.Namespace) -> int:
+    """Carry out `highrate paper` as parsed; return the exit code (errors raise)."""
     import time
     from pathlib import Path
 

@@ -6,6 +6,7 @@ import argparse
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
+    """Register `highrate reduce` and its options on the sub-command parser."""
     p = sub.add_parser("reduce", help="single-DOF SEREP model (k, m, c) at the sensor")
     p.add_argument("rig", metavar="RIG", help="rig file (TOML) or built-in rig name")
     p.add_argument(
@@ -27,6 +28,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    """Carry out `highrate reduce` as parsed; return the exit code (errors raise)."""
     from highrate.output import print_json
     from highrate.rigs import resolve_rig
     from reduction import reduce_at_sensor
