@@ -64,6 +64,38 @@ def plot_position_map(position_map: PositionMap, path: str | Path, title: str = 
     return save_figure(fig, path)
 
 
+#: Above this many samples a trace is drawn as its min/max envelope in this many time bins
+#: (a few per pixel column of a 9-inch figure at 150 dpi: the same picture, a fraction of the
+#: memory and time; an hour at 5 kS/s is 18 M samples).
+ENVELOPE_BINS = 4000
+
+
+def envelope(t: np.ndarray, y: np.ndarray, bins: int = ENVELOPE_BINS
+             ) -> tuple[np.ndarray, np.ndarray]:
+    """A long trace reduced to its minimum and maximum in each of ``bins`` equal time bins.
+
+    Each bin gives two points, its minimum then its maximum, at the bin's first and last time,
+    so a line through them covers every value the full trace reaches in that bin. NaN (a gap)
+    is skipped; a bin of NaN only stays NaN, so gaps stay visible. Traces of at most
+    ``2 * bins`` samples are returned unchanged.
+    """
+    t = np.asarray(t, dtype=float)
+    y = np.asarray(y, dtype=float)
+    if y.size <= 2 * bins:
+        return t, y
+    edges = np.linspace(0, y.size, bins + 1).astype(np.int64)
+    starts, stops = edges[:-1], edges[1:]
+    filled = np.where(np.isnan(y), np.inf, y)
+    low = np.minimum.reduceat(filled, starts)
+    high = np.maximum.reduceat(np.where(np.isnan(y), -np.inf, y), starts)
+    empty = np.isinf(low) & (low > 0)  # every sample of the bin was NaN
+    low[empty] = np.nan
+    high[empty] = np.nan
+    times = np.column_stack([t[starts], t[stops - 1]]).ravel()
+    values = np.column_stack([low, high]).ravel()
+    return times, values
+
+
 def plot_estimate(path: str | Path, signals: MeasuredSignals, result: PipelineResult,
                   dwells: Sequence[Dwell] | None = None,
                   references: Sequence[float] | None = None, title: str = "",
@@ -79,9 +111,9 @@ def plot_estimate(path: str | Path, signals: MeasuredSignals, result: PipelineRe
     axes = fig.subplots(2 if has_position else 1, 1, sharex=True, squeeze=False)
     ax = axes[0, 0]
     if not np.array_equal(result.frequency_raw_hz, result.frequency_hz, equal_nan=True):
-        ax.plot(t, result.frequency_raw_hz, color="C0", lw=0.5, alpha=0.35,
+        ax.plot(*envelope(t, result.frequency_raw_hz), color="C0", lw=0.5, alpha=0.35,
                 label="online estimate before dwell averaging")
-    ax.plot(t, result.frequency_hz, color="C0", lw=0.8, label="online estimate")
+    ax.plot(*envelope(t, result.frequency_hz), color="C0", lw=0.8, label="online estimate")
     if dwells:
         for i, (d, f) in enumerate(zip(dwells, references, strict=True)):
             ax.hlines(
@@ -111,12 +143,14 @@ def plot_estimate(path: str | Path, signals: MeasuredSignals, result: PipelineRe
         ax2 = axes[1, 0]
         position_mm = 1e3 * result.position.position_m
         inside = np.asarray(result.position.in_range, dtype=bool)
-        ax2.plot(t, np.where(inside, position_mm, np.nan), color="C0", lw=0.8, label="estimated")
+        ax2.plot(*envelope(t, np.where(inside, position_mm, np.nan)), color="C0", lw=0.8,
+                 label="estimated")
         if not inside.all():
-            ax2.plot(t, np.where(inside, np.nan, position_mm), color="0.6", lw=0.8,
+            ax2.plot(*envelope(t, np.where(inside, np.nan, position_mm)), color="0.6", lw=0.8,
                      label="estimate outside the map (clamped to its end)")
         if signals.true_position_m is not None:
-            ax2.plot(t, 1e3 * signals.true_position_m, color="k", lw=1.0, label="measured (PinLoc)")
+            ax2.plot(*envelope(t, 1e3 * signals.true_position_m), color="k", lw=1.0,
+                     label="measured (PinLoc)")
         ax2.set_ylabel("roller position (mm)")
         ax2.grid(True, alpha=0.3)
         ax2.legend(loc="upper right", fontsize=8)
