@@ -97,9 +97,10 @@ def test_damping_and_loads_are_projected_by_the_same_transform(pinned):
     alpha, beta = 2e-5, 0.3
     red = serep(stiffness, mass, modes.free_shapes[:, :2], masters,
                 damping=alpha * stiffness + beta * mass)
-    # Rayleigh damping stays Rayleigh with the same coefficients (T^T (a K + b M) T is linear)
+    # Rayleigh damping stays Rayleigh with the same coefficients (T^T (a K + b M) T is linear),
+    # to the cancellation of T^T K T (cond(K) eps, about 1e-10 here; BLAS threads vary it)
     np.testing.assert_allclose(red.damping, alpha * red.stiffness + beta * red.mass,
-                               rtol=1e-10, atol=1e-12 * np.abs(red.damping).max())
+                               rtol=1e-8, atol=1e-8 * np.abs(alpha * red.stiffness).max())
     # a single dashpot c0 at DOF i reduces to c0 t_i t_i^T, t_i the i-th row of T
     i, c0 = 57, 3.5
     dashpot = np.zeros((model.dof_count, model.dof_count))
