@@ -223,110 +223,167 @@ def _check_time_column(
     1e-4 s, half a sample at 5 kS/s, so the tolerance grows with |t| (5e-6 relative) on top of a
     tenth of a sample.
     """
-    n = np.arange(time.size)
-    expected = time[0] + n / fs_hz
-    tolerance = 0.1 / fs_hz + 6e-6 * np.abs(time)
-    bad = np.flatnonzero(np.abs(time - expected) > tolerance)
-    if bad.size:
-        i = int(bad[0])
-        raise UserError(
-            f"{where}: column {column!r} is not uniformly sampled at {fs_hz:g} Hz: line "
-            f"{first_line + i} has t = {time[i]:.6g} s, expected {expected[i]:.6g} s"
-        )
+    block = 1 << 20  # samples at a time: the temporaries stay small on a long recording
+    for lo in range(0, time.size, block):
+        part = time[lo : lo + block]
+        expected = time[0] + np.arange(lo, lo + part.size) / fs_hz
+        tolerance = 0.1 / fs_hz + 6e-6 * np.abs(part)
+        bad = np.flatnonzero(np.abs(part - expected) > tolerance)
+        if bad.size:
+            i = int(bad[0])
+            raise UserError(
+                f"{where}: column {column!r} is not uniformly sampled at {fs_hz:g} Hz: line "
+                f"{first_line + lo + i} has t = {part[i]:.6g} s, expected {expected[i]:.6g} s"
+            )
 
 
-#: Characters of a text chunk checked at a time by `_fields_per_line_match` (bounds its memory).
-_CHECK_CHUNK = 1 << 22
+#: Bytes of a data block checked and parsed at a time (bounds the memory of both beyond the
+#: file's own bytes and the output array).
+_CHECK_CHUNK = 1 << 20
+_SPACE_BYTES = frozenset(b" \t\r\n\x0b\x0c")
 
 
-def _fields_per_line_match(body: str, ncol: int, sep: str | None) -> bool:
-    """Whether every line holds exactly ``ncol`` fields (vectorised, in chunks of lines).
+def _head_lines(raw: bytes, count: int) -> tuple[bytes, list[str], int]:
+    """The first ``count`` lines of a text file (decoded, line ends removed), and where the rest
+    starts, as a byte offset into the (possibly rewritten) bytes returned first.
+
+    Only the header is decoded: the data stay bytes, which `numpy.fromstring` parses as they
+    are (no second copy of a long file as text). A UTF-8 byte-order mark is skipped; a file
+    with CR-only line ends (classic Mac OS) is rewritten with LF.
+    """
+    pos = 3 if raw.startswith(b"\xef\xbb\xbf") else 0
+    if raw.find(b"\n") == -1 and raw.find(b"\r") != -1:
+        raw = raw.replace(b"\r", b"\n")
+    lines = []
+    for _ in range(count):
+        if pos >= len(raw):
+            break
+        end = raw.find(b"\n", pos)
+        end = len(raw) if end == -1 else end
+        lines.append(raw[pos:end].decode("utf-8", errors="replace").rstrip("\r"))
+        pos = end + 1
+    return raw, lines, min(pos, len(raw))
+
+
+def _as_bytes(body: str | bytes) -> bytes:
+    return body.encode("utf-8") if isinstance(body, str) else body
+
+
+def _piece_fields_match(piece: bytes, ncol: int, sep: str | None) -> bool:
+    """Whether every line of one block holds exactly ``ncol`` fields (vectorised).
 
     Whitespace-separated: the starts of runs of non-space characters are counted per line;
     with a separator, its occurrences (``ncol - 1`` per line). An empty line fails.
     """
     expected = ncol if sep is None else ncol - 1
-    start, n = 0, len(body)
-    while start <= n:
-        stop = body.find("\n", min(start + _CHECK_CHUNK, n))
-        stop = n if stop == -1 else stop
-        piece = np.frombuffer(body[start:stop].encode("utf-8", "replace"), dtype=np.uint8)
+    chars = np.frombuffer(piece, dtype=np.uint8)
+    if chars.size == 0:
+        return False  # an empty line at the cut (or an empty body)
+    newline = chars == 10
+    if sep is None:
+        # white space and control bytes; a control byte numpy does not skip then fails the
+        # parse itself, so counting it as a separator here cannot pass a bad line
+        space = chars <= 32
+        marks = ~space
+        marks[1:] &= space[:-1]  # a field starts where a non-space follows a space
+    else:
+        marks = chars == ord(sep)
+    line_starts = np.r_[0, np.flatnonzero(newline) + 1]
+    if line_starts[-1] == chars.size:
+        return False  # the block ends with an empty line
+    counts = np.add.reduceat(marks, line_starts, dtype=np.int64)
+    return not np.any(counts != expected)
+
+
+def _pieces(body: bytes, start: int, end: int):
+    """(first, stop) byte ranges of about `_CHECK_CHUNK` bytes, cut after whole lines."""
+    while start <= end:
+        stop = body.find(b"\n", min(start + _CHECK_CHUNK, end), end)
+        stop = end if stop == -1 else stop
+        yield start, stop
         start = stop + 1
-        if piece.size == 0:
-            return False  # an empty line at the cut (or an empty body)
-        newline = piece == 10
-        if sep is None:
-            # white space and control bytes; a control byte numpy does not skip then fails the
-            # parse itself, so counting it as a separator here cannot pass a bad line
-            space = piece <= 32
-            marks = ~space
-            marks[1:] &= space[:-1]  # a field starts where a non-space follows a space
-        else:
-            marks = piece == ord(sep)
-        line_starts = np.r_[0, np.flatnonzero(newline) + 1]
-        if line_starts[-1] == piece.size:
-            return False  # the chunk ends with an empty line
-        counts = np.add.reduceat(marks, line_starts, dtype=np.int64)
-        if np.any(counts != expected):
-            return False
-    return True
 
 
-def _parse_fast(body: str, ncol: int, sep: str | None) -> np.ndarray | None:
-    """All numbers of a block in one C pass (`numpy.fromstring`, no Python object per value).
+def _fields_per_line_match(body: str | bytes, ncol: int, sep: str | None) -> bool:
+    """Whether every line holds exactly ``ncol`` fields (checked block by block)."""
+    body = _as_bytes(body)
+    return all(_piece_fields_match(body[a:b], ncol, sep) for a, b in _pieces(body, 0, len(body)))
+
+
+def _parse_fast(body: str | bytes, ncol: int, sep: str | None, start: int = 0,
+                end: int | None = None) -> np.ndarray | None:
+    """All numbers of ``body[start:end]`` in C (`numpy.fromstring`, block by block).
 
     None when the block does not parse whole, does not hold ``ncol`` fields on every line, or
     holds a form numpy reads but the line walk refuses (``nan(...)``): then the line-by-line
-    walk finds and names the problem. (Peak memory is the text and the array: the old route
-    through ``str.split`` built a Python string per value, about 0.5 kB per row.)
+    walk finds and names the problem. The numbers go straight into the output array, so the
+    peak is the file's bytes, the array and one block (the old route through ``str.split``
+    built a Python string per value, about 0.5 kB per row).
     """
+    body = _as_bytes(body)
+    end = len(body) if end is None else end
     # "(" only in C's "nan(...)", which Python's float() refuses: let the walk name it
-    if "(" in body or not _fields_per_line_match(body, ncol, sep):
+    if body.find(b"(", start, end) != -1:
         return None
-    rows = body.count("\n") + 1
-    text = body if sep is None else body.replace("\n", sep)
-    try:
-        with warnings.catch_warnings():
-            # numpy warns (and will raise) when the text does not parse to its end
-            warnings.simplefilter("error")
-            flat = np.fromstring(text, dtype=float, sep=" " if sep is None else sep)
-    except (ValueError, DeprecationWarning):
-        return None
-    if flat.size != rows * ncol:
-        return None
-    return flat.reshape(rows, ncol)
+    rows = body.count(b"\n", start, end) + 1
+    out = np.empty((rows, ncol))
+    done = 0
+    separator = None if sep is None else sep.encode()
+    for a, b in _pieces(body, start, end):
+        piece = body[a:b]
+        if not _piece_fields_match(piece, ncol, sep):
+            return None
+        count = piece.count(b"\n") + 1
+        text = piece if separator is None else piece.replace(b"\n", separator)
+        try:
+            with warnings.catch_warnings():
+                # numpy warns (and will raise) when the text does not parse to its end
+                warnings.simplefilter("error")
+                flat = np.fromstring(text, dtype=float, sep=" " if sep is None else sep)
+        except (ValueError, DeprecationWarning):
+            return None
+        if flat.size != count * ncol or done + count > rows:
+            return None
+        out[done : done + count] = flat.reshape(count, ncol)
+        done += count
+    return out if done == rows else None
 
 
 def _parse_numbers(
-    body: str,
+    body: str | bytes,
     first_line: int,
     ncol: int,
     where: str,
     sep: str | None,
     missing_as_nan: bool = False,
+    start: int = 0,
 ) -> np.ndarray:
-    """Parse the data lines (one text, ``first_line`` = the file's line number of its first).
+    """Parse the data lines, ``body[start:]`` (``first_line`` = the file's line number of its
+    first line).
 
-    The fast path parses the whole block in one C call; only when that fails are the lines
-    walked one by one, to report the first bad line (truncated last row, junk, wrong width).
+    The fast path parses the block in C; only when that fails are the lines walked one by one,
+    to report the first bad line (truncated last row, junk, wrong width).
 
     With ``missing_as_nan`` (CSV), an empty cell and the text ``nan`` (any case) are a missing
     sample and read as NaN; anything else that is not a number is still an error, and so is
     an infinite value. Without it (DROPBEAR files), every value must be finite.
     """
+    body = _as_bytes(body)
     # Strip trailing empty lines (and the last line's trailing white space, which no field
-    # keeps) only: an empty line inside the data is malformed.
-    body = body.rstrip()
-    if not body:
+    # keeps) only, without copying: an empty line inside the data is malformed.
+    end = len(body)
+    while end > start and body[end - 1] in _SPACE_BYTES:
+        end -= 1
+    if end <= start:
         raise UserError(f"{where}: no data rows after the header (file truncated?)")
-    if "\n" not in body and "\r" in body:  # classic Mac line ends
-        body = body.replace("\r", "\n")
-    data = _parse_fast(body, ncol, sep)
+    if body.find(b"\n", start, end) == -1 and body.find(b"\r", start, end) != -1:
+        body, start, end = body[start:end].replace(b"\r", b"\n"), 0, end - start  # CR only
+    data = _parse_fast(body, ncol, sep, start, end)
     if data is not None:
         bad = np.isinf(data) if missing_as_nan else ~np.isfinite(data)
         if not bad.any():
             return data
-    lines = body.splitlines()
+    lines = body[start:end].decode("utf-8", errors="replace").splitlines()
     data = np.empty((len(lines), ncol))
     for i, line in enumerate(lines):
         number = first_line + i
@@ -380,20 +437,10 @@ def read_dropbear(path: str | Path, fs_hz: float | None = None) -> TimeSeries:
     """
     path = Path(path)
     where = str(path)
-    text = _read_bytes(path).decode("utf-8-sig", errors="replace")
-    # The header's lines, and the data as one text: no Python string per line of a long file.
-    parts = text.split("\n", _DROPBEAR_HEADER_LINES)
-    if len(parts) <= _DROPBEAR_HEADER_LINES and len(text.splitlines()) > len(parts):
-        parts = text.splitlines()  # other line ends (CR only, as classic Mac OS wrote)
-        parts = parts[:_DROPBEAR_HEADER_LINES] + ["\n".join(parts[_DROPBEAR_HEADER_LINES:])]
-    del text
-    if len(parts) <= _DROPBEAR_HEADER_LINES and parts and parts[-1] == "":
-        parts.pop()  # the end of the last line, not a line
-    lines = [line.rstrip("\r") for line in parts[:_DROPBEAR_HEADER_LINES]]
+    # The header's lines as text, the data as the file's bytes (no copy of a long file)
+    raw, lines, body_start = _head_lines(_read_bytes(path), _DROPBEAR_HEADER_LINES)
     if len(lines) < _DROPBEAR_HEADER_LINES:
         raise UserError(f"{where}: only {len(lines)} lines, a DROPBEAR header has 9 (truncated?)")
-    body = parts[_DROPBEAR_HEADER_LINES] if len(parts) > _DROPBEAR_HEADER_LINES else ""
-    del parts
     match = _DROPBEAR_RATE.match(lines[3])
     if not match:
         raise UserError(
@@ -415,7 +462,8 @@ def read_dropbear(path: str | Path, fs_hz: float | None = None) -> TimeSeries:
     unit_fields = [u.strip() for u in lines[6].split("\t")]
     units_raw = (unit_fields + [""] * len(names))[: len(names)]
     first = _DROPBEAR_HEADER_LINES + 1
-    data = _parse_numbers(body, first, len(names), where, None)
+    data = _parse_numbers(raw, first, len(names), where, None, start=body_start)
+    del raw  # the channels are copied out of the array next: the text need not wait for it
     return _assemble(data, names, units_raw, fs_file, where, _DROPBEAR_HEADER_LINES + 1)
 
 
@@ -470,12 +518,8 @@ def read_csv(path: str | Path, fs_hz: float | None = None) -> TimeSeries:
     """
     path = Path(path)
     where = str(path)
-    text = _read_bytes(path).decode("utf-8-sig", errors="replace")
-    first_line, _, body = text.partition("\n")
-    if "\r" in first_line.rstrip("\r"):  # CR-only line ends: split the usual way
-        first_line, _, body = "\n".join(text.splitlines()).partition("\n")
-    del text
-    header_line = first_line.rstrip("\r")
+    blob, head, body_start = _head_lines(_read_bytes(path), 1)
+    header_line = head[0] if head else ""
     if not header_line.strip():
         raise UserError(f"{where}: empty file, a CSV needs a header row")
     header = next(csv.reader(io.StringIO(header_line)))
@@ -500,8 +544,9 @@ def read_csv(path: str | Path, fs_hz: float | None = None) -> TimeSeries:
         raise UserError(f"{where}: line 1 should be a header row of column names, got numbers")
     if len(set(names)) != len(names):
         raise UserError(f"{where}: line 1 names a column twice: {names}")
-    _check_first_row_has_a_number(body, where)
-    data = _parse_numbers(body, 2, len(names), where, ",", missing_as_nan=True)
+    _check_first_row_has_a_number(blob, body_start, where)
+    data = _parse_numbers(blob, 2, len(names), where, ",", missing_as_nan=True, start=body_start)
+    del blob
     time_cols = [j for j, n in enumerate(names) if n.lower() in _TIME_NAMES]
     if time_cols:
         col = time_cols[0]
@@ -543,13 +588,16 @@ def read_csv(path: str | Path, fs_hz: float | None = None) -> TimeSeries:
     return _assemble(data, names, units, fs_file, where, 2)
 
 
-def _check_first_row_has_a_number(body: str, where: str) -> None:
+def _check_first_row_has_a_number(raw: bytes, start: int, where: str) -> None:
     """A text that is no recording (a licence, a README) fails here, not as a damaged CSV."""
-    skipped = len(body) - len(body.lstrip())
-    first, _, _ = body.lstrip().partition("\n")
+    first_at = start
+    while first_at < len(raw) and raw[first_at] in _SPACE_BYTES:
+        first_at += 1
+    stop = raw.find(b"\n", first_at)
+    first = raw[first_at : len(raw) if stop == -1 else stop].decode("utf-8", errors="replace")
     cells = [c.strip() for c in first.split(",")]
     if first.strip() and not any(c == "" or _is_number(c) for c in cells):  # "" is missing
-        line = 2 + body[:skipped].count("\n")
+        line = 2 + raw.count(b"\n", start, first_at)
         raise UserError(
             f"{where}: line {line} holds no number ({first.strip()[:40]!r}): this does not look "
             "like a recording (a header row of column names, then rows of numbers)"
