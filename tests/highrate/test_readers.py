@@ -371,3 +371,31 @@ def test_field_count_check_across_chunk_cuts(monkeypatch) -> None:
     for bad in ("1 2\n3\n5 6", "1 2\n\n5 6", "1 2\n3 4 5\n6 7", "1 2\n3 4\n\n"):
         assert not readers._fields_per_line_match(bad, 2, None), bad
     assert not readers._fields_per_line_match("1,2\n3,4,\n5,6", 2, ",")
+
+
+@pytest.mark.parametrize("chunk", [1, 7, 50, 333])
+def test_block_parse_equals_one_block_and_names_lines_across_cuts(tmp_path, monkeypatch, chunk):
+    # Blocks of `chunk` bytes (cut after whole lines) read exactly what one block reads, for
+    # both formats and every line end; a bad line is still named with its file line number.
+    import highrate.readers as readers
+
+    text = _dropbear_text(n=40)
+    csv_text = "time,acceleration\n" + "".join(f"{i / 1000},{np.sin(i):.6f}\n" for i in range(40))
+    cases = {"d.txt": text, "c.csv": csv_text,
+             "crlf.txt": text.replace("\n", "\r\n"), "cr.csv": csv_text.replace("\n", "\r")}
+    whole = {}
+    for name, content in cases.items():
+        (tmp_path / name).write_bytes(content.encode())
+        whole[name] = read_time_series(tmp_path / name, fs_hz=None)
+    monkeypatch.setattr(readers, "_CHECK_CHUNK", chunk)
+    for name in cases:
+        blocks = read_time_series(tmp_path / name)
+        assert blocks.fs_hz == whole[name].fs_hz and blocks.t0_s == whole[name].t0_s
+        for channel, values in whole[name].channels.items():
+            np.testing.assert_array_equal(blocks.channels[channel], values, err_msg=name)
+    lines = text.splitlines()
+    lines[9 + 27] = lines[9 + 27].replace("E", "x", 1)  # data line 28 = file line 37
+    bad = tmp_path / "bad.txt"
+    bad.write_text("\n".join(lines) + "\n")
+    with pytest.raises(UserError, match=r"bad\.txt: line 37 is not numeric"):
+        read_time_series(bad)
