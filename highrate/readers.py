@@ -240,7 +240,6 @@ def _check_time_column(
 #: Bytes of a data block checked and parsed at a time (bounds the memory of both beyond the
 #: file's own bytes and the output array).
 _CHECK_CHUNK = 1 << 20
-_SPACE_BYTES = frozenset(b" \t\r\n\x0b\x0c")
 
 
 def _head_lines(raw: bytes, count: int) -> tuple[bytes, list[str], int]:
@@ -252,8 +251,10 @@ def _head_lines(raw: bytes, count: int) -> tuple[bytes, list[str], int]:
     with CR-only line ends (classic Mac OS) is rewritten with LF.
     """
     pos = 3 if raw.startswith(b"\xef\xbb\xbf") else 0
-    if raw.find(b"\n") == -1 and raw.find(b"\r") != -1:
-        raw = raw.replace(b"\r", b"\n")
+    if _header_has_bare_cr(raw, pos, count):
+        # CR line ends in the header (a CR-only file, or a CR header over LF data): every line
+        # end becomes LF, as a text reader in universal-newline mode would read the file
+        raw = raw.replace(b"\r\n", b"\n").replace(b"\r", b"\n")
     lines = []
     for _ in range(count):
         if pos >= len(raw):
@@ -263,6 +264,35 @@ def _head_lines(raw: bytes, count: int) -> tuple[bytes, list[str], int]:
         lines.append(raw[pos:end].decode("utf-8", errors="replace").rstrip("\r"))
         pos = end + 1
     return raw, lines, min(pos, len(raw))
+
+
+def _header_has_bare_cr(raw: bytes, pos: int, count: int) -> bool:
+    """Whether one of the first ``count`` lines from ``pos`` ends with a CR not followed by LF."""
+    for _ in range(count):
+        lf, cr = raw.find(b"\n", pos), raw.find(b"\r", pos)
+        if cr != -1 and (lf == -1 or cr < lf) and raw[cr + 1 : cr + 2] != b"\n":
+            return True
+        if lf == -1:
+            return False
+        pos = lf + 1
+    return False
+
+
+def _text_end(body: bytes, start: int, end: int) -> int:
+    """End of ``body[start:end]`` without its trailing white space, as `str.rstrip` sees it.
+
+    Only the tail is decoded (a window that grows while it is all white space): Unicode
+    spaces (U+00A0, U+0085, U+2028, ...) and the ASCII separators 0x1c-0x1f count, as they
+    would in the decoded text.
+    """
+    window = 256
+    while True:
+        first = max(start, end - window)
+        tail = body[first:end].decode("utf-8", errors="replace")
+        kept = tail.rstrip()
+        if kept or first == start:
+            return end - len(tail[len(kept):].encode("utf-8"))
+        window *= 16
 
 
 def _as_bytes(body: str | bytes) -> bytes:
@@ -371,9 +401,7 @@ def _parse_numbers(
     body = _as_bytes(body)
     # Strip trailing empty lines (and the last line's trailing white space, which no field
     # keeps) only, without copying: an empty line inside the data is malformed.
-    end = len(body)
-    while end > start and body[end - 1] in _SPACE_BYTES:
-        end -= 1
+    end = _text_end(body, start, len(body))
     if end <= start:
         raise UserError(f"{where}: no data rows after the header (file truncated?)")
     if body.find(b"\n", start, end) == -1 and body.find(b"\r", start, end) != -1:
@@ -590,14 +618,17 @@ def read_csv(path: str | Path, fs_hz: float | None = None) -> TimeSeries:
 
 def _check_first_row_has_a_number(raw: bytes, start: int, where: str) -> None:
     """A text that is no recording (a licence, a README) fails here, not as a damaged CSV."""
-    first_at = start
-    while first_at < len(raw) and raw[first_at] in _SPACE_BYTES:
-        first_at += 1
-    stop = raw.find(b"\n", first_at)
-    first = raw[first_at : len(raw) if stop == -1 else stop].decode("utf-8", errors="replace")
+    window = 4096  # decoded, so that Unicode spaces are skipped as str.lstrip skips them
+    while True:
+        head = raw[start : start + window].decode("utf-8", errors="replace")
+        kept = head.lstrip()
+        if kept or start + window >= len(raw):
+            break
+        window *= 16
+    first = kept.partition("\n")[0]
     cells = [c.strip() for c in first.split(",")]
     if first.strip() and not any(c == "" or _is_number(c) for c in cells):  # "" is missing
-        line = 2 + raw.count(b"\n", start, first_at)
+        line = 2 + head[: len(head) - len(kept)].count("\n")
         raise UserError(
             f"{where}: line {line} holds no number ({first.strip()[:40]!r}): this does not look "
             "like a recording (a header row of column names, then rows of numbers)"

@@ -399,3 +399,30 @@ def test_block_parse_equals_one_block_and_names_lines_across_cuts(tmp_path, monk
     bad.write_text("\n".join(lines) + "\n")
     with pytest.raises(UserError, match=r"bad\.txt: line 37 is not numeric"):
         read_time_series(bad)
+
+
+def test_a_cr_header_over_lf_data_and_trailing_unicode_space(tmp_path) -> None:
+    # Found by a differential fuzz of the byte-level reader against the text-level one: a
+    # bare CR in the header (a CR-only file with an LF at its end, or a CR header written
+    # over LF data) reads with universal newlines, and trailing white space counts as
+    # str.rstrip counts it (U+00A0, U+0085, U+2028, 0x1c), not only ASCII space.
+    cases = {
+        "a.csv": b"time,a\r0,1\n0.001,2\n",
+        "b.csv": b"time,a\r0,1\r0.001,2\n",
+        "c.csv": b"time,a\n0,1\n0.001,2\n\xc2\xa0",
+        "d.csv": b"time,a\n0,1\n0.001,2\n\x1c\xe2\x80\xa8 \n",
+        "e.txt": (b"C:\\x\rP\rS\rSampling Frequency - 1000\rdate\rTime\ta\rSec\tVoltage\rx\ry\r"
+                  b"0\t1\n0.001\t2\n"),
+        "f.txt": b"C:\\x\nP\nS\nSampling Frequency - 1000\nd\nTime\ta\nSec\tV\nx\ny\n"
+                 b"0\t1\n0.001\t2\n\xc2\x85",
+    }
+    for name, content in cases.items():
+        path = tmp_path / name
+        path.write_bytes(content)
+        series = read_time_series(path)
+        assert series.fs_hz == 1000.0, name
+        np.testing.assert_array_equal(series.channel("a"), [1.0, 2.0], err_msg=name)
+    path = tmp_path / "g.csv"
+    path.write_bytes(b"time,a\n\xc2\xa0\nabc,def\n")
+    with pytest.raises(UserError, match=r"line 3 holds no number \('abc,def'\)"):
+        read_time_series(path)
