@@ -111,8 +111,8 @@ def detect_dwells_reference(
 
     Runs shorter than ``min_duration_s`` are dropped, and so is a run that starts with the
     record (``include_initial=False``): no stop was observed there, and the beam was not jolted,
-    so it has no ringing to measure. A record shorter than ``min_duration_s`` or than two
-    smoothing windows has no dwells.
+    so it has no ringing to measure. A record shorter than ``min_duration_s`` or than one
+    smoothing window (too short for a speed) has no dwells.
 
     Parameters
     ----------

@@ -266,6 +266,12 @@ def _head_lines(raw: bytes, count: int) -> tuple[bytes, list[str], int]:
     return raw, lines, min(pos, len(raw))
 
 
+#: A separated field that is empty or white space only (bounded by commas or line ends), and a
+#: line that is white space only.
+_BLANK_FIELD = re.compile(rb"(?<![^,\n])[ \t\r]*(?![^,\n])")
+_BLANK_LINE = re.compile(rb"(?:^|\n)[ \t\r]*(?:\n|$)")
+
+
 def _header_has_bare_cr(raw: bytes, pos: int, count: int) -> bool:
     """Whether one of the first ``count`` lines from ``pos`` ends with a CR not followed by LF."""
     for _ in range(count):
@@ -288,6 +294,8 @@ def _text_end(body: bytes, start: int, end: int) -> int:
     window = 256
     while True:
         first = max(start, end - window)
+        while first < end and first > start and body[first] & 0xC0 == 0x80:
+            first += 1  # not inside a multi-byte character: a cut one would not read as space
         tail = body[first:end].decode("utf-8", errors="replace")
         kept = tail.rstrip()
         if kept or first == start:
@@ -363,6 +371,12 @@ def _parse_fast(body: str | bytes, ncol: int, sep: str | None, start: int = 0,
         piece = body[a:b]
         if not _piece_fields_match(piece, ncol, sep):
             return None
+        if separator is not None:
+            if _BLANK_LINE.search(piece):
+                return None  # a line of white space only: the walk names it as empty
+            # numpy reads a field of white space only (" ", or the CR of a CRLF line that
+            # ends in an empty cell) as -1 without a word: an empty cell is a missing sample
+            piece = _BLANK_FIELD.sub(b"nan", piece)
         count = piece.count(b"\n") + 1
         text = piece if separator is None else piece.replace(b"\n", separator)
         try:
@@ -572,7 +586,7 @@ def read_csv(path: str | Path, fs_hz: float | None = None) -> TimeSeries:
         raise UserError(f"{where}: line 1 should be a header row of column names, got numbers")
     if len(set(names)) != len(names):
         raise UserError(f"{where}: line 1 names a column twice: {names}")
-    _check_first_row_has_a_number(blob, body_start, where)
+    _check_first_row_has_a_number(blob, body_start, where, len(names))
     data = _parse_numbers(blob, 2, len(names), where, ",", missing_as_nan=True, start=body_start)
     del blob
     time_cols = [j for j, n in enumerate(names) if n.lower() in _TIME_NAMES]
@@ -616,8 +630,11 @@ def read_csv(path: str | Path, fs_hz: float | None = None) -> TimeSeries:
     return _assemble(data, names, units, fs_file, where, 2)
 
 
-def _check_first_row_has_a_number(raw: bytes, start: int, where: str) -> None:
-    """A text that is no recording (a licence, a README) fails here, not as a damaged CSV."""
+def _check_first_row_has_a_number(raw: bytes, start: int, where: str, ncol: int) -> None:
+    """A text that is no recording (a licence, a README) fails here, not as a damaged CSV.
+
+    A row of words with one per column is more likely a units row, and the message says so.
+    """
     window = 4096  # decoded, so that Unicode spaces are skipped as str.lstrip skips them
     while True:
         head = raw[start : start + window].decode("utf-8", errors="replace")
@@ -629,6 +646,11 @@ def _check_first_row_has_a_number(raw: bytes, start: int, where: str) -> None:
     cells = [c.strip() for c in first.split(",")]
     if first.strip() and not any(c == "" or _is_number(c) for c in cells):  # "" is missing
         line = 2 + head[: len(head) - len(kept)].count("\n")
+        if len(cells) == ncol > 1:
+            raise UserError(
+                f"{where}: line {line} holds no number ({first.strip()[:40]!r}): a units row? "
+                "put each unit in the header row as 'name [unit]'"
+            )
         raise UserError(
             f"{where}: line {line} holds no number ({first.strip()[:40]!r}): this does not look "
             "like a recording (a header row of column names, then rows of numbers)"
@@ -661,6 +683,7 @@ def read_hdf5(path: str | Path, fs_hz: float | None = None) -> TimeSeries:
     channels: dict[str, np.ndarray] = {}
     units: dict[str, str] = {}
     rates: dict[str, float] = {}
+    from_caller: set[str] = set()  # channels without an fs attribute, at the caller's rate
     try:
         handle = h5py.File(path, "r")
     except OSError as exc:
@@ -677,6 +700,7 @@ def read_hdf5(path: str | Path, fs_hz: float | None = None) -> TimeSeries:
                     raise UserError(f"{where}: /channels/{name} has no attribute 'fs' (sample "
                                     "rate): add it, or give the rate (--fs)")
                 rates[name] = _positive_rate(fs_hz, "--fs")  # the caller's rate fills the gap
+                from_caller.add(name)
             else:
                 try:
                     fs = float(np.asarray(item.attrs["fs"]).reshape(()))
@@ -701,6 +725,12 @@ def read_hdf5(path: str | Path, fs_hz: float | None = None) -> TimeSeries:
             channels[name] = values
     first = next(iter(rates))
     for name, fs in rates.items():
+        if abs(fs - rates[first]) > 1e-9 * rates[first] and from_caller & {first, name}:
+            given, stated = (first, name) if first in from_caller else (name, first)
+            raise UserError(
+                f"{where}: --fs {rates[given]:g} Hz (for /channels/{given}, which has no fs "
+                f"attribute) disagrees with /channels/{stated} fs = {rates[stated]:g} Hz"
+            )
         if abs(fs - rates[first]) > 1e-9 * rates[first]:
             raise UserError(
                 f"{where}: channels sampled at different rates: {first} at {rates[first]:g} Hz, "

@@ -92,9 +92,10 @@ def build_position_map(
     model = model or assemble_beam(rig)
     # where a bad range came from, for the message: the caller's start/stop or the rig file's key
     origin = None
-    if (start_m is None or stop_m is None) and rig.pin.range_m is not None:
+    if start_m is None and stop_m is None and rig.pin.range_m is not None:
         origin = f"{rig.source}: 'pin.range_m' = {list(rig.pin.range_m)}"
-    if start_m is None or stop_m is None:
+    defaulted = [end for end, value in (("start", start_m), ("stop", stop_m)) if value is None]
+    if defaulted:
         default_start, default_stop = default_range(rig, model)
         start_m = default_start if start_m is None else start_m
         stop_m = default_stop if stop_m is None else stop_m
@@ -126,5 +127,7 @@ def build_position_map(
             provenance=provenance,
         )
     except MapError as exc:
-        origin = origin or f"map from {start_m:g} to {stop_m:g} m"
+        source = "the rig's pin.range_m" if rig.pin.range_m is not None else "the default range"
+        note = f" ({' and '.join(defaulted)} from {source})" if defaulted else ""
+        origin = origin or f"map from {start_m:g} to {stop_m:g} m{note}"
         raise MapError(f"{origin}: {exc}") from None

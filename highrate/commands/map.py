@@ -50,13 +50,13 @@ def run(args: argparse.Namespace) -> int:
     started = time.perf_counter()
     position_map = build_position_map(rig, args.start, args.stop, args.count, progress=progress())
     save_map(position_map, args.out)
-    if replacing_note(replaced):
-        print(f"highrate map: note: {replacing_note(replaced)}", file=sys.stderr)
     wall = time.perf_counter() - started
     if args.plot:
         from highrate.plots import plot_position_map
 
         plot_position_map(position_map, args.plot, title=f"{rig.name}: first mode vs pin position")
+    if replacing_note(replaced):  # once both are written
+        print(f"highrate map: note: {replacing_note(replaced)}", file=sys.stderr)
     a0, a1 = position_map.position_range_m
     f0, f1 = position_map.frequency_hz[0], position_map.frequency_hz[-1]
     if args.json:

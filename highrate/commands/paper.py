@@ -27,7 +27,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 def _fmt(value: object) -> str:
     if value is None:
         return "never"
-    return "0*" if round(value) == 0 else f"{value:.0f}"
+    return "0*" if value == 0.0 else f"{value:.0f}"
 
 
 #: What a 0 in the table means (docs/estimator.md, the table of Section 4).

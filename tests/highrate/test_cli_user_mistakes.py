@@ -51,10 +51,21 @@ def test_a_recording_too_short_for_a_dwell_runs_without_accuracy_figures(
 
 def test_dwell_detector_on_records_shorter_than_its_windows():
     fs = 5000.0
-    for n in (1, 2, 3, 124, 250, 1499):  # under two 50 ms windows, or under 0.3 s
+    for n in (1, 2, 3, 124, 250):  # no speed can be measured over one 50 ms window
         assert detect_dwells_reference(np.zeros(n), fs) == []
     with pytest.raises(ValueError, match="1-D"):
         detect_dwells_reference(np.zeros((3, 3)), fs)
+    # a move (0.1 s ramp after 0.1 s at rest) and then a stop of `still` seconds: a dwell only
+    # once the stop lasts 0.3 s, the shortest kept; the record ends with the stop
+    rng = np.random.default_rng(2)
+    for still, expected in ((0.25, 0), (0.29, 0), (0.35, 1), (0.6, 1)):
+        t = np.arange(round((0.2 + still) * fs)) / fs
+        position = np.clip((t - 0.1) / 0.1, 0.0, 1.0) + 1e-4 * rng.standard_normal(t.size)
+        dwells = detect_dwells_reference(position, fs)
+        assert len(dwells) == expected, (still, dwells)
+        if expected:
+            assert dwells[0].start_s == pytest.approx(0.2, abs=0.015)
+            assert dwells[0].stop == t.size
 
 
 def test_a_renamed_position_channel_is_noted_and_can_be_named(shipped_recording, tmp_path,
@@ -115,6 +126,10 @@ def test_a_range_over_the_peak_names_the_rig_key(tmp_path, capsys):
     assert main(["map", "dropbear-ds8", "--out", str(tmp_path / "m.h5"),
                  "--start", "0.05", "--stop", "0.45"]) == 2
     assert "map from 0.05 to 0.45 m: f1 is not monotone" in _one_line_error(capsys)
+    # one end given: the message says which end the rig gave, and does not blame its key
+    assert main(["map", "dropbear-ds8", "--out", str(tmp_path / "m.h5"), "--stop", "0.45"]) == 2
+    message = _one_line_error(capsys)
+    assert "map from 0.05 to 0.45 m (start from the rig's pin.range_m): f1 is not" in message
 
 
 def test_a_map_given_as_rig_says_to_use_map(shipped_recording, tmp_path, capsys):

@@ -294,7 +294,8 @@ def test_hdf5_errors(tmp_path: Path) -> None:
         g = f.create_group("channels/b")
         g.create_dataset("data", data=np.ones(3))
         g.attrs["fs"] = 100.0
-    with pytest.raises(UserError, match="different rates"):
+    with pytest.raises(UserError, match=r"--fs 250 Hz \(for /channels/a, which has no fs "
+                       r"attribute\) disagrees with /channels/b fs = 100 Hz"):
         read_time_series(path, fs_hz=250.0)
     assert read_time_series(path, fs_hz=100.0).fs_hz == 100.0
 
@@ -425,4 +426,38 @@ def test_a_cr_header_over_lf_data_and_trailing_unicode_space(tmp_path) -> None:
     path = tmp_path / "g.csv"
     path.write_bytes(b"time,a\n\xc2\xa0\nabc,def\n")
     with pytest.raises(UserError, match=r"line 3 holds no number \('abc,def'\)"):
+        read_time_series(path)
+
+
+def test_blank_csv_cells_are_missing_samples_not_minus_one(tmp_path) -> None:
+    # numpy's parser reads a field of white space only as -1 without a word; found by review
+    cases = {
+        "crlf.csv": b"time,acceleration,pinloc\r\n0,1,\r\n0.001,2,5\r\n0.002,3,6\r\n",
+        "space.csv": b"time,acceleration,pinloc\n0,1, \n0.001,\t,5\n0.002,3,6\n",
+    }
+    for name, content in cases.items():
+        path = tmp_path / name
+        path.write_bytes(content)
+        series = read_time_series(path)
+        np.testing.assert_array_equal(series.channel("pinloc"), [np.nan, 5.0, 6.0], err_msg=name)
+    np.testing.assert_array_equal(read_time_series(tmp_path / "space.csv").channel(
+        "acceleration"), [1.0, np.nan, 3.0])
+    one = tmp_path / "one.csv"
+    one.write_bytes(b"acceleration\n1\n \n3\n")  # a line of white space is empty, not missing
+    with pytest.raises(UserError, match=r"one\.csv: line 3 is empty"):
+        read_time_series(one, fs_hz=100.0)
+
+
+def test_trailing_multibyte_space_longer_than_the_first_window(tmp_path) -> None:
+    for tail in ("\u2028" * 100, "\u00a0" * 300 + " "):  # the window first cuts a character
+        path = tmp_path / "t.csv"
+        path.write_bytes(b"a,b\n1,2\n3,4\n" + tail.encode())
+        np.testing.assert_array_equal(read_time_series(path, fs_hz=10.0).channel("b"), [2, 4])
+
+
+def test_a_units_row_is_named_as_such(tmp_path) -> None:
+    path = tmp_path / "u.csv"
+    path.write_text("time,acceleration\ns,m/s^2\n0,1\n0.001,2\n")
+    with pytest.raises(UserError, match=r"line 2 holds no number \('s,m/s\^2'\): a units row\? "
+                                        r"put each unit in the header row as 'name \[unit\]'"):
         read_time_series(path)
