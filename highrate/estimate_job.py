@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from highrate.errors import UserError
-from highrate.model_setup import ModelSetup, setup_from_map, setup_from_rig
+from highrate.model_setup import ModelSetup, newer_file_hint, setup_from_map, setup_from_rig
 from highrate.pipeline import PIPELINE_CHUNK, PipelineResult, informed, run_pipeline
 from highrate.settings_layers import PipelineSettings, resolve_settings
 from highrate.signals import MeasuredSignals, signals_from_series
@@ -217,13 +217,20 @@ def run_estimate_job(request: EstimateRequest) -> EstimateSummary:
     )
     config = load_settings_file(request.config)
     setup = resolve_setup(request, config)
-    settings = resolve_settings(
-        setup.sections,
-        config,
-        request.method,
-        base_source=request.rig or request.map,
-        override_source=request.config,
-    )
+    try:
+        settings = resolve_settings(
+            setup.sections,
+            config,
+            request.method,
+            base_source=request.rig or request.map,
+            override_source=request.config,
+        )
+    except ValueError as exc:  # SettingsError
+        hint = (newer_file_hint(setup.position_map.provenance, request.map)
+                if request.map and setup.position_map is not None else None)
+        if hint is None:
+            raise
+        raise type(exc)(f"{exc}; {hint}") from None
     from highrate.output import announce_large_read, progress
 
     announce_large_read(request.data)

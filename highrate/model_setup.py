@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import re
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
@@ -51,10 +52,36 @@ def setup_from_rig(rig: Rig, position_map: PositionMap | None = None) -> ModelSe
     )
 
 
+def _version_key(version: str) -> tuple[int, ...]:
+    """The numbers of a version string, for ordering ("1.2.0+local" -> (1, 2, 0))."""
+    return tuple(int(part) for part in re.findall(r"\d+", version.split("+")[0])[:3])
+
+
+def newer_file_hint(provenance: Mapping[str, str], source: str) -> str | None:
+    """What to do when a file written by a newer highrate is refused here (None if it is not).
+
+    A newer version may write settings keys this one does not know; the strict validation that
+    catches typos in a user's own files then refuses the file, and the message should say why.
+    """
+    from maps.build import software_version
+
+    theirs, ours = provenance.get("software_version", ""), software_version()
+    if theirs and _version_key(theirs) > _version_key(ours):
+        return (f"{source} was written by highrate {theirs}, newer than this {ours}: upgrade "
+                "highrate, or rebuild the map here with `highrate map`")
+    return None
+
+
 def setup_from_map(position_map: PositionMap, source: str) -> ModelSetup:
     """Nominal model from a map file; instrumentation and settings from the rig text it carries."""
     rig_text = position_map.provenance.get("rig_toml", "")
-    rig = rig_from_toml(rig_text, source=f"{source} (rig_toml)") if rig_text.strip() else None
+    try:
+        rig = rig_from_toml(rig_text, source=f"{source} (rig_toml)") if rig_text.strip() else None
+    except ValueError as exc:  # RigError: name the version when that is the reason
+        hint = newer_file_hint(position_map.provenance, source)
+        if hint is None:
+            raise
+        raise type(exc)(f"{exc}; {hint}") from None
     nominal = reference_model(position_map)
     return ModelSetup(
         nominal=nominal,

@@ -164,3 +164,27 @@ def test_a_text_that_is_no_recording_says_so(tmp_path, capsys):
     gaps.write_text("time,acceleration\n0,\n" + "".join(f"{n / 5000},0.5\n" for n in range(1, 40)))
     assert main(["estimate", str(gaps), "--rig", "dropbear-ds8", "--json"]) == 0
     assert json.loads(capsys.readouterr().out)["samples"] == 40
+
+
+def test_a_map_from_a_newer_version_says_so(shipped_recording, tmp_path, capsys):
+    import h5py
+
+    from highrate.model_setup import _version_key
+
+    assert _version_key("0.10.0") > _version_key("0.9.12") > _version_key("0.9.1+local")
+    position_map = tmp_path / "m.h5"
+    assert main(["map", "dropbear-ds8", "--out", str(position_map), "--count", "11"]) == 0
+    capsys.readouterr()
+    data = _head(shipped_recording, tmp_path, 9 + 100)
+    with h5py.File(position_map, "a") as f:  # what a later version might write
+        text = f.attrs["rig_toml"]
+        f.attrs["rig_toml"] = text.replace("\n[conditioning]\n",
+                                           "\n[conditioning]\nfuture_key = 1.0\n")
+    assert main(["estimate", str(data), "--map", str(position_map)]) == 2
+    message = _one_line_error(capsys)
+    assert "unknown key [conditioning] 'future_key'" in message and "written by" not in message
+    with h5py.File(position_map, "a") as f:
+        f.attrs["software_version"] = "999.0.0"
+    assert main(["estimate", str(data), "--map", str(position_map)]) == 2
+    assert (f"; {position_map} was written by highrate 999.0.0, newer than this" in
+            _one_line_error(capsys))
