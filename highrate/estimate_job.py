@@ -120,6 +120,15 @@ def _read_toml(path: str) -> dict[str, Any]:
         raise UserError(f"{path}: not a text (UTF-8) TOML settings file") from None
 
 
+def _settings_valid(setup: ModelSetup, request: EstimateRequest) -> bool:
+    """Whether the settings of the rig or map alone (no --config, default method) validate."""
+    try:
+        resolve_settings(setup.sections, None, None, base_source=request.rig or request.map)
+    except ValueError:
+        return False
+    return True
+
+
 def resolve_setup(request: EstimateRequest, config: dict[str, Any] | None) -> ModelSetup:
     """The nominal model and map from --rig, --map or the config's [nominal].
 
@@ -228,8 +237,8 @@ def run_estimate_job(request: EstimateRequest) -> EstimateSummary:
     except ValueError as exc:  # SettingsError
         hint = (newer_file_hint(setup.position_map.provenance, request.map)
                 if request.map and setup.position_map is not None else None)
-        if hint is None:
-            raise
+        if hint is None or _settings_valid(setup, request):
+            raise  # the map's own settings read fine: the fault is in --config or --method
         raise type(exc)(f"{exc}; {hint}") from None
     from highrate.output import announce_large_read, progress
 

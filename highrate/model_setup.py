@@ -52,9 +52,19 @@ def setup_from_rig(rig: Rig, position_map: PositionMap | None = None) -> ModelSe
     )
 
 
-def _version_key(version: str) -> tuple[int, ...]:
-    """The numbers of a version string, for ordering ("1.2.0+local" -> (1, 2, 0))."""
-    return tuple(int(part) for part in re.findall(r"\d+", version.split("+")[0])[:3])
+def _version_key(version: str) -> tuple[int, ...] | None:
+    """A version string as a sortable key; None when it is not a release number.
+
+    Release numbers pad to three (0.2 = 0.2.0); a pre-release (0.2rc1, 0.2.dev0) sorts before
+    its release and a post-release after it; a local label (+local) is ignored.
+    """
+    match = re.match(r"\s*v?(\d+(?:\.\d+)*)(.*)", version.split("+")[0])
+    if not match:
+        return None
+    numbers = [int(part) for part in match.group(1).split(".")][:3]
+    suffix = match.group(2).strip().lower()
+    stage = 1 if not suffix else 2 if "post" in suffix else 0
+    return (*numbers, *[0] * (3 - len(numbers)), stage)
 
 
 def newer_file_hint(provenance: Mapping[str, str], source: str) -> str | None:
@@ -66,7 +76,10 @@ def newer_file_hint(provenance: Mapping[str, str], source: str) -> str | None:
     from maps.build import software_version
 
     theirs, ours = provenance.get("software_version", ""), software_version()
-    if theirs and _version_key(theirs) > _version_key(ours):
+    theirs_key, ours_key = _version_key(theirs), _version_key(ours)
+    if "+local" in ours or theirs_key is None or ours_key is None:
+        return None  # an uninstalled checkout, or a version that says nothing about order
+    if theirs_key > ours_key:
         return (f"{source} was written by highrate {theirs}, newer than this {ours}: upgrade "
                 "highrate, or rebuild the map here with `highrate map`")
     return None

@@ -387,6 +387,10 @@ def _parse_fast(body: str | bytes, ncol: int, sep: str | None, start: int = 0,
         piece = body[a:b]
         if not _piece_fields_match(piece, ncol, sep):
             return None
+        if separator is not None and (
+                piece.find(b"\x0b") != -1 or piece.find(b"\x0c") != -1
+                or piece.count(b"\r") != piece.count(b"\r\n")):
+            return None  # VT, FF or a CR inside a line: line breaks to the walk, not to numpy
         if separator is not None and _has_blank_field(piece, separator):
             if _BLANK_LINE.search(piece):
                 return None  # a line of white space only: the walk names it as empty

@@ -172,6 +172,9 @@ def test_a_map_from_a_newer_version_says_so(shipped_recording, tmp_path, capsys)
     from highrate.model_setup import _version_key
 
     assert _version_key("0.10.0") > _version_key("0.9.12") > _version_key("0.9.1+local")
+    assert _version_key("0.2rc1") < _version_key("0.2") == _version_key("0.2.0") < _version_key(
+        "0.2.post1")
+    assert _version_key("") is None and _version_key("abc") is None
     position_map = tmp_path / "m.h5"
     assert main(["map", "dropbear-ds8", "--out", str(position_map), "--count", "11"]) == 0
     capsys.readouterr()
@@ -188,3 +191,11 @@ def test_a_map_from_a_newer_version_says_so(shipped_recording, tmp_path, capsys)
     assert main(["estimate", str(data), "--map", str(position_map)]) == 2
     assert (f"; {position_map} was written by highrate 999.0.0, newer than this" in
             _one_line_error(capsys))
+    # a typo in the user's own --config is theirs, not the newer map's
+    with h5py.File(position_map, "a") as f:
+        f.attrs["rig_toml"] = text
+    config = tmp_path / "est.toml"
+    config.write_text("[conditioning]\ntypo_key = 1.0\n")
+    assert main(["estimate", str(data), "--map", str(position_map), "--config", str(config)]) == 2
+    message = _one_line_error(capsys)
+    assert "unknown key [conditioning] 'typo_key'" in message and "written by" not in message

@@ -461,3 +461,19 @@ def test_a_units_row_is_named_as_such(tmp_path) -> None:
     with pytest.raises(UserError, match=r"line 2 holds no number \('s,m/s\^2'\): a units row\? "
                                         r"put each unit in the header row as 'name \[unit\]'"):
         read_time_series(path)
+
+
+@pytest.mark.parametrize(("content", "message"), [
+    (b"a,b\n1,\x0c\n2,3\n", "line 3 is empty"),
+    (b"c0,c1\n4,4\r\n\x0b,1\r\n4,4\r\n", "line 3 is empty"),
+    (b"c0,c1,c2\n1,\r,1\n4,4,4\n", "line 2 has 2 values, expected 3"),
+])
+def test_vt_ff_and_a_lone_cr_in_a_csv_line_are_never_read_as_numbers(tmp_path, content,
+                                                                      message) -> None:
+    # numpy reads a cell of VT or FF as -1; and VT, FF and a lone CR are line breaks to the
+    # walk (str.splitlines) and to Python's csv module: such blocks go to the walk, which names
+    # the line (found by review)
+    path = tmp_path / "x.csv"
+    path.write_bytes(content)
+    with pytest.raises(UserError, match=message):
+        read_time_series(path, fs_hz=100.0)
