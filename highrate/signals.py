@@ -49,15 +49,34 @@ def _in_si(series: TimeSeries, name: str, quantity: str, notes: list[str]) -> np
     return np.asarray(series.channel(name), dtype=float) * factor
 
 
-def pick_channel(series: TimeSeries, wanted: str | None, candidates: tuple[str, ...], what: str,
-                 option: str) -> str:
-    """`wanted` if the file has it, else the first of `candidates` it has (one-line errors)."""
-    if wanted is not None:
-        series.channel(wanted)  # names the file and its channels when missing
-        return wanted
+def _folded(name: str) -> str:
+    return " ".join(name.split()).casefold()
+
+
+def default_channel(series: TimeSeries, candidates: tuple[str, ...]) -> str | None:
+    """The first of `candidates` the file has: by its exact name, else (so that a file writing
+    ``Low g accel`` or ``PinLoc `` still reads) by the one channel whose name differs from it
+    only in case and spacing. None when there is neither."""
     for name in candidates:
         if name in series.channels:
             return name
+    for name in candidates:
+        loose = [c for c in series.channels if _folded(c) == _folded(name)]
+        if len(loose) == 1:
+            return loose[0]
+    return None
+
+
+def pick_channel(series: TimeSeries, wanted: str | None, candidates: tuple[str, ...], what: str,
+                 option: str) -> str:
+    """`wanted` if the file has it, else the default of `candidates` (`default_channel`);
+    one-line errors."""
+    if wanted is not None:
+        series.channel(wanted)  # names the file and its channels when missing
+        return wanted
+    found = default_channel(series, candidates)
+    if found is not None:
+        return found
     raise UserError(
         f"{series.source}: no {what} channel (looked for "
         f"{', '.join(repr(c) for c in candidates)}); name one with {option} "
@@ -72,7 +91,8 @@ def transducer_reading(series: TimeSeries, name: str) -> tuple[str, float]:
     """
     unit = series.unit(name)
     volts = volt_factor(unit)
-    if volts is not None or (name in TRANSDUCER_CHANNELS and not unit.strip()):
+    transducer = _folded(name) in {_folded(c) for c in TRANSDUCER_CHANNELS}
+    if volts is not None or (transducer and not unit.strip()):
         return "pinloc_v", volts or 1.0
     return "position_m", si_factor(unit, "length", f"{series.source}: channel '{name}'")
 
@@ -121,8 +141,9 @@ def signals_from_series(
         series.channel(position_channel)  # names the file and its channels when missing
         candidates: tuple[str, ...] = (position_channel,)
     else:
-        candidates = POSITION_CHANNELS
-        if not any(name in series.channels for name in candidates):
+        found = default_channel(series, POSITION_CHANNELS)
+        candidates = POSITION_CHANNELS if found is None else (found,)
+        if found is None:
             notes.append(
                 f"no position channel ({' or '.join(repr(c) for c in candidates)}): no ground "
                 "truth, so no accuracy figures (name one with --position-channel)"

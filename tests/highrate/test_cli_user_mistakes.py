@@ -199,3 +199,24 @@ def test_a_map_from_a_newer_version_says_so(shipped_recording, tmp_path, capsys)
     assert main(["estimate", str(data), "--map", str(position_map), "--config", str(config)]) == 2
     message = _one_line_error(capsys)
     assert "unknown key [conditioning] 'typo_key'" in message and "written by" not in message
+
+
+def test_default_channels_match_despite_case_and_spacing(shipped_recording, tmp_path, capsys):
+    def rename(text):
+        text[5] = text[5].replace("Low G Accel", "Low g  accel").replace("PinLoc", "Pinloc ")
+        return text
+
+    path = _head(shipped_recording, tmp_path, 9 + 15000, rename)
+    assert main(["estimate", str(path), "--rig", "dropbear-ds8", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["channel"] == "Low g  accel"
+    assert out["accuracy"]["median_error"] < 0.005  # PinLoc found as well: ground truth
+    from highrate.readers import TimeSeries
+    from highrate.signals import transducer_reading
+
+    unitless = TimeSeries({"pinloc": np.zeros(3)}, 100.0, {"pinloc": ""}, "x.csv")
+    assert transducer_reading(unitless, "pinloc") == ("pinloc_v", 1.0)  # volts, not metres
+    two = TimeSeries({"pinloc": np.zeros(3), "PINLOC": np.ones(3)}, 100.0, {}, "y.csv")
+    from highrate.signals import default_channel
+
+    assert default_channel(two, ("PinLoc",)) is None  # two loose matches: no guess
