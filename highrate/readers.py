@@ -358,12 +358,6 @@ def _pieces(body: bytes, start: int, end: int):
         start = stop + 1
 
 
-def _fields_per_line_match(body: str | bytes, ncol: int, sep: str | None) -> bool:
-    """Whether every line holds exactly ``ncol`` fields (checked block by block)."""
-    body = _as_bytes(body)
-    return all(_piece_fields_match(body[a:b], ncol, sep) for a, b in _pieces(body, 0, len(body)))
-
-
 def _parse_fast(body: str | bytes, ncol: int, sep: str | None, start: int = 0,
                 end: int | None = None) -> np.ndarray | None:
     """All numbers of ``body[start:end]`` in C (`numpy.fromstring`, block by block).

@@ -12,6 +12,7 @@ import pytest
 from highrate.errors import UserError
 from highrate.readers import (
     STANDARD_GRAVITY_M_S2,
+    TimeSeries,
     acceleration_from_volts,
     detect_format,
     position_from_volts,
@@ -367,11 +368,13 @@ def test_field_count_check_across_chunk_cuts(monkeypatch) -> None:
 
     monkeypatch.setattr(readers, "_CHECK_CHUNK", 5)  # cuts inside and between lines
     good = "1 2\n3  4\n\t5 6\n7 8"
-    assert readers._fields_per_line_match(good, 2, None)
-    assert readers._fields_per_line_match("1,2\n3,4\n5,6", 2, ",")
+    np.testing.assert_array_equal(readers._parse_fast(good, 2, None), [[1, 2], [3, 4], [5, 6],
+                                                                       [7, 8]])
+    np.testing.assert_array_equal(readers._parse_fast("1,2\n3,4\n5,6", 2, ","),
+                                  [[1, 2], [3, 4], [5, 6]])
     for bad in ("1 2\n3\n5 6", "1 2\n\n5 6", "1 2\n3 4 5\n6 7", "1 2\n3 4\n\n"):
-        assert not readers._fields_per_line_match(bad, 2, None), bad
-    assert not readers._fields_per_line_match("1,2\n3,4,\n5,6", 2, ",")
+        assert readers._parse_fast(bad, 2, None) is None, bad  # the walk then names the line
+    assert readers._parse_fast("1,2\n3,4,\n5,6", 2, ",") is None
 
 
 @pytest.mark.parametrize("chunk", [1, 7, 50, 333])
@@ -402,6 +405,15 @@ def test_block_parse_equals_one_block_and_names_lines_across_cuts(tmp_path, monk
         read_time_series(bad)
 
 
+def _read_cases(folder: Path, cases: dict[str, bytes]) -> dict[str, TimeSeries]:
+    """Each file name -> bytes written into `folder` and read back."""
+    read = {}
+    for name, content in cases.items():
+        (folder / name).write_bytes(content)
+        read[name] = read_time_series(folder / name)
+    return read
+
+
 def test_a_cr_header_over_lf_data_and_trailing_unicode_space(tmp_path) -> None:
     # Found by a differential fuzz of the byte-level reader against the text-level one: a
     # bare CR in the header (a CR-only file with an LF at its end, or a CR header written
@@ -417,10 +429,7 @@ def test_a_cr_header_over_lf_data_and_trailing_unicode_space(tmp_path) -> None:
         "f.txt": b"C:\\x\nP\nS\nSampling Frequency - 1000\nd\nTime\ta\nSec\tV\nx\ny\n"
                  b"0\t1\n0.001\t2\n\xc2\x85",
     }
-    for name, content in cases.items():
-        path = tmp_path / name
-        path.write_bytes(content)
-        series = read_time_series(path)
+    for name, series in _read_cases(tmp_path, cases).items():
         assert series.fs_hz == 1000.0, name
         np.testing.assert_array_equal(series.channel("a"), [1.0, 2.0], err_msg=name)
     path = tmp_path / "g.csv"
@@ -435,13 +444,10 @@ def test_blank_csv_cells_are_missing_samples_not_minus_one(tmp_path) -> None:
         "crlf.csv": b"time,acceleration,pinloc\r\n0,1,\r\n0.001,2,5\r\n0.002,3,6\r\n",
         "space.csv": b"time,acceleration,pinloc\n0,1, \n0.001,\t,5\n0.002,3,6\n",
     }
-    for name, content in cases.items():
-        path = tmp_path / name
-        path.write_bytes(content)
-        series = read_time_series(path)
+    read = _read_cases(tmp_path, cases)
+    for name, series in read.items():
         np.testing.assert_array_equal(series.channel("pinloc"), [np.nan, 5.0, 6.0], err_msg=name)
-    np.testing.assert_array_equal(read_time_series(tmp_path / "space.csv").channel(
-        "acceleration"), [1.0, np.nan, 3.0])
+    np.testing.assert_array_equal(read["space.csv"].channel("acceleration"), [1.0, np.nan, 3.0])
     one = tmp_path / "one.csv"
     one.write_bytes(b"acceleration\n1\n \n3\n")  # a line of white space is empty, not missing
     with pytest.raises(UserError, match=r"one\.csv: line 3 is empty"):
