@@ -4,9 +4,11 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import json
 import sys
 import textwrap
 from collections.abc import Sequence
+from typing import NoReturn
 
 from highrate import __version__
 from highrate.errors import user_error_types
@@ -22,9 +24,31 @@ class _HelpFormatter(argparse.HelpFormatter):
         return textwrap.wrap(" ".join(text.split()), width, break_on_hyphens=False)
 
 
+class _Parser(argparse.ArgumentParser):
+    """An argument parser whose usage errors are also one JSON object when ``--json`` was given.
+
+    `main` sets ``json_errors`` and ``command`` (the sub-command named on the command line, None
+    if none was) on the parser and on every sub-command's parser.
+    """
+
+    json_errors = False
+    command: str | None = None
+
+    def error(self, message: str) -> NoReturn:
+        self.print_usage(sys.stderr)
+        if self.json_errors:
+            _print_json_error(self.command, message, 2)
+        self.exit(2, f"{self.prog}: error: {message}\n")
+
+
+def _print_json_error(command: str | None, message: str, code: int) -> None:
+    """With ``--json``, stdout carries one object even on failure (scripts parse it, not stderr)."""
+    print(json.dumps({"command": command, "error": message, "exit_code": code}))
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser with every available sub-command registered."""
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="highrate",
         formatter_class=_HelpFormatter,
         description="Roller position on a vibrating beam from one accelerometer: "
@@ -46,36 +70,53 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the console script; returns the process exit code."""
+    """Entry point of the console script; returns the process exit code.
+
+    Failures print one line on stderr (``highrate COMMAND: error: ...``) and return 2 (130 when
+    interrupted); with ``--json`` stdout also gets one object ``{"command", "error",
+    "exit_code"}``, so a script always has JSON to parse.
+    """
+    arguments = list(sys.argv[1:] if argv is None else argv)
     parser = build_parser()
-    args = parser.parse_args(argv)
+    wants_json = "--json" in arguments
+    subcommands = _subcommand_parsers(parser)
+    named = next((a for a in arguments if a in subcommands), None)
+    for p in (parser, *subcommands.values()):
+        p.json_errors, p.command = wants_json, named
+    args = parser.parse_args(arguments)
     if not getattr(args, "func", None):
         parser.print_help()
         return 2
+
+    def fail(message: str, code: int = 2) -> int:
+        print(f"highrate {args.command}: {'' if code == 130 else 'error: '}{message}",
+              file=sys.stderr)
+        if getattr(args, "json", False):
+            _print_json_error(args.command, message, code)
+        return code
+
     try:
         return int(args.func(args) or 0)
     except user_error_types() as exc:
-        print(f"highrate {args.command}: error: {exc}", file=sys.stderr)
-        return 2
+        return fail(str(exc))
     except FileNotFoundError as exc:
-        print(f"highrate {args.command}: error: no such file: {exc.filename}", file=sys.stderr)
-        return 2
+        return fail(f"no such file: {exc.filename}")
     except IsADirectoryError as exc:
-        print(
-            f"highrate {args.command}: error: {exc.filename}: is a folder, not a file",
-            file=sys.stderr,
-        )
-        return 2
+        return fail(f"{exc.filename}: is a folder, not a file")
+    except BrokenPipeError:  # output piped into `head` and the like: not an error (an OSError,
+        sys.stderr.close()  # so it is caught first)
+        return 0
     except OSError as exc:  # permissions, full disk...: the file and the reason, no traceback
         where = f"{exc.filename}: " if exc.filename else ""
-        print(f"highrate {args.command}: error: {where}{exc.strerror or exc}", file=sys.stderr)
-        return 2
-    except BrokenPipeError:  # output piped into `head` and the like: not an error
-        sys.stderr.close()
-        return 0
+        return fail(f"{where}{exc.strerror or exc}")
     except KeyboardInterrupt:
-        print(f"highrate {args.command}: interrupted", file=sys.stderr)
-        return 130
+        return fail("interrupted", 130)
+
+
+def _subcommand_parsers(parser: argparse.ArgumentParser) -> dict[str, argparse.ArgumentParser]:
+    return {name: sub for action in parser._actions
+            if isinstance(action, argparse._SubParsersAction)
+            for name, sub in action.choices.items()}
 
 
 if __name__ == "__main__":

@@ -1,0 +1,72 @@
+"""With ``--json`` a failure is also one JSON object on stdout; without, stdout stays empty."""
+
+from __future__ import annotations
+
+import io
+import json
+import sys
+
+import pytest
+
+import highrate.commands.modes as modes_command
+from highrate.cli import main
+
+
+def _json_error(capsys) -> tuple[dict, list[str]]:
+    captured = capsys.readouterr()
+    lines = captured.out.strip().splitlines()
+    assert len(lines) == 1, captured.out
+    return json.loads(lines[0]), captured.err.strip().splitlines()
+
+
+def test_bad_input_with_json_prints_the_error_as_json_too(tmp_path, capsys):
+    missing = tmp_path / "no-such-recording.txt"
+    assert main(["estimate", str(missing), "--rig", "dropbear-ds8", "--json"]) == 2
+    obj, err = _json_error(capsys)
+    assert obj["command"] == "estimate" and obj["exit_code"] == 2
+    assert str(missing) in obj["error"]
+    # the human line stays on stderr, with the same message
+    assert err == [f"highrate estimate: error: {obj['error']}"]
+
+
+def test_bad_input_without_json_leaves_stdout_empty(tmp_path, capsys):
+    assert main(["modes", str(tmp_path / "none.toml")]) == 2
+    captured = capsys.readouterr()
+    assert captured.out == ""
+    assert len(captured.err.strip().splitlines()) == 1
+
+
+def test_usage_errors_with_json_name_the_command(capsys):
+    with pytest.raises(SystemExit) as exit_info:
+        main(["modes", "dropbear", "--json", "--cuont", "3"])
+    assert exit_info.value.code == 2
+    obj, err = _json_error(capsys)
+    assert obj == {"command": "modes", "error": "unrecognized arguments: --cuont 3", "exit_code": 2}
+    assert err[-1].endswith("error: unrecognized arguments: --cuont 3")  # after the usage line
+
+    with pytest.raises(SystemExit):
+        main(["mdoes", "dropbear", "--json"])
+    obj, _ = _json_error(capsys)
+    assert obj["command"] is None and "invalid choice: 'mdoes'" in obj["error"]
+
+
+def test_interrupt_and_broken_pipe(monkeypatch, capsys):
+    def interrupted(args):
+        raise KeyboardInterrupt
+
+    def reader_went_away(args):
+        raise BrokenPipeError(32, "Broken pipe")
+
+    monkeypatch.setattr(modes_command, "run", interrupted)
+    assert main(["modes", "dropbear", "--json"]) == 130
+    obj, err = _json_error(capsys)
+    assert obj == {"command": "modes", "error": "interrupted", "exit_code": 130}
+    assert err == ["highrate modes: interrupted"]
+
+    # a closed pipe is not an error: BrokenPipeError is an OSError, and must not be reported as one
+    # (main closes stderr then, so Python's flush of the dead stdout at exit stays silent)
+    monkeypatch.setattr(modes_command, "run", reader_went_away)
+    stderr = io.StringIO()
+    monkeypatch.setattr(sys, "stderr", stderr)
+    assert main(["modes", "dropbear", "--json"]) == 0
+    assert stderr.closed
