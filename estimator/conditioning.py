@@ -51,11 +51,11 @@ processing a signal in blocks gives bit-identical results to one call on the who
 The per-sample loop is compiled with numba.
 
 A non-finite input sample (NaN or +-inf: a dropped or missing reading) gives NaN for a', v',
-x' and the scale at that sample and leaves every filter, integrator and normaliser state as it
-was: the estimator skips NaN samples (and counts them), and the chain goes on from the last
-good sample instead of carrying the NaN forever. The gap is closed up, not bridged: the samples
-after it are filtered as if they followed the last good one directly, so a long gap in a
-ringing signal leaves a phase jump that the band-pass turns into a short transient.
+x', the scale and the weight at that sample, and the estimator skips it (and counts it). The
+filters, integrators and detectors run on through the gap on a prediction of the missing input
+(`_predicted_input`: a sinusoid at the band centre that fades over ten of its periods), so time
+goes on. Closing a gap up instead (filtering the next good sample as if it followed the last one)
+compresses time: a fraction p of scattered missing samples raised every frequency by about p.
 """
 
 from __future__ import annotations
@@ -356,7 +356,8 @@ class ConditionedSignals:
 
     ``acceleration`` (m/s^2), ``velocity`` (m/s), ``displacement`` (m) are divided by ``scale``
     (m/s^2 per unit) when normalising; ``scale`` is all ones otherwise. Multiply by ``scale``
-    to get SI units back. A non-finite input sample gives NaN in all four at that sample.
+    to get SI units back. A non-finite input sample gives NaN in all four at that sample (the
+    filters run on its prediction), and ``motion`` as the detector saw that prediction.
     ``weight`` (``normalise_mode = "energy"`` only) is the least-squares weight of each sample,
     to pass to `estimator.Estimator.update`; it is 1 for a single mode at f_c and NaN at
     non-finite samples.
@@ -377,8 +378,16 @@ class ConditionedSignals:
 (_S_M0, _S_M1, _S_M2, _S_M3, _S_PHF, _S_PBAND) = range(10, 16)
 # the move-end detector: its high-pass sections, its mean square, samples held so far + 1
 (_S_E0, _S_E1, _S_E2, _S_E3, _S_PEND, _S_HELD) = range(16, 22)
-_N_FIXED = 22
-_N_MOVE_END = 6  # the move-end detector's slots (states saved by earlier versions lack them)
+# the last two inputs fed to the filters (for the prediction of a missing sample), how many (<= 2)
+(_S_RAW1, _S_RAW2, _S_FED) = range(22, 25)
+_N_FIXED = 25
+# Slots that states saved by earlier versions lack (they are last): without the missing-sample
+# predictor, and also without the move-end detector.
+_N_PREDICTOR = 3
+_N_MOVE_END = 6
+#: A missing sample is predicted as a sinusoid at the band centre that fades with a time
+#: constant of this many of its periods (see `_predicted_input`).
+PREDICTION_FADE_PERIODS = 10.0
 
 
 @njit(cache=True)
@@ -413,6 +422,27 @@ def _one_pole(x, g, s, i, highpass):
 
 
 @njit(cache=True)
+def _predicted_input(state, base, f, dt):
+    """The input assumed for a missing sample: the last two continued as a fading sinusoid at f.
+
+    y[n] = rho (2 cos(w dt) y[n-1] - rho y[n-2]), w = 2 pi f, rho = exp(-f dt / P), P =
+    `PREDICTION_FADE_PERIODS`. With rho = 1 this is the exact recursion of any sinusoid at w,
+    so one missing sample of a mode near the band centre is predicted to about (w1^2 - w^2) dt^2
+    of its amplitude (5e-4 at 5 kS/s for 26 against 33 Hz) instead of closing the gap up, which
+    shifts the rest of the signal by a sample and puts a step of w dt of its amplitude into the
+    move detector. rho < 1 lets a long gap fade to rest over P periods instead of ringing on.
+    """
+    fed = state[base + _S_FED]
+    if fed < 0.5:
+        return 0.0
+    y1 = state[base + _S_RAW1]
+    if fed < 1.5:
+        return y1
+    rho = math.exp(-f * dt / PREDICTION_FADE_PERIODS)
+    return rho * (2.0 * math.cos(2.0 * math.pi * f * dt) * y1 - rho * state[base + _S_RAW2])
+
+
+@njit(cache=True)
 def _condition_kernel(
     a, fc, q_hp, q_lp, ratios, fs, dt, g_drift, pow_alpha, floor2, normalise, state,
     out_a, out_v, out_x, out_s, motion, mparams, out_m, out_w,
@@ -430,16 +460,15 @@ def _condition_kernel(
             g_lp = math.tan(math.pi * min(f * ratios[1], 0.49 * fs) / fs)
             last_fc = f
         y = a[n]
-        if not math.isfinite(y):
-            # A missing sample (NaN/inf from the reader or the ADC): NaN out, state untouched,
-            # so the estimator skips it and the filters go on from the last good sample.
-            out_a[n] = math.nan
-            out_v[n] = math.nan
-            out_x[n] = math.nan
-            out_s[n] = math.nan
-            out_m[n] = 0.0
-            out_w[n] = math.nan
-            continue
+        missing = not math.isfinite(y)
+        if missing:
+            # A missing sample (NaN/inf from the reader or the ADC): the filters, integrators and
+            # detectors run on its prediction, so time goes on without a step; the outputs are
+            # NaN, so the estimator skips it.
+            y = _predicted_input(state, base, f, dt)
+        state[base + _S_RAW2] = state[base + _S_RAW1]
+        state[base + _S_RAW1] = y
+        state[base + _S_FED] = min(state[base + _S_FED] + 1.0, 2.0)
         raw = y
         for j in range(n_lp):
             if q_lp[j] == 0.0:
@@ -512,6 +541,12 @@ def _condition_kernel(
             out_m[n] = 1.0 if flag else 0.0
         else:
             out_m[n] = 0.0
+        if missing:
+            out_a[n] = math.nan
+            out_v[n] = math.nan
+            out_x[n] = math.nan
+            out_s[n] = math.nan
+            out_w[n] = math.nan
 
 
 def _check_below_nyquist(key: str, corner_hz: float, fs_hz: float, alternative: str) -> None:
@@ -614,11 +649,17 @@ class Conditioner:
         return {"conditioner": self._state.copy()}
 
     def load_state(self, state: Mapping[str, np.ndarray]) -> None:
-        """Restore a state from `state_dict` (also one saved before the move-end detector)."""
+        """Restore a state from `state_dict` (also one saved by an earlier version).
+
+        A state saved before the missing-sample predictor (and before the move-end detector)
+        lacks their slots, which are last: they start at rest (no input history; the detector
+        holding no move).
+        """
         value = np.asarray(state["conditioner"], dtype=float)
-        if value.ndim == 1 and value.size == self._state.size - _N_MOVE_END:
-            # saved without the move-end detector's slots (they are last): that detector at rest
-            value = np.concatenate([value, np.zeros(_N_MOVE_END)])
+        for lacking in (_N_PREDICTOR, _N_PREDICTOR + _N_MOVE_END):
+            if value.ndim == 1 and value.size == self._state.size - lacking:
+                value = np.concatenate([value, np.zeros(lacking)])
+                break
         if value.shape != self._state.shape:
             raise ValueError(
                 f"conditioner state has shape {value.shape}, expected {self._state.shape}"
@@ -667,7 +708,8 @@ class Conditioner:
         ----------
         acceleration
             Raw acceleration samples, continuing the previous block. A NaN or inf sample gives
-            NaN outputs (and scale) for that sample and does not touch the state.
+            NaN outputs (and scale) for that sample; the filters run on on its prediction
+            (`_predicted_input`), so time goes on without a step.
         center_hz
             With ``track``: the band centre for this block (scalar) or per sample (array of
             the block's length), normally the estimate available before each sample; clipped

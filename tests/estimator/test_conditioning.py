@@ -112,36 +112,68 @@ def test_blocks_are_bit_identical_to_one_call(track: bool, gaps: bool) -> None:
         assert np.array_equal(np.isnan(joined), ~np.isfinite(raw))  # NaN exactly at the gaps
 
 
-def test_non_finite_sample_gives_nan_and_leaves_the_state_alone() -> None:
+def test_non_finite_sample_gives_nan_and_step_agrees() -> None:
     rng = np.random.default_rng(9)
     raw = rng.standard_normal(1000)
-    s = ConditioningSettings(normalise=True)
+    s = ConditioningSettings(normalise=True, motion_reset=True)
     gaps = np.array([0, 10, 11, 12, 400, 999])
     dirty = raw.copy()
     dirty[gaps] = [np.nan, np.inf, -np.inf, np.nan, np.nan, np.nan]
-    keep = np.setdiff1d(np.arange(raw.size), gaps)
     out = Conditioner(s, FS, 30.0).process(dirty)
-    # a gap is closed up: the good samples come out as if the bad ones were never there
-    closed = Conditioner(s, FS, 30.0).process(raw[keep])
     for name in ("acceleration", "velocity", "displacement", "scale"):
         values = getattr(out, name)
-        assert np.all(np.isnan(values[gaps]))
-        np.testing.assert_array_equal(values[keep], getattr(closed, name))
-    # state untouched, and `step` agrees
+        assert np.array_equal(np.isnan(values), np.isin(np.arange(raw.size), gaps)), name
     cond = Conditioner(s, FS, 30.0)
-    cond.process(raw[:50])
-    before = cond.state_dict()["conditioner"]
-    assert all(math.isnan(v) for v in cond.step(math.nan))
-    assert all(math.isnan(v) for v in cond.step(math.inf))
-    np.testing.assert_array_equal(cond.state_dict()["conditioner"], before)
-    assert np.all(np.isfinite(cond.process(raw[50:60]).displacement))
+    steps = [cond.step(float(v)) for v in dirty]
+    np.testing.assert_array_equal(np.array(steps)[:, 2], out.displacement)
+
+
+@pytest.mark.parametrize("f_hz", [26.2, 33.2, 42.0])
+def test_missing_samples_are_bridged_by_a_prediction_not_closed_up(f_hz: float) -> None:
+    # A ringing mode with 1 % of its samples missing at random (none of them adjacent). The
+    # conditioner runs its filters on the prediction of each missing sample (a sinusoid at the
+    # band centre, 33.2 Hz), which is wrong by about (w^2 - w_c^2) dt^2 / 2 of the amplitude, so
+    # the good samples come out as without the gaps to that order times the filters' gain.
+    # Closing the gap up instead shifts all later samples by one: a phase error of w dt
+    # (4-5 % of the amplitude) after the first gap, growing with every further one.
+    n = int(2.0 * FS)
+    a, _ = _free_response(f_hz, 0.003, n)
+    rng = np.random.default_rng(5)
+    gaps = np.unique(rng.choice(np.arange(100, n, 2), size=n // 100, replace=False))
+    dirty = a.copy()
+    dirty[gaps] = np.nan
+    settings = ConditioningSettings(normalise=False)
+    clean = Conditioner(settings, FS, 33.2).process(a)
+    bridged = Conditioner(settings, FS, 33.2).process(dirty)
+    good = np.setdiff1d(np.arange(n), gaps)
+    amplitude = np.max(np.abs(clean.displacement[good]))
+    error = np.max(np.abs(bridged.displacement[good] - clean.displacement[good])) / amplitude
+    w, wc = 2 * math.pi * f_hz, 2 * math.pi * 33.2
+    one_sample = abs(w**2 - wc**2) * DT**2 / 2 + (1 - math.exp(-33.2 * DT / 10)) * w * DT
+    assert error < 3 * one_sample + 1e-4  # measured: 3e-5 (26.2 Hz) to 5e-6 (33.2 Hz)
+
+
+def test_a_long_gap_fades_to_rest() -> None:
+    # The prediction fades with a time constant of 10 periods of the centre: after a 2 s gap
+    # (66 periods at 33.2 Hz, e^-6.6 = 1.4e-3) the filters hold almost nothing of the ringing
+    # before it, so silence after the gap comes out nearly silent (a prediction that did not
+    # fade would ring on at the full amplitude).
+    a, _ = _free_response(33.2, 0.003, int(1.0 * FS))
+    gap, tail = int(2.0 * FS), int(0.2 * FS)
+    raw = np.concatenate([a, np.full(gap, np.nan), np.zeros(tail)])
+    out = Conditioner(ConditioningSettings(normalise=False), FS, 33.2).process(raw)
+    before = np.max(np.abs(out.displacement[: a.size]))
+    after = np.max(np.abs(out.displacement[-tail:]))
+    assert after < 3 * math.exp(-gap * DT * 33.2 / 10) * before
 
 
 @pytest.mark.parametrize("method", ["cl", "rls"])
 def test_nan_burst_in_the_chain_is_skipped_and_the_estimate_recovers(method: str) -> None:
     # conditioner + estimator on a ringing 33 Hz mode with a 10 ms burst of missing samples:
-    # the conditioner passes NaN, the estimator skips (and counts) them and holds; the closed-up
-    # gap is a phase jump whose transient dies out, and the estimate comes back to the truth.
+    # the conditioner passes NaN, the estimator skips (and counts) them and holds; the filters
+    # run on through the gap on its prediction (a sinusoid at the 30 Hz centre: 0.19 rad of phase
+    # error after 10 ms), so the estimate hardly moves. Closing the gap up instead was a phase
+    # jump of w x 10 ms = 2.1 rad and a transient of 7 % that took 0.5 s to fall below 0.5 %.
     from estimator import Estimator, EstimatorSettings
     from reduction.model import ReducedModel
 
@@ -173,8 +205,37 @@ def test_nan_burst_in_the_chain_is_skipped_and_the_estimate_recovers(method: str
     f = unwarp_frequency_hz(est.frequency_hz(theta), FS)
     assert f[start - 1] == pytest.approx(f_true, rel=1e-3)  # converged before the burst
     np.testing.assert_array_equal(theta[start:stop], np.repeat(theta[start - 1 : start], 50, 0))
-    after = int(0.5 * FS)  # the phase-jump transient (a few % for ~0.25 s) has died out
-    assert np.all(np.abs(f[stop + after :] / f_true - 1) < 5e-3)
+    assert np.all(np.abs(f[stop:] / f_true - 1) < 2e-3)  # measured: 9e-4 at most (cl)
+    after = int(0.25 * FS)
+    assert np.all(np.abs(f[stop + after :] / f_true - 1) < 2e-4)
+
+
+@pytest.mark.parametrize("method", ["cl", "rls"])
+def test_scattered_missing_samples_do_not_compress_time(method: str) -> None:
+    # 1 % of the samples missing at random. Closing each gap up (the conditioner before its
+    # prediction) compresses time by 1 %, and every frequency came out 1 / (1 - 0.01) - 1 = 1 %
+    # high (measured: +0.88 % median); bridged by the prediction the estimate stays on the truth.
+    from estimator import Estimator, EstimatorSettings
+    from reduction.model import ReducedModel
+
+    f_true, zeta = 33.0, 0.004
+    n = int(3.0 * FS)
+    a, _ = _free_response(f_true, zeta, n)
+    rng = np.random.default_rng(3)
+    raw = 2.0 * a + 0.2 + 0.002 * rng.standard_normal(n)
+    raw[rng.random(n) < 0.01] = np.nan
+    nominal = ReducedModel((2 * math.pi * 30.0) ** 2, 1.0, 2 * zeta * 2 * math.pi * f_true)
+    settings = EstimatorSettings(
+        unknown=("stiffness",), stack="exponential", memory_s=0.067, cl_gain=1.0,
+        learning_rate=(1.0,), rls_forgetting=0.99702,
+    )  # fmt: skip
+    out = Conditioner(ConditioningSettings(), FS, 30.0).process(raw)
+    est = Estimator(settings, nominal, DT, method)
+    theta, _ = est.update(out.acceleration, out.velocity, out.displacement)
+    f = unwarp_frequency_hz(est.frequency_hz(theta), FS)[int(1.0 * FS) :]
+    assert est.skipped == np.isnan(raw).sum()
+    assert abs(np.median(f) / f_true - 1) < 1e-4  # measured: 3e-8
+    assert np.max(np.abs(f / f_true - 1)) < 1e-3  # measured: 1e-5
 
 
 def test_step_matches_process() -> None:

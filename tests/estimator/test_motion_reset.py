@@ -192,7 +192,7 @@ def test_move_end_detector_is_checked_against_nyquist():
         Conditioner(ConditioningSettings(**END, motion_end_max_s=1e-4), FS, 30.0)
 
 
-def test_conditioner_state_round_trip_and_an_older_state_without_the_move_end_slots():
+def test_conditioner_state_round_trip_and_older_states_without_the_newer_slots():
     a, _, _ = _record_with_rolling_tail(seed=7)
     n = int(0.55 * FS)  # inside the rolling tail: the hold is under way
     whole = Conditioner(ConditioningSettings(**END), FS, 30.0).process(a)
@@ -203,11 +203,18 @@ def test_conditioner_state_round_trip_and_an_older_state_without_the_move_end_sl
     rest = second.process(a[n:])
     assert np.array_equal(rest.motion, whole.motion[n:])
     assert np.array_equal(rest.displacement, whole.displacement[n:])
-    # a state saved by a version without the move-end detector: its six slots come last, and
-    # load at rest (the chain without the detector carries on bit-identically)
+    # a state saved by the version before the missing-sample predictor (its three slots come
+    # last and load at rest: without gaps the chain carries on bit-identically) ...
+    previous = Conditioner(ConditioningSettings(**END), FS, 30.0)
+    previous.load_state({"conditioner": first.state_dict()["conditioner"][:-3]})
+    carried = previous.process(a[n:])
+    assert np.array_equal(carried.motion, whole.motion[n:])
+    assert np.array_equal(carried.displacement, whole.displacement[n:])
+    # ... and by a version without the move-end detector either: its six slots come before
+    # those three, and load at rest too
     plain = Conditioner(ConditioningSettings(motion_reset=True), FS, 30.0)
     plain.process(a[:n])
-    old = {"conditioner": plain.state_dict()["conditioner"][:-6]}
+    old = {"conditioner": plain.state_dict()["conditioner"][:-9]}
     third = Conditioner(ConditioningSettings(motion_reset=True), FS, 30.0)
     third.load_state(old)
     fresh = Conditioner(ConditioningSettings(motion_reset=True), FS, 30.0).process(a)
