@@ -10,6 +10,10 @@ averaging, position lookup) on a shipped recording (70,000 samples at 5 kHz):
 each the median over --repeat runs, with the paper's 93 us per sample (MATLAB, J = 30, i7) and
 the sample period (200 us at 5 kHz) for scale. The machine is shared: compare ratios.
 
+The last rows time a plain Python loop of arithmetic, sized to take what a median `step` takes,
+in the same way: its 99th percentile and worst sample are the machine's own (the operating system
+and its neighbours stalling the process), the floor under the chain's.
+
     python bench/bench_online_chain.py [--repeat 5] [--recording steps10_test0]
 """
 
@@ -70,6 +74,8 @@ def main() -> None:
     median = statistics.median(float(np.median(r)) for r in runs)
     p99 = statistics.median(float(np.percentile(r, 99)) for r in runs)
     worst = statistics.median(float(r.max()) for r in runs)
+    loop = _matched_loop(median)
+    idle = [_loop_latencies(loop, a.size) for _ in range(args.repeat)]
     print(f"{a.size} samples at {fs:g} Hz ({args.recording}), median of {args.repeat} runs")
     print(f"{'call':28s} {'us/sample':>10s} {'x paper 93 us':>14s} {'x sample period':>16s}")
     period = 1e6 / fs
@@ -78,8 +84,34 @@ def main() -> None:
     for size in (64, 512, a.size):
         label = "process, whole signal" if size == a.size else f"process, blocks of {size}"
         rows.append((label, statistics.median(block_us(size) for _ in range(args.repeat))))
+    rows += [
+        ("plain loop, median", statistics.median(float(np.median(r)) for r in idle)),
+        ("plain loop, 99th percentile", statistics.median(float(np.percentile(r, 99))
+                                                           for r in idle)),
+        ("plain loop, worst sample", statistics.median(float(r.max()) for r in idle)),
+    ]
     for name, us in rows:
         print(f"{name:28s} {us:10.3f} {PAPER_US / us:14.1f} {period / us:16.1f}")
+
+
+def _loop_latencies(count: int, samples: int) -> np.ndarray:
+    """Latency of `samples` runs of a plain arithmetic loop of `count` steps, each timed alone."""
+    out = np.empty(samples)
+    clock = time.perf_counter_ns
+    x = 0.0
+    for i in range(samples):
+        t0 = clock()
+        for k in range(count):
+            x += k * 0.5
+        out[i] = clock() - t0
+    return out * 1e-3
+
+
+def _matched_loop(target_us: float) -> int:
+    """Steps of the plain loop whose median latency is about ``target_us``."""
+    count = 16
+    per_step = float(np.median(_loop_latencies(count, 2000))) / count
+    return max(1, round(target_us / per_step))
 
 
 if __name__ == "__main__":
