@@ -114,3 +114,22 @@ def test_a_tracked_band_starts_at_the_configured_centre(recording):
     assert lo <= chain.band_centre_hz <= hi  # then it follows the estimate, inside the map
     fixed = OnlineChain(setup, resolve_settings(setup.sections, None, None), signals.fs_hz)
     assert fixed.band_centre_hz == pytest.approx(setup.nominal.frequency_hz)
+
+
+@pytest.mark.parametrize("method", ["cl", "rls"])
+def test_a_sensor_mounted_upside_down_gives_the_same_estimate(recording, method):
+    # Every filter and integrator is linear, the weights and detectors are squares, and the
+    # regression a = -theta k0/m0 x - c/m v is unchanged when a, v and x all change sign: the
+    # chain is odd in its input, exactly (IEEE negation commutes with + and *), so -a gives
+    # the same theta, flags and position bit for bit. An abs(), a one-sided clip or a
+    # sign-dependent start would break it.
+    import dataclasses
+
+    setup, settings, signals, _ = recording
+    settings = resolve_settings(setup.sections, None, method)
+    flipped = dataclasses.replace(signals, acceleration_m_s2=-signals.acceleration_m_s2)
+    up = run_pipeline(signals, setup, settings)
+    down = run_pipeline(flipped, setup, settings)
+    np.testing.assert_array_equal(down.theta, up.theta)
+    np.testing.assert_array_equal(down.motion, up.motion)
+    np.testing.assert_array_equal(down.position.position_m, up.position.position_m)
