@@ -91,7 +91,10 @@ def main() -> None:
         ("plain loop, worst sample", statistics.median(float(r.max()) for r in idle)),
     ]
     for name, us in rows:
-        print(f"{name:28s} {us:10.3f} {PAPER_US / us:14.1f} {period / us:16.1f}")
+        if name.startswith("plain loop"):  # the machine's floor: no ratio to the chain's budget
+            print(f"{name:28s} {us:10.3f}")
+        else:
+            print(f"{name:28s} {us:10.3f} {PAPER_US / us:14.1f} {period / us:16.1f}")
 
 
 def _loop_latencies(count: int, samples: int) -> np.ndarray:
@@ -108,10 +111,15 @@ def _loop_latencies(count: int, samples: int) -> np.ndarray:
 
 
 def _matched_loop(target_us: float) -> int:
-    """Steps of the plain loop whose median latency is about ``target_us``."""
+    """Steps of the plain loop whose median latency is about ``target_us``.
+
+    Sized twice: the first guess (from 16 steps) counts the clock's own overhead as loop time.
+    """
     count = 16
-    per_step = float(np.median(_loop_latencies(count, 2000))) / count
-    return max(1, round(target_us / per_step))
+    for _ in range(2):
+        measured = float(np.median(_loop_latencies(count, 2000)))
+        count = max(1, round(count * target_us / measured))
+    return count
 
 
 if __name__ == "__main__":

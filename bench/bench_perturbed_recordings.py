@@ -12,7 +12,8 @@ against the *unchanged* recording's dwells and references, and prints median / p
 * ``+offset``: a constant 0.5 m/s^2 added (an AC-coupled sensor's slow settling, frozen);
 * ``sign``: the acceleration negated (the sensor mounted the other way up);
 * ``miss 1 %``: 1 % of the samples NaN, scattered at random;
-* ``gap 20 ms``: 100 samples NaN in a row, 5.6 s into the record.
+* ``gap 20 ms``: 100 samples NaN in a row, 5.6 s into the record;
+* ``g + gap``: the same gap in a DC-coupled sensor's signal (9.81 m/s^2 added).
 
 Random variants use fixed seeds, so two runs print the same table.
 
@@ -69,6 +70,7 @@ def _variants(fs_hz: float) -> dict[str, Callable[[np.ndarray], np.ndarray]]:
         "sign": lambda a: -a,
         "miss 1 %": _missing(0.01, 1),
         "gap 20 ms": _gap(5.6, 0.02, fs_hz),
+        "g + gap": lambda a: _gap(5.6, 0.02, fs_hz)(a + 9.80665),
     }
 
 

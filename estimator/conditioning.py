@@ -378,12 +378,13 @@ class ConditionedSignals:
 (_S_M0, _S_M1, _S_M2, _S_M3, _S_PHF, _S_PBAND) = range(10, 16)
 # the move-end detector: its high-pass sections, its mean square, samples held so far + 1
 (_S_E0, _S_E1, _S_E2, _S_E3, _S_PEND, _S_HELD) = range(16, 22)
-# the last two inputs fed to the filters (for the prediction of a missing sample), how many (<= 2)
-(_S_RAW1, _S_RAW2, _S_FED) = range(22, 25)
-_N_FIXED = 25
+# the missing-sample predictor: the last two inputs fed to the filters, how many were fed, and
+# the slow level of the fed input
+(_S_RAW1, _S_RAW2, _S_FED, _S_LEVEL) = range(22, 26)
+_N_FIXED = 26
 # Slots that states saved by earlier versions lack (they are last): without the missing-sample
 # predictor, and also without the move-end detector.
-_N_PREDICTOR = 3
+_N_PREDICTOR = 4
 _N_MOVE_END = 6
 #: A missing sample is predicted as a sinusoid at the band centre that fades with a time
 #: constant of this many of its periods (see `_predicted_input`).
@@ -425,12 +426,14 @@ def _one_pole(x, g, s, i, highpass):
 def _predicted_input(state, base, f, dt):
     """The input assumed for a missing sample: the last two continued as a fading sinusoid at f.
 
-    y[n] = rho (2 cos(w dt) y[n-1] - rho y[n-2]), w = 2 pi f, rho = exp(-f dt / P), P =
-    `PREDICTION_FADE_PERIODS`. With rho = 1 this is the exact recursion of any sinusoid at w,
-    so one missing sample of a mode near the band centre is predicted to about (w1^2 - w^2) dt^2
-    of its amplitude (5e-4 at 5 kS/s for 26 against 33 Hz) instead of closing the gap up, which
-    shifts the rest of the signal by a sample and puts a step of w dt of its amplitude into the
-    move detector. rho < 1 lets a long gap fade to rest over P periods instead of ringing on.
+    y[n] = m + rho (2 cos(w dt) (y[n-1] - m) - rho (y[n-2] - m)), w = 2 pi f, rho = exp(-f dt /
+    P), P = `PREDICTION_FADE_PERIODS`, about the input's slow level m (its one-pole mean over P
+    periods, `_fed`). With rho = 1 this is the exact recursion of any sinusoid at w about m, so
+    one missing sample of a mode at w1 near the band centre is predicted to |w1^2 - w^2| dt^2 of
+    its amplitude (6.5e-4 at 5 kS/s for 26.2 against 33.2 Hz) instead of closing the gap up, which
+    shifts the rest of the signal by a sample and compresses time. rho < 1 lets a long gap fade
+    to the level over P periods instead of ringing on; predicting about the level keeps an offset
+    (a DC-coupled sensor reads 9.81 m/s^2 at rest) a constant through a gap, not a tone at w.
     """
     fed = state[base + _S_FED]
     if fed < 0.5:
@@ -438,8 +441,23 @@ def _predicted_input(state, base, f, dt):
     y1 = state[base + _S_RAW1]
     if fed < 1.5:
         return y1
+    level = state[base + _S_LEVEL]
     rho = math.exp(-f * dt / PREDICTION_FADE_PERIODS)
-    return rho * (2.0 * math.cos(2.0 * math.pi * f * dt) * y1 - rho * state[base + _S_RAW2])
+    return level + rho * (2.0 * math.cos(2.0 * math.pi * f * dt) * (y1 - level)
+                          - rho * (state[base + _S_RAW2] - level))
+
+
+@njit(cache=True)
+def _fed(state, base, y, f, dt):
+    """Record y as the input fed to the filters (real or predicted) in the predictor's slots."""
+    state[base + _S_RAW2] = state[base + _S_RAW1]
+    state[base + _S_RAW1] = y
+    fed = state[base + _S_FED] + 1.0
+    # the mean of all inputs so far until that is older than the one-pole's memory, then the
+    # one-pole: no start from zero (a DC-coupled sensor) nor from a first sample at a peak
+    gain = max(1.0 / fed, 1.0 - math.exp(-f * dt / PREDICTION_FADE_PERIODS))
+    state[base + _S_LEVEL] += gain * (y - state[base + _S_LEVEL])
+    state[base + _S_FED] = min(fed, 1e15)
 
 
 @njit(cache=True)
@@ -466,9 +484,7 @@ def _condition_kernel(
             # detectors run on its prediction, so time goes on without a step; the outputs are
             # NaN, so the estimator skips it.
             y = _predicted_input(state, base, f, dt)
-        state[base + _S_RAW2] = state[base + _S_RAW1]
-        state[base + _S_RAW1] = y
-        state[base + _S_FED] = min(state[base + _S_FED] + 1.0, 2.0)
+        _fed(state, base, y, f, dt)
         raw = y
         for j in range(n_lp):
             if q_lp[j] == 0.0:
@@ -708,7 +724,7 @@ class Conditioner:
         ----------
         acceleration
             Raw acceleration samples, continuing the previous block. A NaN or inf sample gives
-            NaN outputs (and scale) for that sample; the filters run on on its prediction
+            NaN outputs (and scale) for that sample; the filters run on its prediction
             (`_predicted_input`), so time goes on without a step.
         center_hz
             With ``track``: the band centre for this block (scalar) or per sample (array of

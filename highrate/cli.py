@@ -74,11 +74,13 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     Failures print one line on stderr (``highrate COMMAND: error: ...``) and return 2 (130 when
     interrupted); with ``--json`` stdout also gets one object ``{"command", "error",
-    "exit_code"}``, so a script always has JSON to parse.
+    "exit_code"}``, so a script always has JSON to parse. An internal error (a bug) also
+    prints that object (exit code 1) and then raises, so its traceback reaches the report.
     """
     arguments = list(sys.argv[1:] if argv is None else argv)
     parser = build_parser()
-    wants_json = "--json" in arguments
+    # argparse takes any unambiguous prefix of an option (--jso), so the usage errors do too
+    wants_json = any(len(a) > 2 and "--json".startswith(a) for a in arguments)
     subcommands = _subcommand_parsers(parser)
     named = next((a for a in arguments if a in subcommands), None)
     for p in (parser, *subcommands.values()):
@@ -111,6 +113,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         return fail(f"{where}{exc.strerror or exc}")
     except KeyboardInterrupt:
         return fail("interrupted", 130)
+    except Exception as exc:  # a bug: the traceback is for the report, the JSON for the script
+        if getattr(args, "json", False):
+            _print_json_error(args.command, f"internal error: {type(exc).__name__}: {exc}", 1)
+        raise
 
 
 def _subcommand_parsers(parser: argparse.ArgumentParser) -> dict[str, argparse.ArgumentParser]:

@@ -132,7 +132,7 @@ def test_non_finite_sample_gives_nan_and_step_agrees() -> None:
 def test_missing_samples_are_bridged_by_a_prediction_not_closed_up(f_hz: float) -> None:
     # A ringing mode with 1 % of its samples missing at random (none of them adjacent). The
     # conditioner runs its filters on the prediction of each missing sample (a sinusoid at the
-    # band centre, 33.2 Hz), which is wrong by about (w^2 - w_c^2) dt^2 / 2 of the amplitude, so
+    # band centre, 33.2 Hz), which is wrong by about |w^2 - w_c^2| dt^2 of the amplitude, so
     # the good samples come out as without the gaps to that order times the filters' gain.
     # Closing the gap up instead shifts all later samples by one: a phase error of w dt
     # (4-5 % of the amplitude) after the first gap, growing with every further one.
@@ -149,8 +149,38 @@ def test_missing_samples_are_bridged_by_a_prediction_not_closed_up(f_hz: float) 
     amplitude = np.max(np.abs(clean.displacement[good]))
     error = np.max(np.abs(bridged.displacement[good] - clean.displacement[good])) / amplitude
     w, wc = 2 * math.pi * f_hz, 2 * math.pi * 33.2
-    one_sample = abs(w**2 - wc**2) * DT**2 / 2 + (1 - math.exp(-33.2 * DT / 10)) * w * DT
-    assert error < 3 * one_sample + 1e-4  # measured: 3e-5 (26.2 Hz) to 5e-6 (33.2 Hz)
+    one_sample = abs(w**2 - wc**2) * DT**2 + (1 - math.exp(-33.2 * DT / 10)) * w * DT
+    assert error < 0.2 * one_sample + 1e-5  # measured: 1.7e-5 (26.2 Hz) to 5.6e-6 (33.2 Hz)
+
+
+@pytest.mark.parametrize("offset", [0.5, 9.81])
+def test_a_gap_keeps_an_offset_constant(offset: float) -> None:
+    # The prediction continues the oscillation about the input's slow level, so an offset (a
+    # DC-coupled sensor reads 9.81 m/s^2 at rest) goes through a gap as a constant, which the
+    # band-pass removes; predicted about zero it came out as a tone at the band centre of the
+    # offset's size (this 20 ms gap: errors of 0.5 and 10 times the ring's amplitude).
+    n = int(1.5 * FS)
+    a, _ = _free_response(33.0, 0.003, n)
+    a = a / np.max(np.abs(a))
+    gap = slice(int(0.5 * FS), int(0.5 * FS) + 100)
+    settings = ConditioningSettings(normalise=False)
+    errors = []
+    for level in (0.0, offset):
+        raw = a + level
+        clean = Conditioner(settings, FS, 33.2).process(raw)
+        raw[gap] = np.nan
+        bridged = Conditioner(settings, FS, 33.2).process(raw)
+        good = ~np.isnan(raw)
+        errors.append(np.max(np.abs(bridged.displacement[good] - clean.displacement[good])))
+    amplitude = np.max(np.abs(Conditioner(settings, FS, 33.2).process(a).displacement[gap]))
+    # a 20 ms gap at 33.0 against a 33.2 Hz prediction: at most the fade over the gap plus the
+    # phase drift, and the same with the offset (measured: 4.0 % of the ring's amplitude, with
+    # or without it, against a bound of 9 %)
+    count = gap.stop - gap.start
+    fade = 1 - math.exp(-count * DT * 33.2 / 10)
+    drift = 2 * math.pi * 0.2 * count * DT
+    assert errors[0] < (fade + drift) * amplitude
+    assert abs(errors[1] - errors[0]) < 1e-3 * amplitude
 
 
 def test_a_long_gap_fades_to_rest() -> None:

@@ -203,18 +203,18 @@ def test_conditioner_state_round_trip_and_older_states_without_the_newer_slots()
     rest = second.process(a[n:])
     assert np.array_equal(rest.motion, whole.motion[n:])
     assert np.array_equal(rest.displacement, whole.displacement[n:])
-    # a state saved by the version before the missing-sample predictor (its three slots come
+    # a state saved by the version before the missing-sample predictor (its four slots come
     # last and load at rest: without gaps the chain carries on bit-identically) ...
     previous = Conditioner(ConditioningSettings(**END), FS, 30.0)
-    previous.load_state({"conditioner": first.state_dict()["conditioner"][:-3]})
+    previous.load_state({"conditioner": first.state_dict()["conditioner"][:-4]})
     carried = previous.process(a[n:])
     assert np.array_equal(carried.motion, whole.motion[n:])
     assert np.array_equal(carried.displacement, whole.displacement[n:])
     # ... and by a version without the move-end detector either: its six slots come before
-    # those three, and load at rest too
+    # those four, and load at rest too
     plain = Conditioner(ConditioningSettings(motion_reset=True), FS, 30.0)
     plain.process(a[:n])
-    old = {"conditioner": plain.state_dict()["conditioner"][:-9]}
+    old = {"conditioner": plain.state_dict()["conditioner"][:-10]}
     third = Conditioner(ConditioningSettings(motion_reset=True), FS, 30.0)
     third.load_state(old)
     fresh = Conditioner(ConditioningSettings(motion_reset=True), FS, 30.0).process(a)

@@ -70,3 +70,23 @@ def test_interrupt_and_broken_pipe(monkeypatch, capsys):
     monkeypatch.setattr(sys, "stderr", stderr)
     assert main(["modes", "dropbear", "--json"]) == 0
     assert stderr.closed
+
+
+def test_an_abbreviated_json_option_counts(capsys):
+    # argparse accepts --jso for --json; a usage error must then print JSON like a run-time one
+    with pytest.raises(SystemExit):
+        main(["modes", "dropbear", "--jso", "--count", "x"])
+    obj, _ = _json_error(capsys)
+    assert obj["command"] == "modes" and "--count" in obj["error"]
+
+
+def test_an_internal_error_gives_json_then_its_traceback(monkeypatch, capsys):
+    def broken(args):
+        raise TypeError("a bug")
+
+    monkeypatch.setattr(modes_command, "run", broken)
+    with pytest.raises(TypeError, match="a bug"):
+        main(["modes", "dropbear", "--json"])
+    obj, _ = _json_error(capsys)
+    assert obj == {"command": "modes", "error": "internal error: TypeError: a bug",
+                   "exit_code": 1}
