@@ -197,27 +197,24 @@ def test_a_long_gap_fades_to_rest() -> None:
     assert after < 3 * math.exp(-gap * DT * 33.2 / 10) * before
 
 
-@pytest.mark.parametrize("method", ["cl", "rls"])
-def test_nan_burst_in_the_chain_is_skipped_and_the_estimate_recovers(method: str) -> None:
-    # conditioner + estimator on a ringing 33 Hz mode with a 10 ms burst of missing samples:
-    # the conditioner passes NaN, the estimator skips (and counts) them and holds; the filters
-    # run on through the gap on its prediction (a sinusoid at the 30 Hz centre: 0.19 rad of phase
-    # error after 10 ms), so the estimate hardly moves. Closing the gap up instead was a phase
-    # jump of w x 10 ms = 2.1 rad and a transient of 7 % that took 0.5 s to fall below 0.5 %.
+F_RING, ZETA_RING = 33.0, 0.004
+
+
+def _ring(seed: int) -> np.ndarray:
+    """3 s of a ringing 33 Hz mode as a sensor gives it: scaled, offset, with a little noise."""
+    a, _ = _free_response(F_RING, ZETA_RING, int(3.0 * FS))
+    return 2.0 * a + 0.2 + 0.002 * np.random.default_rng(seed).standard_normal(a.size)
+
+
+def _estimate_online(raw: np.ndarray, method: str):
+    """Conditioner + estimator in blocks of 1000, as the pipeline runs them: (estimator, theta, f).
+
+    Nominal 30 Hz, damping known (the rig's defaults: stiffness only, a 67 ms memory).
+    """
     from estimator import Estimator, EstimatorSettings
     from reduction.model import ReducedModel
 
-    f_true, zeta = 33.0, 0.004
-    n = int(3.0 * FS)
-    a, _ = _free_response(f_true, zeta, n)
-    rng = np.random.default_rng(11)
-    raw = 2.0 * a + 0.2 + 0.002 * rng.standard_normal(n)
-    start, stop = int(1.5 * FS), int(1.5 * FS) + 50
-    raw[start:stop] = np.nan
-    raw[start + 10] = np.inf
-    w = 2 * math.pi * f_true
-    # nominal 30 Hz, damping known (the rig's defaults: stiffness only, 67 ms memory)
-    nominal = ReducedModel((2 * math.pi * 30.0) ** 2, 1.0, 2 * zeta * w)
+    nominal = ReducedModel((2 * math.pi * 30.0) ** 2, 1.0, 2 * ZETA_RING * 2 * math.pi * F_RING)
     settings = EstimatorSettings(
         unknown=("stiffness",), stack="exponential", memory_s=0.067, cl_gain=1.0,
         learning_rate=(1.0,), rls_forgetting=0.99702,
@@ -225,47 +222,47 @@ def test_nan_burst_in_the_chain_is_skipped_and_the_estimate_recovers(method: str
     cond = Conditioner(ConditioningSettings(), FS, 30.0)
     est = Estimator(settings, nominal, DT, method)
     thetas = []
-    for lo in range(0, n, 1000):  # online, in blocks, as the pipeline runs it
+    for lo in range(0, raw.size, 1000):
         out = cond.process(raw[lo : lo + 1000])
         theta, _ = est.update(out.acceleration, out.velocity, out.displacement)
         thetas.append(theta)
     theta = np.vstack(thetas)
+    return est, theta, unwarp_frequency_hz(est.frequency_hz(theta), FS)
+
+
+@pytest.mark.parametrize("method", ["cl", "rls"])
+def test_nan_burst_in_the_chain_is_skipped_and_the_estimate_recovers(method: str) -> None:
+    # conditioner + estimator on a ringing 33 Hz mode with a 10 ms burst of missing samples:
+    # the conditioner passes NaN, the estimator skips (and counts) them and holds; the filters
+    # run on through the gap on its prediction (a sinusoid at the 30 Hz centre: 0.19 rad of phase
+    # error after 10 ms), so the estimate hardly moves. Closing the gap up instead was a phase
+    # jump of w x 10 ms = 2.1 rad and a transient of 7.2 % that took 0.26 s to fall below 0.5 %.
+    raw = _ring(11)
+    start, stop = int(1.5 * FS), int(1.5 * FS) + 50
+    raw[start:stop] = np.nan
+    raw[start + 10] = np.inf
+    est, theta, f = _estimate_online(raw, method)
     assert est.skipped == stop - start
     assert np.all(np.isfinite(theta))
-    f = unwarp_frequency_hz(est.frequency_hz(theta), FS)
-    assert f[start - 1] == pytest.approx(f_true, rel=1e-3)  # converged before the burst
+    assert f[start - 1] == pytest.approx(F_RING, rel=1e-3)  # converged before the burst
     np.testing.assert_array_equal(theta[start:stop], np.repeat(theta[start - 1 : start], 50, 0))
-    assert np.all(np.abs(f[stop:] / f_true - 1) < 2e-3)  # measured: 9e-4 at most (cl)
+    assert np.all(np.abs(f[stop:] / F_RING - 1) < 2e-3)  # measured: 7e-4 (cl), 9e-4 (rls)
     after = int(0.25 * FS)
-    assert np.all(np.abs(f[stop + after :] / f_true - 1) < 2e-4)
+    assert np.all(np.abs(f[stop + after :] / F_RING - 1) < 2e-4)
 
 
 @pytest.mark.parametrize("method", ["cl", "rls"])
 def test_scattered_missing_samples_do_not_compress_time(method: str) -> None:
     # 1 % of the samples missing at random. Closing each gap up (the conditioner before its
     # prediction) compresses time by 1 %, and every frequency came out 1 / (1 - 0.01) - 1 = 1 %
-    # high (measured: +0.88 % median); bridged by the prediction the estimate stays on the truth.
-    from estimator import Estimator, EstimatorSettings
-    from reduction.model import ReducedModel
-
-    f_true, zeta = 33.0, 0.004
-    n = int(3.0 * FS)
-    a, _ = _free_response(f_true, zeta, n)
-    rng = np.random.default_rng(3)
-    raw = 2.0 * a + 0.2 + 0.002 * rng.standard_normal(n)
-    raw[rng.random(n) < 0.01] = np.nan
-    nominal = ReducedModel((2 * math.pi * 30.0) ** 2, 1.0, 2 * zeta * 2 * math.pi * f_true)
-    settings = EstimatorSettings(
-        unknown=("stiffness",), stack="exponential", memory_s=0.067, cl_gain=1.0,
-        learning_rate=(1.0,), rls_forgetting=0.99702,
-    )  # fmt: skip
-    out = Conditioner(ConditioningSettings(), FS, 30.0).process(raw)
-    est = Estimator(settings, nominal, DT, method)
-    theta, _ = est.update(out.acceleration, out.velocity, out.displacement)
-    f = unwarp_frequency_hz(est.frequency_hz(theta), FS)[int(1.0 * FS) :]
+    # high (measured: +0.99 % median); bridged by the prediction the estimate stays on the truth.
+    raw = _ring(3)
+    raw[np.random.default_rng(4).random(raw.size) < 0.01] = np.nan
+    est, _, f = _estimate_online(raw, method)
+    f = f[int(1.0 * FS) :]
     assert est.skipped == np.isnan(raw).sum()
-    assert abs(np.median(f) / f_true - 1) < 1e-4  # measured: 3e-8
-    assert np.max(np.abs(f / f_true - 1)) < 1e-3  # measured: 1e-5
+    assert abs(np.median(f) / F_RING - 1) < 1e-4  # measured: 3e-8
+    assert np.max(np.abs(f / F_RING - 1)) < 1e-3  # measured: 1e-5
 
 
 def test_step_matches_process() -> None:
