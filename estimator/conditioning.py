@@ -170,6 +170,17 @@ class ConditioningSettings:
         flag, and the estimator's memory, for good (measured with 0.1 m/s^2 of added white
         noise: without the bound two random dwells never settle, with it one, as without the
         detector).
+    tilt_ratio
+        0 (default): off. Else the corner, as a ratio of f_c, of a first-order high-pass that
+        follows H on the estimation path only (the move detectors see H a), scaled to unit gain
+        at f_c: well below its corner it is a differentiator, (f / f_c) to within
+        (1 - (f / f_c)^2) / (2 tilt_ratio^2) (0.6 % at 1.5 f_c for tilt_ratio = 10), so the
+        regression on (a', v', x') is that of the differentiated
+        equation, a'' = -w^2 v - 2 zeta w a, and weighs each component by its velocity power
+        instead of its displacement power. A component below mode 1 (DROPBEAR's roller-coupled
+        one) then pulls the fit (f2 / f1)^2 less; one mode alone comes out as before (every
+        filter is the same on a', v' and x'). Must lie above band_high_ratio; the
+        `dropbear-ds8` rig uses 10 (docs/data-and-conditioning.md, section 5k).
     """
 
     center_hz: float | None = None
@@ -192,6 +203,7 @@ class ConditioningSettings:
     motion_end_ratio: float = 0.0
     motion_end_threshold: float = 0.3
     motion_end_max_s: float = 0.1
+    tilt_ratio: float = 0.0
     source: str | None = field(default=None, compare=False)
 
     def __post_init__(self) -> None:
@@ -307,6 +319,12 @@ def _validate(s: ConditioningSettings) -> None:
         fail("motion_end_ratio", f"must lie above the band (band_high_ratio = "
              f"{s.band_high_ratio}), got {s.motion_end_ratio}: there it would measure mode 1 "
              "itself and hold every move to motion_end_max_s")
+    if not (math.isfinite(s.tilt_ratio) and s.tilt_ratio >= 0):
+        fail("tilt_ratio", f"must be a finite number >= 0 (0 = off), got {s.tilt_ratio!r}")
+    if 0 < s.tilt_ratio <= s.band_high_ratio:
+        fail("tilt_ratio", f"must lie above the band (band_high_ratio = {s.band_high_ratio}), "
+             f"got {s.tilt_ratio}: below its corner the high-pass is the differentiator it is "
+             "meant to be")
     if s.center_hz is not None and not (math.isfinite(s.center_hz) and s.center_hz > 0):
         fail("center_hz", f"must be a finite number > 0, got {s.center_hz!r}")
     if not s.band_low_ratio < 1.0 < s.band_high_ratio:
@@ -381,10 +399,11 @@ class ConditionedSignals:
 # the missing-sample predictor: the last two inputs fed to the filters, how many were fed, and
 # the slow level of the fed input
 (_S_RAW1, _S_RAW2, _S_FED, _S_LEVEL) = range(22, 26)
-_N_FIXED = 26
+_S_TILT = 26  # the tilt high-pass
+_N_FIXED = 27
 # Slots that states saved by earlier versions lack (they are last): without the missing-sample
-# predictor, and also without the move-end detector.
-_N_PREDICTOR = 4
+# predictor and the tilt, and also without the move-end detector.
+_N_PREDICTOR = 5
 _N_MOVE_END = 6
 #: A missing sample is predicted as a sinusoid at the band centre that fades with a time
 #: constant of this many of its periods (see `_predicted_input`).
@@ -470,12 +489,15 @@ def _condition_kernel(
     base = 2 * (n_hp + n_lp)
     g_hp = 0.0
     g_lp = 0.0
+    g_tilt = 0.0
+    tilt_gain = math.sqrt(1.0 + ratios[2] * ratios[2])  # unit gain at f_c
     last_fc = -1.0
     for n in range(a.shape[0]):
         f = fc[n]
         if f != last_fc:  # tan() only when the centre moves
             g_hp = math.tan(math.pi * min(f * ratios[0], 0.49 * fs) / fs)
             g_lp = math.tan(math.pi * min(f * ratios[1], 0.49 * fs) / fs)
+            g_tilt = math.tan(math.pi * min(f * ratios[2], 0.49 * fs) / fs)
             last_fc = f
         y = a[n]
         missing = not math.isfinite(y)
@@ -497,6 +519,9 @@ def _condition_kernel(
                 y = _one_pole(y, g_hp, state, i, True)
             else:
                 y = _svf(y, g_hp, 1.0 / q_hp[j], state, i, True)
+        band = y  # H a, the move detector's reference level
+        if ratios[2] > 0.0:
+            y = tilt_gain * _one_pole(y, g_tilt, state, base + _S_TILT, True)
         # first integration, then drift control D1
         u1 = state[base + _S_I1_OUT] + 0.5 * dt * (y + state[base + _S_I1_IN])
         state[base + _S_I1_IN] = y
@@ -534,7 +559,7 @@ def _condition_kernel(
             h = _svf(h, mparams[0], mparams[2], state, base + _S_M2, True)
             ph = state[base + _S_PHF] + mparams[3] * (h * h - state[base + _S_PHF])
             state[base + _S_PHF] = ph
-            pb = state[base + _S_PBAND] + mparams[4] * (y * y - state[base + _S_PBAND])
+            pb = state[base + _S_PBAND] + mparams[4] * (band * band - state[base + _S_PBAND])
             state[base + _S_PBAND] = pb
             lim = mparams[5] * (math.sqrt(pb) + mparams[6])
             flag = ph > lim * lim
@@ -619,7 +644,8 @@ class Conditioner:
         self.center_hz = float(fc)
         self._q_hp = butterworth_q(settings.band_order)
         self._q_lp = butterworth_q(settings.band_order)
-        self._ratios = np.array([settings.band_low_ratio, settings.band_high_ratio])
+        self._ratios = np.array([settings.band_low_ratio, settings.band_high_ratio,
+                                 settings.tilt_ratio])
         self._g_drift = math.tan(math.pi * settings.drift_ratio * fc / fs_hz)
         self._pow_alpha = 1.0 - math.exp(-1.0 / (settings.normalise_time_s * fs_hz))
         self._floor2 = settings.normalise_floor_m_s2**2
@@ -633,6 +659,9 @@ class Conditioner:
             _check_below_nyquist("motion_hf_ratio", hf, fs_hz, "or set motion_reset = false")
             _check_below_nyquist("motion_end_ratio", end, fs_hz,
                                  "or set it to 0 (a move then ends when the move flag drops)")
+        if settings.tilt_ratio > 0:
+            _check_below_nyquist("tilt_ratio", settings.tilt_ratio * fc, fs_hz,
+                                 "keeping it above band_high_ratio, or set it to 0")
         if settings.motion_reset and end > 0 and round(settings.motion_end_max_s * fs_hz) < 1:
             raise SettingsError(
                 f"conditioning: [conditioning] motion_end_max_s = {settings.motion_end_max_s:g} s "

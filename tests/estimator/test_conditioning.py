@@ -41,9 +41,11 @@ def _fit(out, start: int, stop: int | None = None) -> np.ndarray:
     return -coef
 
 
+@pytest.mark.parametrize("tilt", [0.0, 10.0])
 @pytest.mark.parametrize("normalise", [False, "rms", "energy"])
 @pytest.mark.parametrize("order", [2, 4])
-def test_regression_recovers_sdof_after_conditioning(normalise: bool | str, order: int) -> None:
+def test_regression_recovers_sdof_after_conditioning(normalise: bool | str, order: int,
+                                                     tilt: float) -> None:
     f0, zeta = 31.0, 0.004
     a, _ = _free_response(f0, zeta, int(2.5 * FS))
     # AC-coupled sensor reality: an offset and a slow drift that the model does not explain
@@ -52,6 +54,7 @@ def test_regression_recovers_sdof_after_conditioning(normalise: bool | str, orde
         band_order=order,
         normalise=bool(normalise),
         normalise_mode=normalise if normalise else "rms",
+        tilt_ratio=tilt,
     )
     out = condition(raw, FS, settings, center_hz=30.0)
     w2, c = _fit(out, int(1.0 * FS))  # after the filters' start-up transient
@@ -64,6 +67,43 @@ def test_regression_recovers_sdof_after_conditioning(normalise: bool | str, orde
     # ... unwarped: on the truth to 2e-6 (a missing or wrong-way unwarp is 60-120 times that)
     assert unwarp_frequency_hz(f_warped, FS) == pytest.approx(f0, rel=2e-6)
     assert c == pytest.approx(2 * zeta * w, rel=1e-3)
+
+
+@pytest.mark.parametrize("tilt", [0.0, 10.0])
+def test_two_components_weigh_in_by_displacement_or_velocity_power(tilt: float) -> None:
+    # Mode 1 at 33 Hz and a weaker component at 24.5 Hz (a third of its displacement), steady.
+    # Over whole beats the least-squares fit of a' = -theta x' returns the mean of the two
+    # (warped) w^2 weighted by the mean square each has in x' alone: a linear chain, so that is
+    # measured by passing each component alone. The tilt (a differentiator across the band)
+    # multiplies each weight by about (f / f_c)^2, so the lower component pulls the fit
+    # (24.5 / 33)^2 = 0.55 as much.
+    n = int(4.0 * FS)
+    t = np.arange(n) * DT
+    w1, w2 = 2 * math.pi * 33.0, 2 * math.pi * 24.5
+    x1, x2 = np.cos(w1 * t), np.cos(w2 * t + 0.4) / 3
+    settings = ConditioningSettings(normalise=False, tilt_ratio=tilt)
+    start = int(1.0 * FS)
+    beat = round(FS / 8.5)  # whole beats of 33 - 24.5 Hz in the window
+    stop = start + beat * ((n - start) // beat)
+
+    # each component's acceleration is -w^2 x (the exact second derivative of a cosine)
+    alone = [condition(-(w**2) * x, FS, settings, center_hz=30.0) for w, x in ((w1, x1), (w2, x2))]
+    both = condition(-(w1**2) * x1 - (w2**2) * x2, FS, settings, center_hz=30.0)
+    weights = [np.mean(o.displacement[start:stop] ** 2) for o in alone]
+    warped = [(2 * FS * math.tan(w * DT / 2)) ** 2 for w in (w1, w2)]
+    predicted = (warped[0] * weights[0] + warped[1] * weights[1]) / sum(weights)
+    sl = slice(start, stop)
+    fitted = -np.sum(both.acceleration[sl] * both.displacement[sl]) / np.sum(
+        both.displacement[sl] ** 2)
+    assert fitted == pytest.approx(predicted, rel=2e-4)  # measured: 1.1e-5 and 1.2e-5
+    pull = 1 - math.sqrt(fitted / warped[0])  # how far below mode 1 the fit comes out
+    if tilt:
+        untilted = ConditioningSettings(normalise=False)
+        w_plain = [np.mean(condition(-(w**2) * x, FS, untilted, center_hz=30.0)
+                           .displacement[sl] ** 2) for w, x in ((w1, x1), (w2, x2))]
+        ratio = (weights[1] / weights[0]) / (w_plain[1] / w_plain[0])
+        assert ratio == pytest.approx((24.5 / 33.0) ** 2, rel=0.02)
+    assert 0.005 < pull < 0.05  # measured: 1.94 % untilted, 1.11 % tilted
 
 
 def test_unwarp_inverts_the_bilinear_map() -> None:

@@ -179,6 +179,18 @@ def test_move_flags_match_an_independent_filter_bank():
     assert np.count_nonzero(got != expected) <= 2  # at most rounding at a threshold crossing
 
 
+def test_the_tilt_leaves_the_move_flags_alone():
+    # the tilt is on the estimation path only: the detectors compare with the band's level H a,
+    # so the flags are the same to the sample (with the tilt's level instead, about f / f_c of
+    # it, moves would be flagged on a different threshold)
+    a, _, _ = _record_with_rolling_tail(seed=3)
+    plain = Conditioner(ConditioningSettings(**END), FS, 30.0).process(a)
+    tilted = Conditioner(ConditioningSettings(**END, tilt_ratio=10.0), FS, 30.0).process(a)
+    assert plain.motion.any()
+    assert np.array_equal(tilted.motion, plain.motion)
+    assert not np.array_equal(tilted.displacement, plain.displacement)
+
+
 def test_move_end_detector_is_checked_against_nyquist():
     from estimator.errors import SettingsError
 
@@ -203,18 +215,19 @@ def test_conditioner_state_round_trip_and_older_states_without_the_newer_slots()
     rest = second.process(a[n:])
     assert np.array_equal(rest.motion, whole.motion[n:])
     assert np.array_equal(rest.displacement, whole.displacement[n:])
-    # a state saved by the version before the missing-sample predictor (its four slots come
-    # last and load at rest: without gaps the chain carries on bit-identically) ...
+    # a state saved by the version before the missing-sample predictor and the tilt (their five
+    # slots come last and load at rest: without gaps, and with no tilt or the tilt at rest, the
+    # chain carries on bit-identically) ...
     previous = Conditioner(ConditioningSettings(**END), FS, 30.0)
-    previous.load_state({"conditioner": first.state_dict()["conditioner"][:-4]})
+    previous.load_state({"conditioner": first.state_dict()["conditioner"][:-5]})
     carried = previous.process(a[n:])
     assert np.array_equal(carried.motion, whole.motion[n:])
     assert np.array_equal(carried.displacement, whole.displacement[n:])
     # ... and by a version without the move-end detector either: its six slots come before
-    # those four, and load at rest too
+    # those five, and load at rest too
     plain = Conditioner(ConditioningSettings(motion_reset=True), FS, 30.0)
     plain.process(a[:n])
-    old = {"conditioner": plain.state_dict()["conditioner"][:-10]}
+    old = {"conditioner": plain.state_dict()["conditioner"][:-11]}
     third = Conditioner(ConditioningSettings(motion_reset=True), FS, 30.0)
     third.load_state(old)
     fresh = Conditioner(ConditioningSettings(motion_reset=True), FS, 30.0).process(a)

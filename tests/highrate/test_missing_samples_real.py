@@ -4,7 +4,7 @@ A missing sample (an empty CSV cell, a NaN in HDF5) is bridged by the conditione
 (`estimator.conditioning`, docs section 4), so time goes on; the estimator skips it. Closing the
 gaps up instead compressed time by the fraction missing and raised every frequency by as much:
 with these 1 % missing, the shipped random-dwell trial scored a median 1.00 % (0.18 % complete),
-5 dwells that never settled (1 complete) and 165 move onsets (31).
+5 dwells that never settled (1 complete) and 165 move onsets (31), with the chain of that time.
 """
 
 from __future__ import annotations
@@ -40,9 +40,9 @@ def test_one_percent_missing_keeps_the_figures_and_the_moves(shipped_recording):
     # the moves are the same moves (a closed-up gap in a flagged run split it in two)
     onsets = [int(np.sum(r.motion[1:] & ~r.motion[:-1])) for r in (full, gaps)]
     assert abs(onsets[1] - onsets[0]) <= 2, onsets
-    # measured (complete -> 1 % missing): median 0.184 -> 0.169 %, p90 0.594 -> 0.597 %,
-    # outputs 1.2e-4 apart (median; 1.0e-2 when the gaps were closed up)
-    assert abs(gaps_acc.median_error - full_acc.median_error) < 3e-4
+    # measured (complete -> 1 % missing): median 0.175 -> 0.199 %, p90 0.610 -> 0.615 %,
+    # outputs 2.4e-4 apart (median; 1.0e-2 when the gaps were closed up)
+    assert abs(gaps_acc.median_error - full_acc.median_error) < 4e-4
     assert abs(gaps_acc.p90_error - full_acc.p90_error) < 1e-3
     assert gaps_acc.never_settled <= full_acc.never_settled + 1
     common = np.isfinite(full.frequency_hz) & np.isfinite(gaps.frequency_hz)

@@ -186,13 +186,13 @@ def test_dwells_and_calibrate_recover_the_strip_from_its_recording(estimated, tm
 
 
 @pytest.mark.parametrize("override, median_below", [
-    ({"motion_threshold": 2.0}, 1e-3),   # every move flagged again (measured: 0.031 %)
+    ({"motion_threshold": 2.0}, 1e-3),   # every move flagged again (measured: 0.023 %)
     ({"dwell_average": False}, 5e-3),    # no flags, but no lagging average either (0.17 %)
 ])
 def test_quiet_moves_with_what_the_docs_advise(tmp_path, capsys, override, median_below):
     # Moves about five times gentler than DROPBEAR's jolts: the move detector (5 x the band's
     # level) flags only the first, and the dwell average, never restarted, lags every later stop
-    # by up to its 0.5 s window (measured with the shipped settings: median 5.5 %, 2 stops never
+    # by up to its 0.5 s window (measured with the shipped settings: median 4.2 %, 2 stops never
     # settled). The two remedies of docs/pipeline.md ("A new rig, end to end"):
     rig = _rig_with_ds8_settings(tmp_path / "quiet.toml", **override)
     csv = _write_recording(tmp_path / "quiet.csv", rolling_m_s2=1.5)
