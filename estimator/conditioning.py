@@ -171,16 +171,17 @@ class ConditioningSettings:
         noise: without the bound two random dwells never settle, with it one, as without the
         detector).
     tilt_ratio
-        0 (default): off. Else the corner, as a ratio of f_c, of a first-order high-pass that
-        follows H on the estimation path only (the move detectors see H a), scaled to unit gain
-        at f_c: well below its corner it is a differentiator, (f / f_c) to within
-        (1 - (f / f_c)^2) / (2 tilt_ratio^2) (0.6 % at 1.5 f_c for tilt_ratio = 10), so the
-        regression on (a', v', x') is that of the differentiated
-        equation, a'' = -w^2 v - 2 zeta w a, and weighs each component by its velocity power
-        instead of its displacement power. A component below mode 1 (DROPBEAR's roller-coupled
-        one) then pulls the fit (f2 / f1)^2 less; one mode alone comes out as before (every
-        filter is the same on a', v' and x'). Must lie above band_high_ratio; the
-        `dropbear-ds8` rig uses 10 (docs/data-and-conditioning.md, section 5k).
+        0 (default): off. Else the corner, as a ratio of the fixed centre f_c, of a first-order
+        high-pass that follows H on the estimation path only (the move detectors see H a),
+        scaled to unit gain at f_c: well below its corner it is a differentiator, (f / f_c) to
+        within (1 - (f / f_c)^2) / (2 tilt_ratio^2) (0.6 % at 1.5 f_c for tilt_ratio = 10), so
+        the regression on (a', v', x') is that of the differentiated equation,
+        d(a)/dt = -w^2 v - 2 zeta w a, and weighs each component by its velocity power instead
+        of its displacement power. One mode alone comes out as before (every filter is the same
+        on a', v' and x'). A component below mode 1 (DROPBEAR's roller-coupled one) then pulls
+        the fit (f2 / f1)^2 less, and one *above* mode 1 as much more: use it where the
+        contamination lies below the mode. Must lie above band_high_ratio; the `dropbear-ds8`
+        rig uses 10 (docs/data-and-conditioning.md, section 5k).
     """
 
     center_hz: float | None = None
@@ -323,8 +324,8 @@ def _validate(s: ConditioningSettings) -> None:
         fail("tilt_ratio", f"must be a finite number >= 0 (0 = off), got {s.tilt_ratio!r}")
     if 0 < s.tilt_ratio <= s.band_high_ratio:
         fail("tilt_ratio", f"must lie above the band (band_high_ratio = {s.band_high_ratio}), "
-             f"got {s.tilt_ratio}: below its corner the high-pass is the differentiator it is "
-             "meant to be")
+             f"got {s.tilt_ratio}: only well below its corner is the high-pass a "
+             "differentiator")
     if s.center_hz is not None and not (math.isfinite(s.center_hz) and s.center_hz > 0):
         fail("center_hz", f"must be a finite number > 0, got {s.center_hz!r}")
     if not s.band_low_ratio < 1.0 < s.band_high_ratio:
@@ -374,7 +375,8 @@ class ConditionedSignals:
 
     ``acceleration`` (m/s^2), ``velocity`` (m/s), ``displacement`` (m) are divided by ``scale``
     (m/s^2 per unit) when normalising; ``scale`` is all ones otherwise. Multiply by ``scale``
-    to get SI units back. A non-finite input sample gives NaN in all four at that sample (the
+    to get SI units back (of the band-passed signals; with ``tilt_ratio`` they are also
+    shaped by about f / f_c). A non-finite input sample gives NaN in all four at that sample (the
     filters run on its prediction), and ``motion`` as the detector saw that prediction.
     ``weight`` (``normalise_mode = "energy"`` only) is the least-squares weight of each sample,
     to pass to `estimator.Estimator.update`; it is 1 for a single mode at f_c and NaN at
@@ -401,9 +403,10 @@ class ConditionedSignals:
 (_S_RAW1, _S_RAW2, _S_FED, _S_LEVEL) = range(22, 26)
 _S_TILT = 26  # the tilt high-pass
 _N_FIXED = 27
-# Slots that states saved by earlier versions lack (they are last): without the missing-sample
-# predictor and the tilt, and also without the move-end detector.
-_N_PREDICTOR = 5
+# Slots that states saved by earlier versions lack (they are last): without the tilt; also
+# without the missing-sample predictor; also without the move-end detector.
+_N_TILT = 1
+_N_PREDICTOR = 4
 _N_MOVE_END = 6
 #: A missing sample is predicted as a sinusoid at the band centre that fades with a time
 #: constant of this many of its periods (see `_predicted_input`).
@@ -481,7 +484,7 @@ def _fed(state, base, y, f, dt):
 
 @njit(cache=True)
 def _condition_kernel(
-    a, fc, q_hp, q_lp, ratios, fs, dt, g_drift, pow_alpha, floor2, normalise, state,
+    a, fc, q_hp, q_lp, ratios, tilt, fs, dt, g_drift, pow_alpha, floor2, normalise, state,
     out_a, out_v, out_x, out_s, motion, mparams, out_m, out_w,
 ):  # fmt: skip
     n_hp = q_hp.shape[0]
@@ -489,15 +492,13 @@ def _condition_kernel(
     base = 2 * (n_hp + n_lp)
     g_hp = 0.0
     g_lp = 0.0
-    g_tilt = 0.0
-    tilt_gain = math.sqrt(1.0 + ratios[2] * ratios[2])  # unit gain at f_c
+    g_tilt, tilt_gain = tilt[0], tilt[1]  # 0, 1: no tilt
     last_fc = -1.0
     for n in range(a.shape[0]):
         f = fc[n]
         if f != last_fc:  # tan() only when the centre moves
             g_hp = math.tan(math.pi * min(f * ratios[0], 0.49 * fs) / fs)
             g_lp = math.tan(math.pi * min(f * ratios[1], 0.49 * fs) / fs)
-            g_tilt = math.tan(math.pi * min(f * ratios[2], 0.49 * fs) / fs)
             last_fc = f
         y = a[n]
         missing = not math.isfinite(y)
@@ -520,7 +521,7 @@ def _condition_kernel(
             else:
                 y = _svf(y, g_hp, 1.0 / q_hp[j], state, i, True)
         band = y  # H a, the move detector's reference level
-        if ratios[2] > 0.0:
+        if g_tilt > 0.0:
             y = tilt_gain * _one_pole(y, g_tilt, state, base + _S_TILT, True)
         # first integration, then drift control D1
         u1 = state[base + _S_I1_OUT] + 0.5 * dt * (y + state[base + _S_I1_IN])
@@ -590,6 +591,22 @@ def _condition_kernel(
             out_w[n] = math.nan
 
 
+def _tilt_coefficients(tilt_ratio: float, centre_hz: float, fs_hz: float) -> np.ndarray:
+    """(g, gain) of the tilt's one-pole high-pass: corner tilt_ratio x the *fixed* centre.
+
+    The corner stays at the fixed centre even when the band tracks the estimate: a
+    differentiator needs no tuning, and a corner that moved would turn a jittery centre into
+    amplitude modulation. ``gain`` makes the digital (bilinear, prewarped) filter's gain exactly
+    1 at the centre, at any sample rate: |H(f)| = t_f / hypot(t_f, g) with t_f = tan(pi f / fs).
+    ``(0, 1)`` when the tilt is off.
+    """
+    if tilt_ratio <= 0.0:
+        return np.array([0.0, 1.0])
+    g = math.tan(math.pi * min(tilt_ratio * centre_hz, 0.49 * fs_hz) / fs_hz)
+    t_c = math.tan(math.pi * centre_hz / fs_hz)
+    return np.array([g, math.hypot(t_c, g) / t_c])
+
+
 def _check_below_nyquist(key: str, corner_hz: float, fs_hz: float, alternative: str) -> None:
     """A detector's corner (``key`` x centre) must lie below the Nyquist frequency."""
     if corner_hz >= 0.49 * fs_hz:
@@ -644,8 +661,8 @@ class Conditioner:
         self.center_hz = float(fc)
         self._q_hp = butterworth_q(settings.band_order)
         self._q_lp = butterworth_q(settings.band_order)
-        self._ratios = np.array([settings.band_low_ratio, settings.band_high_ratio,
-                                 settings.tilt_ratio])
+        self._ratios = np.array([settings.band_low_ratio, settings.band_high_ratio])
+        self._tilt = _tilt_coefficients(settings.tilt_ratio, self.center_hz, fs_hz)
         self._g_drift = math.tan(math.pi * settings.drift_ratio * fc / fs_hz)
         self._pow_alpha = 1.0 - math.exp(-1.0 / (settings.normalise_time_s * fs_hz))
         self._floor2 = settings.normalise_floor_m_s2**2
@@ -701,7 +718,7 @@ class Conditioner:
         holding no move).
         """
         value = np.asarray(state["conditioner"], dtype=float)
-        for lacking in (_N_PREDICTOR, _N_PREDICTOR + _N_MOVE_END):
+        for lacking in (_N_TILT, _N_TILT + _N_PREDICTOR, _N_TILT + _N_PREDICTOR + _N_MOVE_END):
             if value.ndim == 1 and value.size == self._state.size - lacking:
                 value = np.concatenate([value, np.zeros(lacking)])
                 break
@@ -738,7 +755,7 @@ class Conditioner:
 
     def _run(self, a: np.ndarray, fc: np.ndarray, out: list[np.ndarray]) -> None:
         _condition_kernel(
-            a, fc, self._q_hp, self._q_lp, self._ratios, self.fs_hz, 1.0 / self.fs_hz,
+            a, fc, self._q_hp, self._q_lp, self._ratios, self._tilt, self.fs_hz, 1.0 / self.fs_hz,
             self._g_drift, self._pow_alpha, self._floor2, self._normalise_code, self._state,
             out[0], out[1], out[2], out[3], self.settings.motion_reset, self._mparams, out[4],
             out[5],

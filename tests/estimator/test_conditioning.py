@@ -99,10 +99,19 @@ def test_two_components_weigh_in_by_displacement_or_velocity_power(tilt: float) 
     pull = 1 - math.sqrt(fitted / warped[0])  # how far below mode 1 the fit comes out
     if tilt:
         untilted = ConditioningSettings(normalise=False)
-        w_plain = [np.mean(condition(-(w**2) * x, FS, untilted, center_hz=30.0)
-                           .displacement[sl] ** 2) for w, x in ((w1, x1), (w2, x2))]
+        plain = [condition(-(w**2) * x, FS, untilted, center_hz=30.0)
+                 for w, x in ((w1, x1), (w2, x2))]
+        w_plain = [np.mean(o.displacement[sl] ** 2) for o in plain]
         ratio = (weights[1] / weights[0]) / (w_plain[1] / w_plain[0])
-        assert ratio == pytest.approx((24.5 / 33.0) ** 2, rel=0.02)
+        # the tilt's |G(f2) / G(f1)|^2: 0.5540 for the bilinear filter at 10 x 30 Hz (the ideal
+        # differentiator's (24.5 / 33)^2 is 0.5512; a corner at 20 x 30 Hz would give 0.5518)
+        exact = (_bilinear_tilt_gain(24.5, tilt, 30.0, FS)
+                 / _bilinear_tilt_gain(33.0, tilt, 30.0, FS)) ** 2
+        assert ratio == pytest.approx(exact, rel=2e-3)
+        both_plain = condition(-(w1**2) * x1 - (w2**2) * x2, FS, untilted, center_hz=30.0)
+        plain_fit = -np.sum(both_plain.acceleration[sl] * both_plain.displacement[sl]) / np.sum(
+            both_plain.displacement[sl] ** 2)
+        assert pull < 0.6 * (1 - math.sqrt(plain_fit / warped[0]))  # measured 0.57 x
     assert 0.005 < pull < 0.05  # measured: 1.94 % untilted, 1.11 % tilted
 
 
@@ -340,6 +349,73 @@ def _steady_gain(settings: ConditioningSettings, f_hz: float) -> float:
     t = np.arange(int(3.0 * FS)) * DT
     out = condition(np.sin(2 * math.pi * f_hz * t), FS, settings, center_hz=30.0)
     return float(np.max(np.abs(out.acceleration[int(2.0 * FS) :])))
+
+
+def _bilinear_tilt_gain(f_hz: float, ratio: float, centre_hz: float, fs_hz: float) -> float:
+    """|G(f)| of the bilinear one-pole high-pass at ratio x centre, scaled to 1 at the centre."""
+    g = math.tan(math.pi * ratio * centre_hz / fs_hz)
+
+    def raw(f: float) -> float:
+        t = math.tan(math.pi * f / fs_hz)
+        return t / math.hypot(t, g)
+
+    return raw(f_hz) / raw(centre_hz)
+
+
+@pytest.mark.parametrize("fs_hz", [2500.0, 5000.0, 25600.0])
+def test_the_tilt_has_unit_gain_at_the_centre_and_differentiates_across_the_band(fs_hz):
+    # steady sines through the chain with and without the tilt: the ratio of the outputs is the
+    # tilt's own gain, 1 at the centre at any sample rate (the analog factor sqrt(1 + R^2) was
+    # 0.943 at 2.5 kS/s), and about f / f_c across the band (a differentiator)
+    t = np.arange(int(3.0 * fs_hz)) / fs_hz
+    plain = ConditioningSettings(normalise=False)
+    tilted = ConditioningSettings(normalise=False, tilt_ratio=10.0)
+    for f in (21.0, 30.0, 45.0):  # 0.7, 1 and 1.5 f_c
+        x = np.sin(2 * math.pi * f * t)
+        tail = slice(int(2.0 * fs_hz), None)
+        ratio = (np.max(np.abs(condition(x, fs_hz, tilted, 30.0).displacement[tail]))
+                 / np.max(np.abs(condition(x, fs_hz, plain, 30.0).displacement[tail])))
+        assert ratio == pytest.approx(_bilinear_tilt_gain(f, 10.0, 30.0, fs_hz), rel=1e-3)
+        assert ratio == pytest.approx(f / 30.0, rel=0.01)
+
+
+def test_the_tilt_corner_stays_at_the_fixed_centre_when_the_band_tracks():
+    # With a tracked band the tilt still is one fixed LTI filter G after the band, and every
+    # later stage (integrators, drift control) is LTI too: so without normalisation the tilted
+    # displacement is exactly G applied to the untilted one, however the centre jitters.
+    from scipy.signal import lfilter
+
+    rng = np.random.default_rng(7)
+    n = int(2.0 * FS)
+    a, _ = _free_response(33.0, 0.003, n)
+    centre = 33.0 * (1 + 0.01 * rng.standard_normal(n))
+    plain = Conditioner(ConditioningSettings(normalise=False, track=True), FS, 33.0)
+    tilted = Conditioner(ConditioningSettings(normalise=False, track=True, tilt_ratio=10.0),
+                         FS, 33.0)
+    x_plain = plain.process(a, centre).displacement
+    x_tilted = tilted.process(a, centre).displacement
+    g = math.tan(math.pi * 10.0 * 33.0 / FS)
+    gain = _bilinear_tilt_gain(33.0, 10.0, 33.0, FS) / (
+        math.tan(math.pi * 33.0 / FS) / math.hypot(math.tan(math.pi * 33.0 / FS), g))
+    # the TPT one-pole high-pass is the bilinear H(z) = (1 - z^-1) / ((1 + g) - (1 - g) z^-1)
+    expected = gain * lfilter([1.0, -1.0], [1.0 + g, -(1.0 - g)], x_plain)
+    np.testing.assert_allclose(x_tilted, expected, rtol=0, atol=1e-9 * np.max(np.abs(expected)))
+
+
+@pytest.mark.parametrize("bad, message", [
+    ({"tilt_ratio": -1.0}, "tilt_ratio must be a finite number >= 0"),
+    ({"tilt_ratio": math.nan}, "tilt_ratio must be a finite number >= 0"),
+    ({"tilt_ratio": 1.2}, "tilt_ratio must lie above the band"),
+])
+def test_tilt_settings_are_checked(bad, message):
+    with pytest.raises(SettingsError, match=message):
+        ConditioningSettings(**bad)
+
+
+def test_tilt_corner_is_checked_against_nyquist():
+    with pytest.raises(SettingsError, match="tilt_ratio x centre = 300 Hz is not below"):
+        Conditioner(ConditioningSettings(tilt_ratio=10.0), 600.0, 30.0)
+    Conditioner(ConditioningSettings(tilt_ratio=10.0), 700.0, 30.0)  # 300 Hz < 0.49 x 700
 
 
 @pytest.mark.parametrize("order", [2, 4])

@@ -42,7 +42,7 @@ def test_one_percent_missing_keeps_the_figures_and_the_moves(shipped_recording):
     assert abs(onsets[1] - onsets[0]) <= 2, onsets
     # measured (complete -> 1 % missing): median 0.175 -> 0.199 %, p90 0.610 -> 0.615 %,
     # outputs 2.4e-4 apart (median; 1.0e-2 when the gaps were closed up)
-    assert abs(gaps_acc.median_error - full_acc.median_error) < 4e-4
+    assert abs(gaps_acc.median_error - full_acc.median_error) < 3e-4
     assert abs(gaps_acc.p90_error - full_acc.p90_error) < 1e-3
     assert gaps_acc.never_settled <= full_acc.never_settled + 1
     common = np.isfinite(full.frequency_hz) & np.isfinite(gaps.frequency_hz)

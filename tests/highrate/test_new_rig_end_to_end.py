@@ -186,6 +186,7 @@ def test_dwells_and_calibrate_recover_the_strip_from_its_recording(estimated, tm
 
 
 @pytest.mark.parametrize("override, median_below", [
+    ({}, None),                          # the premise: the rig's own settings fail (4.2 %)
     ({"motion_threshold": 2.0}, 1e-3),   # every move flagged again (measured: 0.023 %)
     ({"dwell_average": False}, 5e-3),    # no flags, but no lagging average either (0.17 %)
 ])
@@ -199,5 +200,8 @@ def test_quiet_moves_with_what_the_docs_advise(tmp_path, capsys, override, media
     map_file = tmp_path / "quiet.h5"
     assert main(["map", str(rig), "--out", str(map_file), "--count", "61"]) == 0
     accuracy = _estimate_json(csv, map_file, capsys)
+    if median_below is None:
+        assert accuracy["median_error"] > 0.01 and accuracy["never_settled"] >= 1
+        return
     assert accuracy["median_error"] < median_below
     assert accuracy["never_settled"] == 0
