@@ -445,17 +445,18 @@ def _one_pole(x, g, s, i, highpass):
 
 
 @njit(cache=True)
-def _predicted_input(state, base, f, dt):
+def _predicted_input(state, base, rho, cos_wdt):
     """The input assumed for a missing sample: the last two continued as a fading sinusoid at f.
 
     y[n] = m + rho (2 cos(w dt) (y[n-1] - m) - rho (y[n-2] - m)), w = 2 pi f, rho = exp(-f dt /
     P), P = `PREDICTION_FADE_PERIODS`, about the input's slow level m (its one-pole mean over P
-    periods, `_fed`). With rho = 1 this is the exact recursion of any sinusoid at w about m, so
-    one missing sample of a mode at w1 near the band centre is predicted to |w1^2 - w^2| dt^2 of
-    its amplitude (6.5e-4 at 5 kS/s for 26.2 against 33.2 Hz) instead of closing the gap up, which
-    shifts the rest of the signal by a sample and compresses time. rho < 1 lets a long gap fade
-    to the level over P periods instead of ringing on; predicting about the level keeps an offset
-    (a DC-coupled sensor reads 9.81 m/s^2 at rest) a constant through a gap, not a tone at w.
+    periods, `_fed`); the caller passes rho and cos(w dt), which change only with the centre.
+    With rho = 1 this is the exact recursion of any sinusoid at w about m, so one missing sample
+    of a mode at w1 near the band centre is predicted to |w1^2 - w^2| dt^2 of its amplitude
+    (6.5e-4 at 5 kS/s for 26.2 against 33.2 Hz) instead of closing the gap up, which shifts the
+    rest of the signal by a sample and compresses time. rho < 1 lets a long gap fade to the
+    level over P periods instead of ringing on; predicting about the level keeps an offset (a
+    DC-coupled sensor reads 9.81 m/s^2 at rest) a constant through a gap, not a tone at w.
     """
     fed = state[base + _S_FED]
     if fed < 0.5:
@@ -464,20 +465,18 @@ def _predicted_input(state, base, f, dt):
     if fed < 1.5:
         return y1
     level = state[base + _S_LEVEL]
-    rho = math.exp(-f * dt / PREDICTION_FADE_PERIODS)
-    return level + rho * (2.0 * math.cos(2.0 * math.pi * f * dt) * (y1 - level)
-                          - rho * (state[base + _S_RAW2] - level))
+    return level + rho * (2.0 * cos_wdt * (y1 - level) - rho * (state[base + _S_RAW2] - level))
 
 
 @njit(cache=True)
-def _fed(state, base, y, f, dt):
+def _fed(state, base, y, rho):
     """Record y as the input fed to the filters (real or predicted) in the predictor's slots."""
     state[base + _S_RAW2] = state[base + _S_RAW1]
     state[base + _S_RAW1] = y
     fed = state[base + _S_FED] + 1.0
     # the mean of all inputs so far until that is older than the one-pole's memory, then the
     # one-pole: no start from zero (a DC-coupled sensor) nor from a first sample at a peak
-    gain = max(1.0 / fed, 1.0 - math.exp(-f * dt / PREDICTION_FADE_PERIODS))
+    gain = max(1.0 / fed, 1.0 - rho)
     state[base + _S_LEVEL] += gain * (y - state[base + _S_LEVEL])
     state[base + _S_FED] = min(fed, 1e15)
 
@@ -493,12 +492,16 @@ def _condition_kernel(
     g_hp = 0.0
     g_lp = 0.0
     g_tilt, tilt_gain = tilt[0], tilt[1]  # 0, 1: no tilt
+    rho = 1.0  # the missing-sample predictor's fade and cos(w dt), at the centre
+    cos_wdt = 1.0
     last_fc = -1.0
     for n in range(a.shape[0]):
         f = fc[n]
         if f != last_fc:  # tan() only when the centre moves
             g_hp = math.tan(math.pi * min(f * ratios[0], 0.49 * fs) / fs)
             g_lp = math.tan(math.pi * min(f * ratios[1], 0.49 * fs) / fs)
+            rho = math.exp(-f * dt / PREDICTION_FADE_PERIODS)
+            cos_wdt = math.cos(2.0 * math.pi * f * dt)
             last_fc = f
         y = a[n]
         missing = not math.isfinite(y)
@@ -506,8 +509,8 @@ def _condition_kernel(
             # A missing sample (NaN/inf from the reader or the ADC): the filters, integrators and
             # detectors run on its prediction, so time goes on without a step; the outputs are
             # NaN, so the estimator skips it.
-            y = _predicted_input(state, base, f, dt)
-        _fed(state, base, y, f, dt)
+            y = _predicted_input(state, base, rho, cos_wdt)
+        _fed(state, base, y, rho)
         raw = y
         for j in range(n_lp):
             if q_lp[j] == 0.0:
@@ -713,9 +716,9 @@ class Conditioner:
     def load_state(self, state: Mapping[str, np.ndarray]) -> None:
         """Restore a state from `state_dict` (also one saved by an earlier version).
 
-        A state saved before the missing-sample predictor (and before the move-end detector)
-        lacks their slots, which are last: they start at rest (no input history; the detector
-        holding no move).
+        A state saved before the tilt, or also before the missing-sample predictor, or also
+        before the move-end detector, lacks their slots, which are last: they start at rest (no
+        tilt history, no input history, the detector holding no move).
         """
         value = np.asarray(state["conditioner"], dtype=float)
         for lacking in (_N_TILT, _N_TILT + _N_PREDICTOR, _N_TILT + _N_PREDICTOR + _N_MOVE_END):
