@@ -6,7 +6,9 @@ to about 10 ms but whose tolerance is set by the whole record's speed noise: the
 stop, detected in a record cropped to begin 0.5 s later, starts up to 120 ms elsewhere. This
 script runs the default method once per trial and scores that one estimate against references
 computed over shifted bounds (the scored samples stay those of the unshifted dwells, so only the
-reference moves), and against the FFT of each half of the dwell.
+reference moves), against the FFT of each half of the dwell, and against a different offline
+reference of the same dwells: the least-squares fit of one exponentially decaying sinusoid to the
+zero-phase band-passed (15-60 Hz) acceleration, started at the FFT reference.
 
     python bench/bench_reference_sensitivity.py [DATA_DIR_OR_FILE ...] [--rig dropbear-ds8]
 
@@ -22,6 +24,8 @@ import dataclasses
 from pathlib import Path
 
 import numpy as np
+from scipy.optimize import least_squares
+from scipy.signal import butter, sosfiltfilt
 
 from highrate.estimate_job import EstimateRequest, resolve_setup
 from highrate.evaluation import accuracy, detect_dwells_reference, reference_frequencies_hz
@@ -53,6 +57,18 @@ def halves(dwells, half: int):
     return out
 
 
+def damped_sine_frequency_hz(segment: np.ndarray, fs_hz: float, start_hz: float) -> float:
+    """Frequency of the one decaying sinusoid that fits `segment` best (offline, least squares)."""
+    t = np.arange(segment.size) / fs_hz
+
+    def residual(p: np.ndarray) -> np.ndarray:
+        cos_amp, sin_amp, f, decay = p
+        phase = 2 * np.pi * f * t
+        return np.exp(-decay * t) * (cos_amp * np.cos(phase) + sin_amp * np.sin(phase)) - segment
+
+    return float(least_squares(residual, [np.std(segment), 0.0, start_hz, 1.0]).x[2])
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("paths", nargs="*", type=Path, default=[DEFAULT_DATA])
@@ -62,7 +78,8 @@ def main() -> None:
     for path in args.paths:
         files += sorted(path.glob("*.txt*")) if path.is_dir() else [path]
     files = [f for f in files if not f.name.startswith("LICENSE")]
-    columns = [f"{1e3 * a:+.0f}/{1e3 * b:+.0f} ms" for a, b in SHIFTS_S] + ["1st half", "2nd half"]
+    columns = [f"{1e3 * a:+.0f}/{1e3 * b:+.0f} ms" for a, b in SHIFTS_S]
+    columns += ["1st half", "2nd half", "damped sine"]
     header = f"{'trial':24s} " + " ".join(f"{c:>11s}" for c in columns) + f" {'ref spread %':>12s}"
     print("median over dwells of |f_est - f_ref| / f_ref (%), reference bounds shifted by "
           "start/end")
@@ -79,6 +96,9 @@ def main() -> None:
         variants = [shifted(dwells, fs, s0, s1) for s0, s1 in SHIFTS_S]
         variants += [halves(dwells, 0), halves(dwells, 1)]
         refs = [reference_frequencies_hz(a, v) for v in variants]
+        passed = sosfiltfilt(butter(4, [15.0, 60.0], "bandpass", fs=fs, output="sos"), a)
+        refs.append([damped_sine_frequency_hz(passed[d.start : d.stop], fs, f)
+                     for d, f in zip(dwells, refs[0], strict=True)])
         figures = [100 * accuracy(result.frequency_hz, dwells, r).median_error for r in refs]
         bounds = np.array(refs[: len(SHIFTS_S)])
         spread = 100 * np.median((bounds.max(axis=0) - bounds.min(axis=0)) / bounds[0])
