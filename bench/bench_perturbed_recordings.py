@@ -13,7 +13,9 @@ against the *unchanged* recording's dwells and references, and prints median / p
 * ``sign``: the acceleration negated (the sensor mounted the other way up);
 * ``miss 1 %``: 1 % of the samples NaN, scattered at random;
 * ``gap 20 ms``: 100 samples NaN in a row, 5.6 s into the record;
-* ``g + gap``: the same gap in a DC-coupled sensor's signal (9.81 m/s^2 added).
+* ``g + gap``: the same gap in a DC-coupled sensor's signal (9.81 m/s^2 added);
+* ``lossy``: 2 of every 3 samples NaN for 0.1 s from 5.6 s (a link dropping packets);
+* ``corrupt``: one sample of 1e38 m/s^2 at 5.6 s (a corrupt row).
 
 Random variants use fixed seeds, so two runs print the same table.
 
@@ -59,6 +61,24 @@ def _gap(start_s: float, length_s: float, fs_hz: float) -> Callable[[np.ndarray]
     return change
 
 
+def _lossy(start_s: float, length_s: float, fs_hz: float) -> Callable[[np.ndarray], np.ndarray]:
+    def change(a: np.ndarray) -> np.ndarray:
+        out = a.copy()
+        first = round(start_s * fs_hz)
+        for i in range(first, first + round(length_s * fs_hz), 3):
+            out[i : i + 2] = np.nan
+        return out
+    return change
+
+
+def _corrupt(at_s: float, value: float, fs_hz: float) -> Callable[[np.ndarray], np.ndarray]:
+    def change(a: np.ndarray) -> np.ndarray:
+        out = a.copy()
+        out[round(at_s * fs_hz)] = value
+        return out
+    return change
+
+
 def _variants(fs_hz: float) -> dict[str, Callable[[np.ndarray], np.ndarray]]:
     noise = np.random.default_rng(2)
     return {
@@ -71,6 +91,8 @@ def _variants(fs_hz: float) -> dict[str, Callable[[np.ndarray], np.ndarray]]:
         "miss 1 %": _missing(0.01, 1),
         "gap 20 ms": _gap(5.6, 0.02, fs_hz),
         "g + gap": lambda a: _gap(5.6, 0.02, fs_hz)(a + 9.80665),
+        "lossy": _lossy(5.6, 0.1, fs_hz),
+        "corrupt": _corrupt(5.6, 1e38, fs_hz),
     }
 
 

@@ -35,6 +35,8 @@ Technical Report 781, Cornell University.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+
 import numpy as np
 from numba import njit
 
@@ -192,3 +194,41 @@ class DwellAverager:
         _dwell_average_kernel(self._value1, self._reset1, self.skip_samples, self.max_samples,
                               self._ints, self._total, self._ring, self._out1)
         return float(self._out1[0])
+
+    def state_dict(self) -> dict[str, np.ndarray]:
+        """A copy of the state as a dict of arrays (HDF5/npz ready).
+
+        Keys: ints (next sample, last move, window start, count), total (the window's sum),
+        ring (the last max_samples values) and config (skip_samples, max_samples: what gives the
+        state its meaning, checked by `load_state`).
+        """
+        return {"ints": self._ints.copy(), "total": self._total.copy(),
+                "ring": self._ring.copy(),
+                "config": np.array([self.skip_samples, self.max_samples], dtype=np.int64)}
+
+    def load_state(self, state: Mapping[str, np.ndarray]) -> None:
+        """Restore a state saved by `state_dict` of an averager with the same skip and window.
+
+        Raises
+        ------
+        ValueError
+            A missing array, or a state of an averager with another skip or window length (its
+            ring and counters would mean other samples here).
+        """
+        for key in ("ints", "total", "ring", "config"):
+            if key not in state:
+                raise ValueError(f"dwell averager state: missing array {key!r}")
+        config = np.asarray(state["config"]).reshape(-1).tolist()
+        if config != [self.skip_samples, self.max_samples]:
+            raise ValueError(
+                f"dwell averager state: saved with skip {config[0]} and window {config[-1]} "
+                f"samples, this averager has {self.skip_samples} and {self.max_samples} (another "
+                "memory, dwell_average_max_s or sample rate)"
+            )
+        ints = np.asarray(state["ints"], dtype=np.int64)
+        total = np.asarray(state["total"], dtype=float)
+        ring = np.asarray(state["ring"], dtype=float)
+        shapes = ((ints, self._ints), (total, self._total), (ring, self._ring))
+        if any(new.shape != mine.shape for new, mine in shapes):
+            raise ValueError("dwell averager state: an array has the wrong shape")
+        self._ints, self._total, self._ring = ints.copy(), total.copy(), ring.copy()

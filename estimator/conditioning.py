@@ -50,12 +50,15 @@ All of it is causal (sample n uses samples 0..n only) and keeps its state betwee
 processing a signal in blocks gives bit-identical results to one call on the whole signal.
 The per-sample loop is compiled with numba.
 
-A non-finite input sample (NaN or +-inf: a dropped or missing reading) gives NaN for a', v',
-x', the scale and the weight at that sample, and the estimator skips it (and counts it). The
-filters, integrators and detectors run on through the gap on a prediction of the missing input
-(`_predicted_input`: a sinusoid at the band centre that fades over ten of its periods), so time
-goes on. Closing a gap up instead (filtering the next good sample as if it followed the last one)
-compresses time: a fraction p of scattered missing samples raised every frequency by about p.
+A missing input sample (NaN or +-inf: a dropped or missing reading; or a value beyond
+``input_limit_m_s2``, which no accelerometer gives) gives NaN for a', v', x', the scale and the
+weight at that sample, and the estimator skips it (and counts it). The filters, integrators and
+detectors run on through the gap on a prediction of the missing input (`_predicted_input`: a
+sinusoid at the band centre that fades over ten of its periods), so time goes on; the first real
+sample after a gap corrects the last prediction (`_correct_prediction`), so gaps in quick
+succession cannot build its error up. Closing a gap up instead (filtering the next good sample
+as if it followed the last one) compresses time: a fraction p of scattered missing samples
+raised every frequency by about p.
 """
 
 from __future__ import annotations
@@ -182,6 +185,15 @@ class ConditioningSettings:
         the fit (f2 / f1)^2 less, and one *above* mode 1 as much more: use it where the
         contamination lies below the mode. Must lie above band_high_ratio; the `dropbear-ds8`
         rig uses 10 (docs/data-and-conditioning.md, section 5k).
+    input_limit_m_s2
+        An input sample beyond +-this (m/s^2) is treated as missing, as NaN and inf are: it is
+        a corrupt value, and one sample of 1e38 would hold the running scale up for a minute
+        (its mean square forgets over ``normalise_time_s``), one of 1e160 would overflow the
+        filters. The default, 1e12 m/s^2, only keeps the arithmetic safe: it is a million times
+        the largest shock accelerometers' range (about 100,000 g), and above what a simulated
+        unit displacement gives at 100 kHz. A rig sets its channel's own range (the
+        `dropbear-ds8` rig: 100 m/s^2, twice the +-5 g its 2 V/g channel can record), so that
+        a corrupt value cannot disturb the estimate either.
     """
 
     center_hz: float | None = None
@@ -205,6 +217,7 @@ class ConditioningSettings:
     motion_end_threshold: float = 0.3
     motion_end_max_s: float = 0.1
     tilt_ratio: float = 0.0
+    input_limit_m_s2: float = 1.0e12
     source: str | None = field(default=None, compare=False)
 
     def __post_init__(self) -> None:
@@ -309,6 +322,7 @@ def _validate(s: ConditioningSettings) -> None:
         "motion_band_time_s",
         "motion_end_threshold",
         "motion_end_max_s",
+        "input_limit_m_s2",
     ):
         value = getattr(s, name)
         if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
@@ -376,11 +390,11 @@ class ConditionedSignals:
     ``acceleration`` (m/s^2), ``velocity`` (m/s), ``displacement`` (m) are divided by ``scale``
     (m/s^2 per unit) when normalising; ``scale`` is all ones otherwise. Multiply by ``scale``
     to get SI units back (of the band-passed signals; with ``tilt_ratio`` they are also
-    shaped by about f / f_c). A non-finite input sample gives NaN in all four at that sample (the
+    shaped by about f / f_c). A missing input sample gives NaN in all four at that sample (the
     filters run on its prediction), and ``motion`` as the detector saw that prediction.
     ``weight`` (``normalise_mode = "energy"`` only) is the least-squares weight of each sample,
     to pass to `estimator.Estimator.update`; it is 1 for a single mode at f_c and NaN at
-    non-finite samples.
+    missing samples.
     """
 
     acceleration: np.ndarray
@@ -402,9 +416,12 @@ class ConditionedSignals:
 # the slow level of the fed input
 (_S_RAW1, _S_RAW2, _S_FED, _S_LEVEL) = range(22, 26)
 _S_TILT = 26  # the tilt high-pass
-_N_FIXED = 27
-# Slots that states saved by earlier versions lack (they are last): without the tilt; also
-# without the missing-sample predictor; also without the move-end detector.
+_S_PREDICTED = 27  # how many inputs in a row, up to the last, were predictions
+_N_FIXED = 28
+# Slots that states saved by earlier versions lack (they are last, newest last): without the
+# prediction flag; also without the tilt; also without the missing-sample predictor; also
+# without the move-end detector.
+_N_PREDICTED = 1
 _N_TILT = 1
 _N_PREDICTOR = 4
 _N_MOVE_END = 6
@@ -469,6 +486,26 @@ def _predicted_input(state, base, rho, cos_wdt):
 
 
 @njit(cache=True)
+def _correct_prediction(state, base, y, rho, cos_wdt):
+    """A real sample y after k predictions: correct the last one by k / (k + 1) of the error.
+
+    Left as it is, the pair (y, last prediction) carries the prediction's error e = y -
+    y_predicted as a slope, which the recursion of `_predicted_input` turns into a sinusoid of
+    amplitude about e / sin(w dt) (24 e at 33 Hz and 5 kS/s): after every gap of k >= 2 samples
+    that a single real sample follows, the error grows about k-fold, without bound. The error
+    of a prediction j samples into a gap grows from 0 about linearly in j (a slope or phase
+    error carried in, the fade); taking it as linear, the last prediction was wrong by
+    k / (k + 1) e. That correction removes the linear part exactly, so what a run of short gaps
+    carries from one to the next is only the curvature of the error (a frequency away from the
+    centre), k |w^2 - w_c^2| dt^2 / 2 of the amplitude, which does not build up. Two real
+    samples in a row replace the pair anyway.
+    """
+    k = state[base + _S_PREDICTED]
+    error = y - _predicted_input(state, base, rho, cos_wdt)
+    state[base + _S_RAW1] += k / (k + 1.0) * error
+
+
+@njit(cache=True)
 def _fed(state, base, y, rho):
     """Record y as the input fed to the filters (real or predicted) in the predictor's slots."""
     state[base + _S_RAW2] = state[base + _S_RAW1]
@@ -484,7 +521,7 @@ def _fed(state, base, y, rho):
 @njit(cache=True)
 def _condition_kernel(
     a, fc, q_hp, q_lp, ratios, tilt, fs, dt, g_drift, pow_alpha, floor2, normalise, state,
-    out_a, out_v, out_x, out_s, motion, mparams, out_m, out_w,
+    out_a, out_v, out_x, out_s, motion, mparams, out_m, out_w, limit,
 ):  # fmt: skip
     n_hp = q_hp.shape[0]
     n_lp = q_lp.shape[0]
@@ -504,12 +541,15 @@ def _condition_kernel(
             cos_wdt = math.cos(2.0 * math.pi * f * dt)
             last_fc = f
         y = a[n]
-        missing = not math.isfinite(y)
+        # NaN/inf from the reader or the ADC, or a value no accelerometer gives (a corrupt row)
+        missing = not abs(y) <= limit
         if missing:
-            # A missing sample (NaN/inf from the reader or the ADC): the filters, integrators and
-            # detectors run on its prediction, so time goes on without a step; the outputs are
-            # NaN, so the estimator skips it.
+            # A missing sample: the filters, integrators and detectors run on its prediction,
+            # so time goes on without a step; the outputs are NaN, so the estimator skips it.
             y = _predicted_input(state, base, rho, cos_wdt)
+        elif state[base + _S_PREDICTED] > 0.5:
+            _correct_prediction(state, base, y, rho, cos_wdt)
+        state[base + _S_PREDICTED] = min(state[base + _S_PREDICTED] + 1.0, 1e15) if missing else 0.0
         _fed(state, base, y, rho)
         raw = y
         for j in range(n_lp):
@@ -710,18 +750,33 @@ class Conditioner:
         self._state = np.zeros(self._n_state)
 
     def state_dict(self) -> dict[str, np.ndarray]:
-        """A copy of the state (to save and restore an online run)."""
-        return {"conditioner": self._state.copy()}
+        """A copy of the state (to save and restore an online run).
+
+        Keys: conditioner (the filter, integrator and detector states) and config_fs_hz (the
+        sample rate they belong to, checked by `load_state`).
+        """
+        return {"conditioner": self._state.copy(), "config_fs_hz": np.array([self.fs_hz])}
 
     def load_state(self, state: Mapping[str, np.ndarray]) -> None:
         """Restore a state from `state_dict` (also one saved by an earlier version).
 
-        A state saved before the tilt, or also before the missing-sample predictor, or also
-        before the move-end detector, lacks their slots, which are last: they start at rest (no
-        tilt history, no input history, the detector holding no move).
+        A state saved before the prediction flag, or also before the tilt, or also before the
+        missing-sample predictor, or also before the move-end detector, lacks their slots,
+        which are last: they start at rest (the last input real, no tilt history, no input
+        history, the detector holding no move).
         """
+        if "conditioner" not in state:
+            raise ValueError("conditioner state: missing array 'conditioner'")
+        if "config_fs_hz" in state:  # states saved before it was recorded have none
+            fs_saved = float(np.asarray(state["config_fs_hz"]).reshape(-1)[0])
+            if fs_saved != self.fs_hz:
+                raise ValueError(
+                    f"conditioner state: saved at {fs_saved:g} Hz, this conditioner runs at "
+                    f"{self.fs_hz:g} Hz (its filter states would mean other frequencies here)"
+                )
         value = np.asarray(state["conditioner"], dtype=float)
-        for lacking in (_N_TILT, _N_TILT + _N_PREDICTOR, _N_TILT + _N_PREDICTOR + _N_MOVE_END):
+        older = np.cumsum([_N_PREDICTED, _N_TILT, _N_PREDICTOR, _N_MOVE_END])
+        for lacking in older.tolist():
             if value.ndim == 1 and value.size == self._state.size - lacking:
                 value = np.concatenate([value, np.zeros(lacking)])
                 break
@@ -761,7 +816,7 @@ class Conditioner:
             a, fc, self._q_hp, self._q_lp, self._ratios, self._tilt, self.fs_hz, 1.0 / self.fs_hz,
             self._g_drift, self._pow_alpha, self._floor2, self._normalise_code, self._state,
             out[0], out[1], out[2], out[3], self.settings.motion_reset, self._mparams, out[4],
-            out[5],
+            out[5], self.settings.input_limit_m_s2,
         )  # fmt: skip
 
     def process(
@@ -772,9 +827,10 @@ class Conditioner:
         Parameters
         ----------
         acceleration
-            Raw acceleration samples, continuing the previous block. A NaN or inf sample gives
-            NaN outputs (and scale) for that sample; the filters run on its prediction
-            (`_predicted_input`), so time goes on without a step.
+            Raw acceleration samples, continuing the previous block. A missing sample (NaN,
+            inf, or beyond ``input_limit_m_s2``) gives NaN outputs (and scale) for that sample;
+            the filters run on its prediction (`_predicted_input`), so time goes on without a
+            step.
         center_hz
             With ``track``: the band centre for this block (scalar) or per sample (array of
             the block's length), normally the estimate available before each sample; clipped

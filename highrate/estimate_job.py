@@ -59,7 +59,7 @@ class EstimateSummary:
             f"{s['data']}: {s['samples']} samples at {s['fs_hz']:g} Hz, channel '{s['channel']}'",
             f"  model: {s['model']}",
             f"  method {s['method']}: {s['wall_s']:.3f} s, {s['us_per_sample']:.3f} us per "
-            f"sample, {s['skipped']} non-finite samples skipped",
+            f"sample, {s['skipped']} missing samples skipped",
             f"  final theta {', '.join(f'{t:.4g}' for t in s['final_theta'])} "
             f"({', '.join(s.get('parameters', ()))}), frequency "
             + ("-" if s["final_frequency_hz"] is None else f"{s['final_frequency_hz']:.3f} Hz")

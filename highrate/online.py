@@ -14,6 +14,7 @@ skipped and `process` takes them as the states.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -130,6 +131,67 @@ class OnlineChain:
         return ChainBlock(theta=theta, svmin=svmin, frequency_raw_hz=raw,
                           frequency_hz=frequency, position_m=position, in_range=in_range,
                           motion=motion)
+
+    def state_dict(self) -> dict[str, np.ndarray]:
+        """A copy of the whole chain's state, one flat dict of arrays (npz/HDF5 ready).
+
+        Keys: ``conditioner.*``, ``estimator.*`` and ``averager.*`` (each stage's `state_dict`;
+        the ones the chain does not have are left out), ``chain.fs_hz`` and ``chain.centre_hz``
+        (the band centre for the next call, which moves with ``track``). `load_state` on a chain
+        built with the same settings and sample rate then goes on as if never stopped, bit for
+        bit.
+        """
+        state: dict[str, np.ndarray] = {"chain.fs_hz": np.array([self.fs_hz]),
+                                        "chain.centre_hz": np.array([self._centre])}
+        stages = (("conditioner", self.conditioner), ("estimator", self.estimator),
+                  ("averager", self.averager))
+        for prefix, stage in stages:
+            if stage is not None:
+                state.update({f"{prefix}.{key}": value
+                              for key, value in stage.state_dict().items()})
+        return state
+
+    def load_state(self, state: Mapping[str, np.ndarray]) -> None:
+        """Restore a state saved by `state_dict`.
+
+        Raises
+        ------
+        ValueError
+            A state of a chain with other stages (conditioner, dwell averaging), another sample
+            rate, or one that a stage refuses (see `Estimator.load_state`,
+            `Conditioner.load_state`, `DwellAverager.load_state`); the chain is then unchanged.
+        """
+        if "chain.fs_hz" not in state or "chain.centre_hz" not in state:
+            raise ValueError("chain state: missing 'chain.fs_hz' or 'chain.centre_hz' (not a "
+                             "state saved by OnlineChain.state_dict)")
+        fs_saved = float(np.asarray(state["chain.fs_hz"]).reshape(-1)[0])
+        if fs_saved != self.fs_hz:
+            raise ValueError(f"chain state: saved at {fs_saved:g} Hz, this chain runs at "
+                             f"{self.fs_hz:g} Hz")
+        stages = (("conditioner", self.conditioner), ("estimator", self.estimator),
+                  ("averager", self.averager))
+        parts = {}
+        for prefix, stage in stages:
+            part = {key[len(prefix) + 1:]: value for key, value in state.items()
+                    if key.startswith(prefix + ".")}
+            if (stage is None) != (not part):
+                has = "has" if part else "has no"
+                raise ValueError(f"chain state: it {has} a {prefix} state, and this chain "
+                                 f"{'has no' if stage is None else 'has a'} {prefix} (other "
+                                 "settings)")
+            parts[prefix] = part
+        # every stage is checked before any is changed: a refused state leaves the chain as it was
+        backup = {prefix: stage.state_dict() for prefix, stage in stages if stage is not None}
+        try:
+            for prefix, stage in stages:
+                if stage is not None:
+                    stage.load_state(parts[prefix])
+        except ValueError:
+            for prefix, stage in stages:
+                if stage is not None:
+                    stage.load_state(backup[prefix])
+            raise
+        self._centre = float(np.asarray(state["chain.centre_hz"]).reshape(-1)[0])
 
     def step(self, acceleration: float) -> ChainSample:
         """One raw acceleration sample (m/s^2) in; frequency and position out (real-time use)."""

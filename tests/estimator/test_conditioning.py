@@ -246,6 +246,53 @@ def test_a_long_gap_fades_to_rest() -> None:
     assert after < 3 * math.exp(-gap * DT * 33.2 / 10) * before
 
 
+@pytest.mark.parametrize("k", [1, 2, 5, 20])
+def test_gaps_in_quick_succession_do_not_build_up(k: int) -> None:
+    # For 1 s, k missing samples and then a single real one, on a mode at 26.2 Hz (the band
+    # centre is 33.2 Hz). Each real sample corrects the last prediction by k / (k + 1) of its
+    # error; without it the pair (real, predicted) carried that error as a slope, which the
+    # next gap multiplied by about k: for k >= 2 the filters overflowed within the second.
+    # Bound: k predictions from an exact pair are wrong by at most the sum 1 + 2 + ... + k of
+    # the one-step error |w^2 - w_c^2| dt^2 (the frequency) plus k (1 - rho) (the fade).
+    f_hz = 26.2
+    a, _ = _free_response(f_hz, 0.003, int(3.0 * FS))
+    dirty = a.copy()
+    lo, hi = int(0.5 * FS), int(1.5 * FS)
+    for i in range(lo, hi, k + 1):
+        dirty[i : i + k] = np.nan
+    settings = ConditioningSettings(normalise=False)
+    clean = Conditioner(settings, FS, 33.2).process(a)
+    bridged = Conditioner(settings, FS, 33.2).process(dirty)
+    amplitude = np.max(np.abs(clean.displacement))
+    diff = np.abs(bridged.displacement - clean.displacement) / amplitude
+    real = np.isfinite(dirty)
+    w, wc = 2 * math.pi * f_hz, 2 * math.pi * 33.2
+    bound = k * (k + 1) / 2 * abs(w**2 - wc**2) * DT**2 + k * (1 - math.exp(-33.2 * DT / 10))
+    assert np.max(diff[lo:hi][real[lo:hi]]) < bound  # measured: 0.29-0.45 of it
+    assert np.max(diff[hi + int(0.5 * FS) :]) < 1e-6  # and the filters forget the gaps
+
+
+def test_a_value_beyond_the_input_limit_is_a_missing_sample() -> None:
+    # A corrupt row (1e38, the largest float) is no reading: as NaN, bit for bit. Fed to the
+    # filters, 1e38 held the running scale up for about a minute and 1e160 overflowed them.
+    rng = np.random.default_rng(4)
+    raw = rng.standard_normal(2000)
+    settings = ConditioningSettings(input_limit_m_s2=50.0, motion_reset=True)
+    corrupt, missing = raw.copy(), raw.copy()
+    corrupt[[300, 301, 900]] = [1e38, np.finfo(float).max, -60.0]
+    missing[[300, 301, 900]] = np.nan
+    corrupt[1500] = missing[1500] = 50.0  # at the limit: a reading
+    got = Conditioner(settings, FS, 30.0).process(corrupt)
+    want = Conditioner(settings, FS, 30.0).process(missing)
+    for name in ("acceleration", "velocity", "displacement", "scale", "motion"):
+        np.testing.assert_array_equal(getattr(got, name), getattr(want, name))
+    assert np.isnan(got.acceleration[[300, 301, 900]]).all()
+    assert np.isfinite(got.acceleration[1500])
+    for bad in (0.0, -1.0, math.inf, math.nan):
+        with pytest.raises(SettingsError, match="input_limit_m_s2 must be a finite number > 0"):
+            ConditioningSettings(input_limit_m_s2=bad)
+
+
 F_RING, ZETA_RING = 33.0, 0.004
 
 
@@ -583,3 +630,14 @@ def test_energy_weights_are_causal_block_identical_and_unit_for_one_mode() -> No
     assert np.mean(tail) == pytest.approx(1 / (1 - 2 * sigma * 0.3), rel=0.1)
     assert ConditioningSettings().normalise_mode == "rms"
     assert Conditioner(ConditioningSettings(), FS, 30.0).process(a).weight is None
+
+
+def test_a_conditioner_refuses_a_state_of_another_sample_rate() -> None:
+    saved = Conditioner(ConditioningSettings(), FS, 30.0)
+    saved.process(np.ones(10))
+    with pytest.raises(ValueError, match="saved at 5000 Hz, this conditioner runs at 10000 Hz"):
+        Conditioner(ConditioningSettings(), 2 * FS, 30.0).load_state(saved.state_dict())
+    same = Conditioner(ConditioningSettings(), FS, 30.0)
+    same.load_state({"conditioner": saved.state_dict()["conditioner"]})  # saved without a rate
+    np.testing.assert_array_equal(same.state_dict()["conditioner"],
+                                  saved.state_dict()["conditioner"])

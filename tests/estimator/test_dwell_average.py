@@ -138,3 +138,20 @@ def test_beat_of_two_components_averages_to_the_dominant_frequency(ratio: float)
     assert np.median(raw) / f1 - 1 < -0.0007 * ratio / 0.3
     assert abs(np.median(averaged) / f1 - 1) < 2e-4  # measured 1e-5
     assert np.ptp(averaged) < 0.25 * np.ptp(raw)  # measured 0.16-0.17
+
+
+def test_a_saved_averager_goes_on_bit_for_bit_and_refuses_another_window() -> None:
+    rng = np.random.default_rng(3)
+    values = 30.0 + rng.standard_normal(3000)
+    reset = np.zeros(values.size, dtype=bool)
+    reset[[100, 1700]] = True
+    whole = DwellAverager(50, 400).process(values, reset)
+    first = DwellAverager(50, 400)
+    first.process(values[:1000], reset[:1000])
+    second = DwellAverager(50, 400)
+    second.load_state(first.state_dict())
+    np.testing.assert_array_equal(second.process(values[1000:], reset[1000:]), whole[1000:])
+    with pytest.raises(ValueError, match="saved with skip 50 and window 400 samples"):
+        DwellAverager(50, 800).load_state(first.state_dict())
+    with pytest.raises(ValueError, match="missing array 'total'"):
+        DwellAverager(50, 400).load_state({"ints": np.zeros(4)})

@@ -215,20 +215,20 @@ def test_conditioner_state_round_trip_and_older_states_without_the_newer_slots()
     rest = second.process(a[n:])
     assert np.array_equal(rest.motion, whole.motion[n:])
     assert np.array_equal(rest.displacement, whole.displacement[n:])
-    # a state saved before the tilt (its slot comes last), or also before the missing-sample
-    # predictor (four more before it): they load at rest, and without gaps and without the tilt
-    # the chain carries on bit-identically ...
-    for lacking in (1, 5):
+    # a state saved before the prediction flag (its slot comes last), or also before the tilt
+    # (one more before it), or also before the missing-sample predictor (four more): they load
+    # at rest, and without gaps and without the tilt the chain carries on bit-identically ...
+    for lacking in (1, 2, 6):
         previous = Conditioner(ConditioningSettings(**END), FS, 30.0)
         previous.load_state({"conditioner": first.state_dict()["conditioner"][:-lacking]})
         carried = previous.process(a[n:])
         assert np.array_equal(carried.motion, whole.motion[n:])
         assert np.array_equal(carried.displacement, whole.displacement[n:])
     # ... and by a version without the move-end detector either: its six slots come before
-    # those five, and load at rest too
+    # those six, and load at rest too
     plain = Conditioner(ConditioningSettings(motion_reset=True), FS, 30.0)
     plain.process(a[:n])
-    old = {"conditioner": plain.state_dict()["conditioner"][:-11]}
+    old = {"conditioner": plain.state_dict()["conditioner"][:-12]}
     third = Conditioner(ConditioningSettings(motion_reset=True), FS, 30.0)
     third.load_state(old)
     fresh = Conditioner(ConditioningSettings(motion_reset=True), FS, 30.0).process(a)

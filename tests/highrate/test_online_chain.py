@@ -133,3 +133,62 @@ def test_a_sensor_mounted_upside_down_gives_the_same_estimate(recording, method)
     np.testing.assert_array_equal(down.theta, up.theta)
     np.testing.assert_array_equal(down.motion, up.motion)
     np.testing.assert_array_equal(down.position.position_m, up.position.position_m)
+
+
+@pytest.mark.parametrize("track", [False, True])
+def test_a_saved_chain_goes_on_as_if_never_stopped(recording, tmp_path, track):
+    # Stopped 0.4 s into the first dwell (the dwell average under way) and saved to disk, then
+    # restored into a new chain: the rest of the run is bit for bit the uninterrupted one. The
+    # conditioner and estimator states alone left the dwell average 1.4 % off until the next
+    # move (a reviewer's measurement): the averager and the tracked centre are state too.
+    setup, settings, signals, _ = recording
+    if track:
+        settings = resolve_settings(setup.sections, {"conditioning": {"track": True}}, None)
+    a = signals.acceleration_m_s2
+    cut = 9000
+    # the same two calls without a stop (with track the centre moves per call, so the split
+    # matters; without, one call gives the same numbers)
+    unstopped = OnlineChain(setup, settings, signals.fs_hz)
+    unstopped.process(a[:cut])
+    whole = unstopped.process(a[cut:])
+    first = OnlineChain(setup, settings, signals.fs_hz)
+    first.process(a[:cut])
+    np.savez(tmp_path / "chain.npz", **first.state_dict())
+    second = OnlineChain(setup, settings, signals.fs_hz)
+    with np.load(tmp_path / "chain.npz") as saved:
+        second.load_state(dict(saved))
+    rest = second.process(a[cut:])
+    for name in ("theta", "frequency_hz", "position_m", "motion"):
+        np.testing.assert_array_equal(getattr(rest, name), getattr(whole, name), err_msg=name)
+    assert second.band_centre_hz == unstopped.band_centre_hz
+    # the averager's part matters: without it the output differs
+    partial = OnlineChain(setup, settings, signals.fs_hz)
+    partial.conditioner.load_state(first.conditioner.state_dict())
+    partial.estimator.load_state(first.estimator.state_dict())
+    assert not np.array_equal(partial.process(a[cut:]).frequency_hz, whole.frequency_hz)
+
+
+def test_a_chain_refuses_a_state_of_another_rate_or_other_stages(recording):
+    setup, settings, signals, _ = recording
+    chain = OnlineChain(setup, settings, signals.fs_hz)
+    chain.process(signals.acceleration_m_s2[:3000])
+    state = chain.state_dict()
+    before = chain.state_dict()
+    with pytest.raises(ValueError, match="saved at 5000 Hz, this chain runs at 10000 Hz"):
+        OnlineChain(setup, settings, 10000.0).load_state(state)
+    no_average = resolve_settings(setup.sections, {"estimator": {"dwell_average": False}}, None)
+    with pytest.raises(ValueError, match="has a averager state, and this chain has no averager"):
+        OnlineChain(setup, no_average, signals.fs_hz).load_state(state)
+    longer = resolve_settings(setup.sections, {"estimator": {"dwell_average_max_s": 1.0}}, None)
+    with pytest.raises(ValueError, match="dwell averager state: saved with skip"):
+        OnlineChain(setup, longer, signals.fs_hz).load_state(state)
+    conditioner_only = {k: v for k, v in state.items() if k.startswith("conditioner.")}
+    with pytest.raises(ValueError, match="missing 'chain.fs_hz'"):
+        chain.load_state(conditioner_only)
+    # a refused stage leaves the chain as it was (the conditioner loaded first is rolled back)
+    bad = dict(state)
+    bad["averager.config"] = np.array([1, 2])
+    with pytest.raises(ValueError, match="dwell averager state"):
+        chain.load_state(bad)
+    for key, value in chain.state_dict().items():
+        np.testing.assert_array_equal(value, before[key], err_msg=key)
