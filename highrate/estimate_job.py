@@ -251,6 +251,9 @@ def run_estimate_job(request: EstimateRequest) -> EstimateSummary:
     long_run = signals.samples > 4 * PIPELINE_CHUNK
     result = run_pipeline(signals, setup, settings, progress=progress() if long_run else None)
     notes = list(signals.notes) + run_notes(request, config, setup, settings, result)
+    beyond = beyond_limit_note(signals, settings)
+    if beyond:
+        notes.append(beyond)
     acc, dwells, references = evaluate(
         signals, result,
         setup.position_map.frequency_range_hz if setup.position_map is not None else None)
@@ -333,6 +336,25 @@ def run_notes(request: EstimateRequest, config: dict[str, Any] | None, setup: Mo
         notes.append("the estimate never converged (never within 1 % for 50 ms): treat the "
                      "frequency and position as unreliable")
     return notes
+
+
+def beyond_limit_note(signals: MeasuredSignals, settings: PipelineSettings) -> str | None:
+    """A note naming the samples beyond ``[conditioning] input_limit_m_s2`` (treated as missing).
+
+    None when there are none, or when the conditioner does not run (measured states).
+    """
+    if signals.velocity_m_s is not None and signals.displacement_m is not None:
+        return None
+    limit = settings.conditioning.input_limit_m_s2
+    with np.errstate(invalid="ignore"):
+        beyond = np.flatnonzero(np.abs(signals.acceleration_m_s2) > limit)
+    if beyond.size == 0:
+        return None
+    first = int(beyond[0])
+    return (f"{beyond.size} sample(s) beyond +-{limit:g} m/s^2 ([conditioning] "
+            f"input_limit_m_s2) treated as missing, the first at sample {first} "
+            f"(t = {first / signals.fs_hz:.4f} s, {signals.acceleration_m_s2[first]:.4g} m/s^2): "
+            "a corrupt value, or a limit below the channel's range")
 
 
 def _plot_title(request: EstimateRequest, settings: PipelineSettings, acc) -> str:

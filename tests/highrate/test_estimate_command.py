@@ -190,6 +190,24 @@ def test_csv_with_missing_samples_is_conditioned_skipped_and_counted(
     assert 25.0 < np.nanmedian(f[-4000:]) < 36.0 and np.all(np.isfinite(f[-4000:]))
 
 
+def test_a_corrupt_value_is_skipped_and_named(dropbear_file, tmp_path, capsys):
+    # A row of 1e30 V (a corrupt file) is beyond the rig's 100 m/s^2: missing, like NaN, and
+    # the notes say which sample and why; the rest of the run is the clean one's.
+    from highrate.readers import read_time_series
+
+    ts = read_time_series(dropbear_file)
+    volts = ts.channel("Low G Accel").copy()
+    volts[5000] = 1e30
+    rows = [f"{t!r},{v!r}" for t, v in zip(ts.time_s.tolist(), volts.tolist(), strict=True)]
+    path = tmp_path / "corrupt.csv"
+    path.write_text("time,Low G Accel [V]\n" + "\n".join(rows) + "\n")
+    assert main(["estimate", str(path), "--rig", "dropbear-ds8", "--json"]) == 0
+    info = json.loads(capsys.readouterr().out)
+    assert info["skipped"] == 1
+    assert any("1 sample(s) beyond +-100 m/s^2" in n and "at sample 5000" in n
+               for n in info["notes"])
+
+
 @pytest.mark.parametrize(
     ("args", "message"),
     [
