@@ -4,11 +4,13 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import io
 import json
+import os
 import sys
 import textwrap
 from collections.abc import Sequence
-from typing import NoReturn
+from typing import NoReturn, TextIO
 
 from highrate import __version__
 from highrate.errors import user_error_types
@@ -39,6 +41,49 @@ class _Parser(argparse.ArgumentParser):
         if self.json_errors:
             _print_json_error(self.command, message, 2)
         self.exit(2, f"{self.prog}: error: {message}\n")
+
+
+class _PipeSafeStdout(io.TextIOBase):
+    """stdout that outlives its reader (``highrate dwells ... | head -1``).
+
+    When the reader goes away, writing raises BrokenPipeError. Raised at a progress line, that
+    aborted the command before it wrote its files. This wrapper drops everything written after
+    that instead, so the command finishes its work and its files.
+    """
+
+    def __init__(self, stream: TextIO) -> None:
+        super().__init__()
+        self.stream = stream
+        self.reader_gone = False
+
+    def write(self, text: str) -> int:
+        if not self.reader_gone:
+            try:
+                return self.stream.write(text)
+            except BrokenPipeError:
+                self._reader_went_away()
+        return len(text)
+
+    def flush(self) -> None:
+        if not self.reader_gone:
+            try:
+                self.stream.flush()
+            except BrokenPipeError:
+                self._reader_went_away()
+
+    def _reader_went_away(self) -> None:
+        self.reader_gone = True
+        # The interpreter flushes stdout once more at exit: point its descriptor at /dev/null,
+        # or that flush raises again ("Exception ignored ... BrokenPipeError").
+        try:
+            devnull = os.open(os.devnull, os.O_WRONLY)
+            os.dup2(devnull, self.stream.fileno())
+            os.close(devnull)
+        except (OSError, ValueError):  # no descriptor (a test's capture): nothing to redirect
+            pass
+
+    def isatty(self) -> bool:
+        return self.stream.isatty()
 
 
 def _print_json_error(command: str | None, message: str, code: int) -> None:
@@ -97,6 +142,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             _print_json_error(args.command, message, code)
         return code
 
+    real_stdout = sys.stdout
+    sys.stdout = _PipeSafeStdout(real_stdout)
     try:
         return int(args.func(args) or 0)
     except user_error_types() as exc:
@@ -117,6 +164,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         if getattr(args, "json", False):
             _print_json_error(args.command, f"internal error: {type(exc).__name__}: {exc}", 1)
         raise
+    finally:
+        sys.stdout = real_stdout
 
 
 def _subcommand_parsers(parser: argparse.ArgumentParser) -> dict[str, argparse.ArgumentParser]:

@@ -90,3 +90,24 @@ def test_an_internal_error_gives_json_then_its_traceback(monkeypatch, capsys):
     obj, _ = _json_error(capsys)
     assert obj == {"command": "modes", "error": "internal error: TypeError: a bug",
                    "exit_code": 1}
+
+
+class _ClosedPipe(io.StringIO):
+    """A stdout whose reader has gone away (`| head -0`): every write raises BrokenPipeError."""
+
+    def write(self, text):
+        raise BrokenPipeError(32, "Broken pipe")
+
+    def fileno(self):
+        raise io.UnsupportedOperation("no descriptor")
+
+
+def test_a_closed_pipe_does_not_stop_a_command_before_its_files(monkeypatch, tmp_path,
+                                                                 shipped_recording):
+    # `highrate dwells A B --out f1.csv | head -1`: the per-recording lines come before the
+    # file is written; the pipe closing at the first one used to end the run there, exit 0,
+    # no file
+    out = tmp_path / "f1.csv"
+    monkeypatch.setattr(sys, "stdout", _ClosedPipe())
+    assert main(["dwells", str(shipped_recording("steps10_test0")), "--out", str(out)]) == 0
+    assert out.read_text().count("\n") > 10  # the header and the dwells
