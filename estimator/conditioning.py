@@ -95,8 +95,9 @@ class ConditioningSettings:
     Why the defaults (measured on four DROPBEAR recordings, docs/data-and-conditioning.md):
 
     * band 0.7-1.5 f_c, Butterworth order 4 each side, with f_c the geometric middle of the
-      rig's first-mode range (sqrt(f_min f_max)): the roller moves f1 over 0.79-1.27 f_c
-      (26.2-42 Hz on DROPBEAR), which the band passes with a 10-20 % margin at both ends; mode
+      rig's first-mode range (sqrt(f_min f_max)): the roller moves f1 over 0.77-1.23 f_c
+      (26.2-42 Hz on DROPBEAR, f_c = 34.2 Hz from the map's 25.3-46.3 Hz), which the band
+      passes with margins of about 9 % and 22 %; mode
       2 sits at >= 6 f_min >= 4.7 f_c, where the low-pass skirt gives (1.5 / 4.7)^4 = 1/96
       (-40 dB). Gain and phase inside the band do not matter (a, v, x see the same filter),
       but a narrower band rings longer after every jolt and a wider one lets mode 2 in.

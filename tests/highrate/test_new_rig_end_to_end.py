@@ -8,8 +8,9 @@ steel strip at 26-42 Hz), and the recording is synthesised from its own finite-e
 each stop of the pin the beam rings in modes 1 and 2 at the FE frequencies with the rig's Rayleigh
 damping, excited by the jolt of the move, and each move carries broadband rolling noise. What
 this checks is that the chain's settings, all in seconds and in multiples of the band centre
-(here sqrt(29.2 x 50.4) = 38.4 Hz instead of 33.2 Hz), carry over to another beam: the
-estimated frequency must match the FE frequency of every stop and the position the pin's; and
+(here sqrt(29.2 x 50.4) = 38.4 Hz instead of dropbear-ds8's sqrt(25.3 x 46.3) = 34.2 Hz), carry
+over to another beam: the estimated frequency must match the FE frequency of every stop and the
+position the pin's; and
 that `highrate dwells` + `highrate calibrate` close the loop, recovering the strip's thickness
 from the recording when the rig file has it wrong.
 
