@@ -28,10 +28,22 @@ def new_figure(**kwargs: Any) -> Figure:
 
 
 def save_figure(fig: Figure, path: str | Path) -> Path:
-    """Save a figure (format by extension, PNG at 150 dpi)."""
+    """Save a figure (format by extension, PNG at 150 dpi), complete or not at all.
+
+    Written to a temporary file beside `path` and renamed into place, so a full disk leaves
+    no truncated figure (an earlier one stays as it was).
+
+    Raises
+    ------
+    maps.MapError
+        Naming the path and the reason (a full disk, no permission).
+    """
+    from maps.store import write_atomically
+
     path = Path(path)
-    fig.savefig(path, dpi=150, bbox_inches="tight")
-    return path
+    fmt = path.suffix.lower().lstrip(".") or None
+    return write_atomically(path, lambda tmp: fig.savefig(tmp, format=fmt, dpi=150,
+                                                         bbox_inches="tight"))
 
 
 def plot_position_map(position_map: PositionMap, path: str | Path, title: str = "") -> Path:

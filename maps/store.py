@@ -7,6 +7,7 @@ provenance. Writes go to a temporary file in the same folder that is renamed int
 
 from __future__ import annotations
 
+import io
 import os
 import tempfile
 from collections.abc import Callable
@@ -25,13 +26,29 @@ REQUIRED_ATTRIBUTES = ("schema_version", "software_version", "created_utc", "rig
 
 
 def check_output_path(path: str | Path) -> Path:
-    """An output path whose folder exists and which is not a folder itself (else MapError)."""
+    """An output path whose folder exists and takes a new file, and which is not a folder.
+
+    The folder is probed by creating and removing an empty file in it (permission bits alone
+    do not tell: root ignores them, an immutable or read-only mounted folder refuses anyway),
+    so that a run is refused before its work, not after it has replaced its other outputs.
+
+    Raises
+    ------
+    MapError
+        Naming the path and the reason.
+    """
     path = Path(path)
     folder = path.parent if str(path.parent) else Path(".")
     if not folder.is_dir():
         raise MapError(f"{path}: cannot write: folder {folder} does not exist")
     if path.is_dir():
         raise MapError(f"{path}: cannot write: it is a folder")
+    try:
+        fd, probe = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".probe", dir=folder)
+    except OSError as exc:
+        raise MapError(f"{path}: cannot write in folder {folder}: {exc.strerror or exc}") from None
+    os.close(fd)
+    os.unlink(probe)
     return path
 
 
@@ -71,8 +88,16 @@ def write_h5_atomically(path: str | Path, write: Callable[[h5py.File], None]) ->
     """Call ``write(h5file)`` on a new HDF5 file that appears at `path` only when complete."""
 
     def write_file(tmp_name: str) -> None:
-        with h5py.File(tmp_name, "w") as h5:
+        # HDF5 writes into memory and Python writes the image: a full disk or a size limit is
+        # then one OSError from Python's write. Writing to disk itself, HDF5 failed over and
+        # over as its objects were freed after the error, and the process died (SIGSEGV) at
+        # exit. The cost is the file's size in memory while it is written (31 bytes per
+        # sample for a result file).
+        image = io.BytesIO()
+        with h5py.File(image, "w") as h5:
             write(h5)
+        with open(tmp_name, "wb") as stream:
+            stream.write(image.getbuffer())
 
     return write_atomically(path, write_file)
 

@@ -254,3 +254,72 @@ def test_move_end_keys_without_motion_reset_are_noted(recording, tmp_path, capsy
     assert "motion_end_ratio has no effect without motion_reset" in capsys.readouterr().out
     assert main(["estimate", str(recording), "--rig", "dropbear-ds8"]) == 0
     assert "motion_end_ratio" not in capsys.readouterr().out
+
+
+def test_a_full_disk_is_one_line_and_leaves_nothing(recording, tmp_path):
+    # The file-size limit (RLIMIT_FSIZE) stands in for a full disk: a write fails with EFBIG as
+    # with ENOSPC. HDF5 writing to disk itself failed once per object freed afterwards (a
+    # hundred lines of tracebacks) and the process died of SIGSEGV at exit, code 139.
+    import resource
+    import subprocess
+    import sys
+
+    def small_files() -> None:
+        resource.setrlimit(resource.RLIMIT_FSIZE, (100_000, 100_000))
+
+    out = tmp_path / "out"
+    out.mkdir()
+    run = subprocess.run(
+        [sys.executable, "-m", "highrate", "estimate", str(recording), "--rig", "dropbear-ds8",
+         "--out", str(out / "r.h5"), "--json"],
+        capture_output=True, text=True, preexec_fn=small_files, timeout=300, check=False)
+    assert run.returncode == 2, run.stderr[-2000:]
+    assert run.stderr.strip().splitlines() == [
+        f"highrate estimate: error: {out / 'r.h5'}: cannot write: File too large"]
+    assert '"exit_code": 2' in run.stdout
+    assert list(out.iterdir()) == []
+
+
+def test_a_plot_that_cannot_be_written_leaves_the_old_one(tmp_path):
+    # savefig failing half-way (a full disk) used to leave a truncated figure in place
+    from matplotlib.figure import Figure
+
+    from highrate.plots import save_figure
+    from maps import MapError
+
+    old = tmp_path / "p.pdf"
+    old.write_bytes(b"%PDF-1.4 the earlier figure")
+    fig = Figure()
+
+    def half_written(target, **kwargs):
+        with open(target, "wb") as stream:
+            stream.write(b"%PDF-1.4 trunc")
+        raise OSError(28, "No space left on device")
+
+    fig.savefig = half_written
+    with pytest.raises(MapError, match=r"p\.pdf: cannot write: No space left on device"):
+        save_figure(fig, old)
+    assert old.read_bytes() == b"%PDF-1.4 the earlier figure"
+    assert [p.name for p in tmp_path.iterdir()] == ["p.pdf"]
+
+
+def test_an_unwritable_plot_folder_is_refused_before_the_work(recording, tmp_path, capsys,
+                                                             monkeypatch):
+    # A folder that refuses new files (read-only mount, immutable: root ignores mode bits) is
+    # found by a probe before the run, not after --out has been written and replaced.
+    import maps.store
+
+    real = maps.store.tempfile.mkstemp
+    locked = tmp_path / "locked"
+    locked.mkdir()
+
+    def mkstemp(*args, **kwargs):
+        if str(kwargs.get("dir")) == str(locked):
+            raise PermissionError(1, "Operation not permitted")
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(maps.store.tempfile, "mkstemp", mkstemp)
+    out = tmp_path / "r.h5"
+    assert main(["estimate", str(recording), "--rig", "dropbear-ds8", "--out", str(out),
+                 "--plot", str(locked / "r.png")]) == 2
+    assert "cannot write in folder" in _one_line_error(capsys) and not out.exists()
