@@ -33,6 +33,7 @@ def run_demo(out_dir: str | Path, echo: Callable[[str], None] | None = print) ->
     from highrate.plots import plot_position_map
     from highrate.rigs import resolve_rig
     from maps import build_position_map, save_map
+    from maps.store import write_text_atomically
 
     say = echo or (lambda _line: None)
     out = Path(out_dir)
@@ -98,14 +99,14 @@ def run_demo(out_dir: str | Path, echo: Callable[[str], None] | None = print) ->
         "attribution": ATTRIBUTION,
     }
     say(WHY_BOTH)
-    (out / "summary.json").write_text(json.dumps(result, indent=2, default=str) + "\n")
+    write_text_atomically(out / "summary.json", json.dumps(result, indent=2, default=str) + "\n")
     lines = [f"highrate demo ({result['wall_s']:.1f} s): rig {DEMO_RIG}", ATTRIBUTION, "",
              f"map: {map_path} ({position_map.pin_position_m.size} positions)", "",
              "Accuracy against the per-dwell FFT references (median and p90 over dwells of the "
              "per-dwell median relative error, from 100 ms after each dwell start; settle: "
              "median time to stay within 1 %):", *table, WHY_BOTH, "",
              "Files: " + ", ".join(sorted(p.name for p in out.iterdir() if p.is_file()))]
-    (out / "summary.txt").write_text("\n".join(lines) + "\n")
+    write_text_atomically(out / "summary.txt", "\n".join(lines) + "\n")
     say(f"plots, result files and summary in {out.resolve()}/  ({result['wall_s']:.1f} s)")
     say(ATTRIBUTION)
     return result

@@ -251,9 +251,7 @@ def run_estimate_job(request: EstimateRequest) -> EstimateSummary:
     long_run = signals.samples > 4 * PIPELINE_CHUNK
     result = run_pipeline(signals, setup, settings, progress=progress() if long_run else None)
     notes = list(signals.notes) + run_notes(request, config, setup, settings, result)
-    beyond = beyond_limit_note(signals, settings)
-    if beyond:
-        notes.append(beyond)
+    notes += [n for n in (beyond_limit_note(signals, settings), constant_signal_note(signals)) if n]
     acc, dwells, references = evaluate(
         signals, result,
         setup.position_map.frequency_range_hz if setup.position_map is not None else None)
@@ -336,6 +334,20 @@ def run_notes(request: EstimateRequest, config: dict[str, Any] | None, setup: Mo
         notes.append("the estimate never converged (never within 1 % for 50 ms): treat the "
                      "frequency and position as unreliable")
     return notes
+
+
+def constant_signal_note(signals: MeasuredSignals) -> str | None:
+    """A note when the acceleration never changes (None otherwise, and for no finite sample).
+
+    A constant channel (a disconnected or saturated sensor, a DC-coupled one at rest) gives the
+    chain nothing but rounding noise: whatever it reports is not a measurement.
+    """
+    a = signals.acceleration_m_s2
+    finite = a[np.isfinite(a)]
+    if finite.size < 2 or np.ptp(finite) > 0 or finite[0] == 0.0:
+        return None  # all zero: the estimator's own "no excitation" note says it
+    return (f"the acceleration is constant ({finite[0]:.6g} m/s^2 in every sample): no "
+            "vibration to estimate from, so the frequency and position are not measurements")
 
 
 def beyond_limit_note(signals: MeasuredSignals, settings: PipelineSettings) -> str | None:

@@ -203,6 +203,10 @@ def dwell_reference_frequency_hz(
         raise ValueError("no finite sample in the segment")
     # Missing samples (NaN) count as zero after the mean is removed: a gap, not a spike.
     centred = np.where(finite, a - np.mean(a[finite]), 0.0)
+    # A constant segment (a sensor at rest, DC-coupled) leaves only the rounding of the mean,
+    # whose "peaks" are noise: no reference rather than a number from it.
+    if not np.any(np.abs(centred) > 1e-12 * np.max(np.abs(a[finite]))):
+        raise ValueError("the segment is constant: no vibration to take a frequency from")
     nfft = 1 << int(math.ceil(math.log2(n * pad_factor)))
     spectrum = np.abs(np.fft.rfft(centred * np.hanning(n), nfft))
     freqs = np.fft.rfftfreq(nfft, 1.0 / fs_hz)

@@ -5,6 +5,8 @@ Every refusal is one line and exit code 2, before any work, and leaves every fil
 
 from __future__ import annotations
 
+import json
+
 import h5py
 import numpy as np
 import pytest
@@ -323,3 +325,19 @@ def test_an_unwritable_plot_folder_is_refused_before_the_work(recording, tmp_pat
     assert main(["estimate", str(recording), "--rig", "dropbear-ds8", "--out", str(out),
                  "--plot", str(locked / "r.png")]) == 2
     assert "cannot write in folder" in _one_line_error(capsys) and not out.exists()
+
+
+def test_a_constant_accelerometer_gets_no_figures_and_a_note(tmp_path, capsys):
+    # 9.81 m/s^2 in every sample (a DC-coupled sensor at rest): the dwell references used to be
+    # peaks of the mean's rounding noise (about 13 Hz), scored as "median 60 %"
+    t = np.arange(20000) / 5000.0
+    pin = np.where(t < 1.0, 1.0, np.where(t < 1.2, 1.0 + 5 * (t - 1.0), 2.0))  # one move, volts
+    rows = "\n".join(f"{a!r},{2.0!r},{p!r}" for a, p in zip(t.tolist(), pin.tolist(),
+                                                           strict=True))
+    path = tmp_path / "still.csv"
+    path.write_text("time,Low G Accel [V],PinLoc [V]\n" + rows + "\n")
+    assert main(["estimate", str(path), "--rig", "dropbear-ds8", "--json"]) == 0
+    info = json.loads(capsys.readouterr().out)
+    assert info.get("accuracy") is None
+    assert any("the acceleration is constant (9.80665 m/s^2 in every sample)" in n
+               for n in info["notes"])
