@@ -18,7 +18,9 @@ import csv
 import gzip
 import io
 import math
+import os
 import re
+import stat
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -38,9 +40,16 @@ __all__ = [
     "acceleration_from_volts",
     "position_from_volts",
     "STANDARD_GRAVITY_M_S2",
+    "MAX_SAMPLE_RATE_HZ",
 ]
 
 STANDARD_GRAVITY_M_S2 = 9.80665
+
+#: Highest sample rate a recording may have. Accelerometer acquisitions for shock go to about
+#: 1 MHz; beyond 10 MHz the per-rate buffers of the chain (the dwell averager's ring buffer holds
+#: rate x 0.5 s) would need gigabytes, and the run would end in a MemoryError rather than an
+#: answer. A rate above this is a typo (``--fs 1e12``) or a damaged file, refused as such.
+MAX_SAMPLE_RATE_HZ = 1e7
 
 _GZIP_MAGIC = b"\x1f\x8b"
 _HDF5_MAGIC = b"\x89HDF\r\n\x1a\n"
@@ -112,6 +121,11 @@ def _read_bytes(path: Path) -> bytes:
         raw = path.read_bytes()
     except IsADirectoryError:
         raise UserError(f"{path}: is a directory, not a time-series file") from None
+    return _decode_bytes(raw, path)
+
+
+def _decode_bytes(raw: bytes, path: str | Path) -> bytes:
+    """A file's bytes decompressed when they are gzip, and UTF-16 text as UTF-8."""
     if raw[:2] == _GZIP_MAGIC:
         try:
             raw = gzip.decompress(raw)
@@ -147,7 +161,11 @@ def detect_format(path: str | Path) -> str:
         head = handle.read(8)
     if head == _HDF5_MAGIC:
         return "hdf5"
-    raw = _read_bytes(path)[:4096]
+    return _text_format(_read_bytes(path)[:4096], path)
+
+
+def _text_format(raw: bytes, path: str | Path) -> str:
+    """``"dropbear"`` or ``"csv"`` from the first (decoded) bytes of a file that is not HDF5."""
     if b"\x00" in raw or _looks_binary(raw):
         raise UserError(
             f"{path}: not a recording highrate reads (a DROPBEAR text file, a CSV file with a "
@@ -169,7 +187,8 @@ def read_time_series(path: str | Path, fs_hz: float | None = None) -> TimeSeries
     Parameters
     ----------
     path
-        The file; DROPBEAR and CSV files may be gzip-compressed.
+        The file; DROPBEAR and CSV files may be gzip-compressed. It may be a pipe
+        (``/dev/stdin``, ``<(cat f.txt)``): then its bytes are read once, into memory.
     fs_hz
         Sample rate. Needed for a CSV file without a time column; for other files, when given,
         it must agree with the file (a mismatch is an error, never silently overridden).
@@ -181,16 +200,41 @@ def read_time_series(path: str | Path, fs_hz: float | None = None) -> TimeSeries
     path = Path(path)
     if not path.exists():
         raise UserError(f"{path}: no such file")
-    kind = detect_format(path)
-    if kind == "hdf5":
-        series = read_hdf5(path, fs_hz=fs_hz)
-    elif kind == "dropbear":
-        series = read_dropbear(path, fs_hz=fs_hz)
+    mode = os.stat(path).st_mode
+    if stat.S_ISREG(mode) or stat.S_ISDIR(mode):
+        kind = detect_format(path)
+        if kind == "hdf5":
+            series = read_hdf5(path, fs_hz=fs_hz)
+        elif kind == "dropbear":
+            series = read_dropbear(path, fs_hz=fs_hz)
+        else:
+            series = read_csv(path, fs_hz=fs_hz)
     else:
-        series = read_csv(path, fs_hz=fs_hz)
+        series = _read_stream(path, fs_hz)
     if series.samples == 0:
         raise UserError(f"{path}: the recording has no samples")
     return series
+
+
+def _read_stream(path: Path, fs_hz: float | None) -> TimeSeries:
+    """A recording on a pipe or a character device (``/dev/stdin``, ``<(cat f.txt)``).
+
+    Such a file can be read once only: its bytes are read here, and both the detection of the
+    format and the reader use them (reading it again would find it empty). Messages still name
+    ``path``.
+    """
+    try:
+        with open(path, "rb") as handle:
+            raw = handle.read()
+    except OSError as exc:
+        raise UserError(f"{path}: cannot be read ({exc.strerror or exc})") from None
+    if raw[:8] == _HDF5_MAGIC:
+        return _hdf5_from(io.BytesIO(raw), str(path), fs_hz)
+    text = _decode_bytes(raw, path)
+    del raw
+    if _text_format(text[:4096], path) == "dropbear":
+        return _dropbear_from_bytes(text, str(path), fs_hz)
+    return _csv_from_bytes(text, str(path), fs_hz)
 
 
 # --------------------------------------------------------------------------------------------
@@ -198,8 +242,14 @@ def read_time_series(path: str | Path, fs_hz: float | None = None) -> TimeSeries
 
 
 def _positive_rate(value: float, where: str) -> float:
+    """A sample rate that is a finite positive number of Hz, at most `MAX_SAMPLE_RATE_HZ`."""
     if not np.isfinite(value) or value <= 0:
         raise UserError(f"{where}: sample rate must be a positive number of Hz, got {value!r}")
+    if value > MAX_SAMPLE_RATE_HZ:
+        raise UserError(
+            f"{where}: sample rate {value:g} Hz is implausible for a vibration recording "
+            f"(above {MAX_SAMPLE_RATE_HZ / 1e6:g} MHz)"
+        )
     return float(value)
 
 
@@ -492,9 +542,13 @@ def read_dropbear(path: str | Path, fs_hz: float | None = None) -> TimeSeries:
     from the channels (it is implied by ``fs_hz``; its first value becomes ``t0_s``).
     """
     path = Path(path)
-    where = str(path)
+    return _dropbear_from_bytes(_read_bytes(path), str(path), fs_hz)
+
+
+def _dropbear_from_bytes(raw: bytes, where: str, fs_hz: float | None) -> TimeSeries:
+    """`read_dropbear` of a file's (decoded) bytes; messages name ``where``."""
     # The header's lines as text, the data as the file's bytes (no copy of a long file)
-    raw, lines, body_start = _head_lines(_read_bytes(path), _DROPBEAR_HEADER_LINES)
+    raw, lines, body_start = _head_lines(raw, _DROPBEAR_HEADER_LINES)
     if len(lines) < _DROPBEAR_HEADER_LINES:
         raise UserError(f"{where}: only {len(lines)} lines, a DROPBEAR header has 9 (truncated?)")
     match = _DROPBEAR_RATE.match(lines[3])
@@ -573,8 +627,13 @@ def read_csv(path: str | Path, fs_hz: float | None = None) -> TimeSeries:
     time are errors naming the line.
     """
     path = Path(path)
-    where = str(path)
-    blob, head, body_start = _head_lines(_read_bytes(path), 1)
+    return _csv_from_bytes(_read_bytes(path), str(path), fs_hz)
+
+
+def _csv_from_bytes(content: bytes, where: str, fs_hz: float | None) -> TimeSeries:
+    """`read_csv` of a file's (decoded) bytes; messages name ``where``."""
+    blob, head, body_start = _head_lines(content, 1)
+    del content
     header_line = head[0] if head else ""
     if not header_line.strip():
         raise UserError(f"{where}: empty file, a CSV needs a header row")
@@ -624,7 +683,8 @@ def read_csv(path: str | Path, fs_hz: float | None = None) -> TimeSeries:
         if not step > 0:
             raise UserError(f"{where}: column {names[time_cols[0]]!r} does not increase")
         # Round a rate computed from a short decimal step (2e-4 -> 4999.99999999 -> 5000).
-        fs_file = float(np.round(1.0 / step, 6))
+        fs_file = _positive_rate(float(np.round(1.0 / step, 6)),
+                                 f"{where}: column {names[col]!r}")
         if fs_hz is not None:
             _positive_rate(fs_hz, where)
             # The time column is printed with finite precision: agree to 1e-4, then trust fs_hz.
@@ -683,60 +743,46 @@ def _is_number(text: str) -> bool:
 # HDF5 (SEP005 keys)
 
 
+#: What h5py raises when it cannot do what is asked of a file (a dangling soft link, an external
+#: link to a missing file, a filter it does not have, a type it cannot convert, a damaged
+#: block): each becomes one line naming the file and the object, never a traceback.
+_H5_ERRORS = (KeyError, OSError, TypeError, ValueError, RuntimeError)
+
+
+def _h5_message(exc: BaseException) -> str:
+    """The first line of an h5py error (a KeyError's text without the quotes around it)."""
+    text = exc.args[0] if isinstance(exc, KeyError) and exc.args else exc
+    lines = str(text).strip().splitlines()
+    return lines[0].strip() if lines else type(exc).__name__
+
+
 def read_hdf5(path: str | Path, fs_hz: float | None = None) -> TimeSeries:
     """Read the HDF5 time-series layout: ``/channels/NAME/data``, attributes ``fs``, ``unit_str``.
 
     All channels must share one rate and one length; ``fs_hz`` stands in for a missing ``fs``
     attribute and must agree with those present. NaN in a channel is a missing sample and is
-    kept (the conditioner and the estimator skip it); an infinite value is an error.
+    kept (the conditioner and the estimator skip it); an infinite value is an error. A channel's
+    data must be a 1-D dataset of integers or floats; ``fs`` a number (or a one-element array).
     """
+    path = Path(path)
+    return _hdf5_from(path, str(path), fs_hz)
+
+
+def _hdf5_from(source: Path | io.BytesIO, where: str, fs_hz: float | None) -> TimeSeries:
+    """`read_hdf5` of a file or of a file's bytes in memory; messages name ``where``."""
     import h5py  # imported here: only this reader needs it
 
-    path = Path(path)
-    where = str(path)
-    channels: dict[str, np.ndarray] = {}
-    units: dict[str, str] = {}
-    rates: dict[str, float] = {}
-    from_caller: set[str] = set()  # channels without an fs attribute, at the caller's rate
     try:
-        handle = h5py.File(path, "r")
-    except OSError as exc:
-        raise UserError(f"{where}: not a readable HDF5 file ({exc})") from None
-    with handle:
-        group = handle.get("channels")
-        if not isinstance(group, h5py.Group) or not len(group):
-            raise UserError(f"{where}: no group /channels with channel groups in it")
-        for name, item in group.items():
-            if not isinstance(item, h5py.Group) or "data" not in item:
-                raise UserError(f"{where}: /channels/{name} has no dataset 'data'")
-            if "fs" not in item.attrs:
-                if fs_hz is None:
-                    raise UserError(f"{where}: /channels/{name} has no attribute 'fs' (sample "
-                                    "rate): add it, or give the rate (--fs)")
-                rates[name] = _positive_rate(fs_hz, "--fs")  # the caller's rate fills the gap
-                from_caller.add(name)
-            else:
-                try:
-                    fs = float(np.asarray(item.attrs["fs"]).reshape(()))
-                except (TypeError, ValueError):
-                    raise UserError(
-                        f"{where}: /channels/{name}: attribute 'fs' is not a number"
-                    ) from None
-                rates[name] = _positive_rate(fs, f"{where}: /channels/{name}")
-            values = np.asarray(item["data"][()], dtype=float)
-            if values.ndim != 1:
-                raise UserError(
-                    f"{where}: /channels/{name}/data must be 1-D, has shape {values.shape}"
-                )
-            if np.any(np.isinf(values)):
-                i = int(np.flatnonzero(np.isinf(values))[0])
-                raise UserError(
-                    f"{where}: /channels/{name}/data holds an infinite value (sample {i}); "
-                    "mark a missing sample with NaN"
-                )
-            unit = item.attrs.get("unit_str", "")
-            units[name] = unit.decode() if isinstance(unit, bytes) else str(unit)
-            channels[name] = values
+        handle = h5py.File(source, "r")
+    except _H5_ERRORS as exc:
+        raise UserError(f"{where}: not a readable HDF5 file ({_h5_message(exc)})") from None
+    try:
+        with handle:
+            channels, units, rates, from_caller = _hdf5_channels(handle, where, fs_hz)
+    except UserError:
+        raise
+    except _H5_ERRORS as exc:  # what the checks of each object did not foresee
+        raise UserError(f"{where}: cannot read the HDF5 file ({_h5_message(exc)})") from None
     first = next(iter(rates))
     for name, fs in rates.items():
         if abs(fs - rates[first]) > 1e-9 * rates[first] and from_caller & {first, name}:
@@ -757,6 +803,117 @@ def read_hdf5(path: str | Path, fs_hz: float | None = None) -> TimeSeries:
             )
     _check_caller_rate(rates[first], fs_hz, where)
     return TimeSeries(channels=channels, fs_hz=rates[first], units=units, source=where)
+
+
+def _hdf5_channels(handle, where: str, fs_hz: float | None):
+    """Channel name -> samples, unit, rate, and the channels whose rate is the caller's."""
+    import h5py
+
+    channels: dict[str, np.ndarray] = {}
+    units: dict[str, str] = {}
+    rates: dict[str, float] = {}
+    from_caller: set[str] = set()  # channels without an fs attribute, at the caller's rate
+    group = handle.get("channels")
+    if not isinstance(group, h5py.Group) or not len(group):
+        raise UserError(f"{where}: no group /channels with channel groups in it")
+    for name, item in group.items():
+        if not isinstance(item, h5py.Group) or "data" not in item:
+            raise UserError(f"{where}: /channels/{name} has no dataset 'data'")
+        if "fs" not in item.attrs:
+            if fs_hz is None:
+                raise UserError(f"{where}: /channels/{name} has no attribute 'fs' (sample "
+                                "rate): add it, or give the rate (--fs)")
+            # the caller's rate fills the gap
+            rates[name] = _positive_rate(fs_hz, f"{where}: --fs")
+            from_caller.add(name)
+        else:
+            rates[name] = _hdf5_rate(item.attrs["fs"], f"{where}: /channels/{name}")
+        channels[name] = _hdf5_samples(item, f"/channels/{name}/data", where)
+        unit = item.attrs.get("unit_str", "")
+        units[name] = unit.decode() if isinstance(unit, bytes) else str(unit)
+    return channels, units, rates, from_caller
+
+
+def _hdf5_rate(value, where: str) -> float:
+    """An ``fs`` attribute as Hz: a number, or an array of one number.
+
+    A boolean (``True`` would read as 1 Hz) and a string (``'5000'``) are refused: a rate
+    written as text is a file made by hand or by a tool that got the type wrong, and the
+    next file of that tool may hold ``'5 kHz'``.
+    """
+    values = np.asarray(value)
+    if values.dtype.kind == "b":
+        raise UserError(f"{where}: attribute 'fs' is a boolean, not a sample rate: store the "
+                        "rate as a number of Hz")
+    first = values.reshape(-1)[0] if values.size == 1 else None
+    if isinstance(first, (str, bytes)):
+        text = first.decode(errors="replace") if isinstance(first, bytes) else str(first)
+        raise UserError(f"{where}: attribute 'fs' is a string ({text!r}), not a number: store "
+                        "the rate as a number of Hz")
+    if values.dtype.kind not in "iuf" or values.size != 1:
+        raise UserError(f"{where}: attribute 'fs' is not a number")
+    return _positive_rate(float(values.reshape(())), where)
+
+
+def _hdf5_dtype_words(dtype: np.dtype) -> str:
+    """What a dataset holds, in words, for a message (its dtype is not integers or floats)."""
+    import h5py
+
+    if dtype.kind in "SU" or h5py.check_string_dtype(dtype) is not None:
+        return "strings"
+    if h5py.check_vlen_dtype(dtype) is not None:
+        return "variable-length sequences"
+    if dtype.names:
+        return f"a compound type (fields {', '.join(dtype.names)})"
+    return f"values of type {dtype}"
+
+
+def _hdf5_samples(item, key: str, where: str) -> np.ndarray:
+    """``item["data"]`` as a 1-D float array; anything else is one line naming ``key``."""
+    import h5py
+
+    try:
+        data = item["data"]
+    except _H5_ERRORS as exc:
+        message = _h5_message(exc)
+        try:
+            link = item.get("data", getlink=True)
+        except _H5_ERRORS:
+            link = None
+        if isinstance(link, h5py.SoftLink):
+            raise UserError(f"{where}: {key} is a soft link to {link.path!r}, which is not in "
+                            f"the file ({message})") from None
+        if isinstance(link, h5py.ExternalLink):
+            raise UserError(f"{where}: {key} is an external link to {link.filename}:"
+                            f"{link.path}, which cannot be opened ({message})") from None
+        raise UserError(f"{where}: {key} cannot be opened ({message})") from None
+    if not isinstance(data, h5py.Dataset):
+        what = "a group" if isinstance(data, h5py.Group) else f"a {type(data).__name__}"
+        raise UserError(f"{where}: {key} is {what}, not a dataset of samples")
+    dtype = data.dtype
+    if dtype.kind == "c":
+        raise UserError(f"{where}: {key} holds complex numbers ({dtype}); a channel holds real "
+                        "samples: store the real part (or the magnitude) as floats")
+    if dtype.kind == "b":
+        raise UserError(f"{where}: {key} holds booleans, not samples (integers or floats)")
+    if dtype.kind not in "iuf":
+        raise UserError(f"{where}: {key} holds {_hdf5_dtype_words(dtype)}, not numbers "
+                        "(integers or floats)")
+    if data.shape is None:
+        raise UserError(f"{where}: {key} is empty (a null dataspace, h5py.Empty), not an array "
+                        "of samples")
+    if len(data.shape) != 1:
+        raise UserError(f"{where}: {key} must be 1-D, has shape {data.shape}")
+    try:
+        values = np.asarray(data[()], dtype=float)
+    except _H5_ERRORS as exc:
+        raise UserError(f"{where}: {key} cannot be read ({_h5_message(exc)})") from None
+    if np.any(np.isinf(values)):
+        i = int(np.flatnonzero(np.isinf(values))[0])
+        raise UserError(
+            f"{where}: {key} holds an infinite value (sample {i}); mark a missing sample with NaN"
+        )
+    return values
 
 
 # --------------------------------------------------------------------------------------------

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import gzip
+import os
+import re
 from pathlib import Path
 
 import h5py
@@ -483,3 +485,187 @@ def test_vt_ff_and_a_lone_cr_in_a_csv_line_are_never_read_as_numbers(tmp_path, c
     path.write_bytes(content)
     with pytest.raises(UserError, match=message):
         read_time_series(path, fs_hz=100.0)
+
+
+# --------------------------------------------------------------------------------------------
+# malformed HDF5 data, implausible rates, recordings on a pipe (found by review)
+
+
+def _h5_channel(path: Path, fs=5000.0) -> h5py.Group:
+    """An open file with one channel group /channels/acceleration (the caller adds 'data')."""
+    f = h5py.File(path, "w")
+    g = f.create_group("channels/acceleration")
+    if fs is not None:
+        g.attrs["fs"] = fs
+    g.attrs["unit_str"] = "m/s^2"
+    return g
+
+
+_BAD_DATA = {
+    "group": (lambda g: g.create_group("data"), "is a group, not a dataset"),
+    "soft_link": (lambda g: g.__setitem__("data", h5py.SoftLink("/nowhere")),
+                  "soft link to '/nowhere'"),
+    "external_link": (lambda g: g.__setitem__("data", h5py.ExternalLink("missing.h5", "/x")),
+                      "external link to missing.h5:/x"),
+    "strings": (lambda g: g.create_dataset("data", data=np.array([b"abc"] * 10)), "strings"),
+    "compound": (lambda g: g.create_dataset(
+        "data", data=np.zeros(10, dtype=[("a", "f8"), ("b", "f8")])), "compound"),
+    "vlen": (lambda g: g.create_dataset("data", (3,), dtype=h5py.vlen_dtype(np.float64)),
+             "variable-length"),
+    "empty": (lambda g: g.create_dataset("data", data=h5py.Empty("f8")), "null dataspace"),
+    "complex": (lambda g: g.create_dataset("data", data=np.ones(10) + 1j), "complex"),
+    "bool": (lambda g: g.create_dataset("data", data=np.ones(10, dtype=bool)), "booleans"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(_BAD_DATA))
+def test_hdf5_malformed_data_is_one_line_naming_the_dataset(tmp_path: Path, case: str) -> None:
+    # each used to end in an internal error (KeyError, TypeError, ValueError) or, for complex
+    # and boolean data, to read silently (the imaginary part dropped, True as 1.0)
+    build, words = _BAD_DATA[case]
+    path = tmp_path / f"{case}.h5"
+    group = _h5_channel(path)
+    build(group)
+    group.file.close()
+    with pytest.raises(UserError) as info:
+        read_time_series(path)
+    message = str(info.value)
+    assert message.startswith(f"{path}: /channels/acceleration/data "), message
+    assert words in message and "\n" not in message, message
+
+
+def test_hdf5_numeric_data_of_any_width_still_reads(tmp_path: Path) -> None:
+    for dtype in (np.int16, np.uint8, np.float16, np.float32):
+        path = tmp_path / f"{np.dtype(dtype).name}.h5"
+        group = _h5_channel(path)
+        group.create_dataset("data", data=np.arange(5, dtype=dtype))
+        group.file.close()
+        np.testing.assert_array_equal(read_time_series(path).channel("acceleration"),
+                                      np.arange(5.0))
+
+
+@pytest.mark.parametrize(("fs", "words"), [
+    (True, "boolean"),
+    (np.array([True]), "boolean"),
+    ("5000", "string"),
+    (np.bytes_(b"5000"), "string"),
+    (np.array([b"5000"]), "string"),
+    (np.array([5000.0, 5000.0]), "not a number"),
+    (5000 + 1j, "not a number"),
+])
+def test_hdf5_fs_that_is_a_boolean_or_a_string_is_refused(tmp_path: Path, fs, words) -> None:
+    # True used to read as 1 Hz and '5000' as 5000 Hz
+    path = tmp_path / "fs.h5"
+    group = _h5_channel(path, fs=fs)
+    group.create_dataset("data", data=np.zeros(10))
+    group.file.close()
+    with pytest.raises(UserError, match=rf"fs\.h5: /channels/acceleration: attribute 'fs' .*"
+                                        rf"{words}"):
+        read_time_series(path)
+
+
+@pytest.mark.parametrize("fs", [5000.0, np.int32(5000), np.uint16(5000), np.array([5000.0]),
+                                np.array([[5000]])])
+def test_hdf5_fs_as_a_number_or_one_element_array_reads(tmp_path: Path, fs) -> None:
+    path = tmp_path / "fs.h5"
+    group = _h5_channel(path, fs=fs)
+    group.create_dataset("data", data=np.zeros(10))
+    group.attrs["unit_str"] = np.bytes_(b"m/s^2")  # a bytes unit string is fine
+    group.file.close()
+    series = read_time_series(path)
+    assert series.fs_hz == 5000.0 and series.units["acceleration"] == "m/s^2"
+
+
+def test_hdf5_error_messages_are_cut_to_their_first_line(tmp_path: Path, monkeypatch) -> None:
+    path = tmp_path / "x.h5"
+    _write_h5(path, {"a": 100.0}, {"a": 5})
+
+    def fail(*args, **kwargs):
+        raise OSError("Unable to synchronously open file (bad superblock)\n  more\n  detail")
+
+    monkeypatch.setattr(h5py, "File", fail)
+    with pytest.raises(UserError) as info:
+        read_time_series(path)
+    assert str(info.value) == (f"{path}: not a readable HDF5 file (Unable to synchronously "
+                               "open file (bad superblock))")
+
+
+def test_an_implausible_sample_rate_is_refused(tmp_path: Path) -> None:
+    # 1e12 Hz used to end in a MemoryError (buffers of the chain are sized by the rate)
+    from highrate.readers import MAX_SAMPLE_RATE_HZ
+
+    assert MAX_SAMPLE_RATE_HZ == 1e7
+    implausible = r"sample rate 1e\+12 Hz is implausible for a vibration recording \(above 10 MHz\)"
+    csv_path = tmp_path / "n.csv"
+    csv_path.write_text("acceleration\n1.0\n2.0\n3.0\n")
+    with pytest.raises(UserError, match=rf"^{re.escape(str(csv_path))}: {implausible}$"):
+        read_time_series(csv_path, fs_hz=1e12)
+    assert read_time_series(csv_path, fs_hz=1e7).fs_hz == 1e7  # the bound itself is accepted
+    timed = tmp_path / "t.csv"
+    timed.write_text("time,acceleration\n0,1\n1e-12,2\n2e-12,3\n")
+    with pytest.raises(UserError, match=rf"t\.csv: column 'time': {implausible}"):
+        read_time_series(timed)
+    text = tmp_path / "d.txt"
+    text.write_text(_dropbear_text(rate_in_header="1e12"))
+    with pytest.raises(UserError, match=rf"d\.txt: line 4: {implausible}"):
+        read_time_series(text)
+    h5 = tmp_path / "h.h5"
+    _write_h5(h5, {"acceleration": 1e12}, {"acceleration": 5})
+    with pytest.raises(UserError, match=rf"h\.h5: /channels/acceleration: {implausible}"):
+        read_time_series(h5)
+    nofs = tmp_path / "nofs.h5"
+    with h5py.File(nofs, "w") as f:
+        f.create_group("channels/a").create_dataset("data", data=np.zeros(3))
+    with pytest.raises(UserError, match=rf"nofs\.h5: --fs: {implausible}"):
+        read_time_series(nofs, fs_hz=1e12)
+
+
+def _read_through_a_pipe(content: bytes, **kwargs) -> TimeSeries:
+    """`read_time_series` of /dev/fd/N, the read end of a pipe another thread writes into (what
+    `highrate estimate <(cat f)` or `cat f | highrate estimate /dev/stdin` see)."""
+    import threading
+
+    read_end, write_end = os.pipe()
+
+    def write() -> None:
+        with os.fdopen(write_end, "wb") as handle:
+            try:
+                handle.write(content)
+            except BrokenPipeError:
+                pass
+
+    writer = threading.Thread(target=write, daemon=True)
+    writer.start()
+    try:
+        return read_time_series(f"/dev/fd/{read_end}", **kwargs)
+    finally:
+        os.close(read_end)
+        writer.join(timeout=10)
+
+
+@pytest.mark.skipif(not Path("/dev/fd").is_dir(), reason="needs /dev/fd")
+def test_a_recording_on_a_pipe_reads_like_the_file(tmp_path: Path) -> None:
+    # detection used to read the pipe, and the reader then found it empty ("empty file")
+    text = _dropbear_text(n=3000).encode()  # larger than a pipe's buffer
+    expected = read_time_series(_write(tmp_path / "t.txt", text))
+    csv_text = b"time,acceleration\n0,1\n0.001,2\n0.002,3\n"
+    h5 = tmp_path / "ts.h5"
+    _write_h5(h5, {"acceleration": 100.0}, {"acceleration": 7})
+    cases = {
+        "dropbear": (text, expected.channel("Low G Accel")),
+        "gzip": (gzip.compress(text), expected.channel("Low G Accel")),
+        "csv": (csv_text, np.array([1.0, 2.0, 3.0])),
+        "hdf5": (h5.read_bytes(), np.linspace(0, 1, 7)),
+    }
+    for name, (content, values) in cases.items():
+        series = _read_through_a_pipe(content)
+        channel = "acceleration" if name in ("csv", "hdf5") else "Low G Accel"
+        np.testing.assert_array_equal(series.channel(channel), values, err_msg=name)
+        assert series.source.startswith("/dev/fd/"), name
+    with pytest.raises(UserError, match=r"^/dev/fd/\d+: line 3 is not numeric"):
+        _read_through_a_pipe(b"time,acceleration\n0,1\n0.001,x\n")
+
+
+def _write(path: Path, content: bytes) -> Path:
+    path.write_bytes(content)
+    return path
