@@ -52,21 +52,14 @@ def _missing(fraction: float, seed: int) -> Callable[[np.ndarray], np.ndarray]:
     return change
 
 
-def _gap(start_s: float, length_s: float, fs_hz: float) -> Callable[[np.ndarray], np.ndarray]:
+def _gap(start_s: float, length_s: float, fs_hz: float, missing: int = 1,
+         period: int = 1) -> Callable[[np.ndarray], np.ndarray]:
+    """NaN over `length_s` from `start_s`: `missing` samples of every `period` (1, 1: all)."""
     def change(a: np.ndarray) -> np.ndarray:
         out = a.copy()
         first = round(start_s * fs_hz)
-        out[first : first + round(length_s * fs_hz)] = np.nan
-        return out
-    return change
-
-
-def _lossy(start_s: float, length_s: float, fs_hz: float) -> Callable[[np.ndarray], np.ndarray]:
-    def change(a: np.ndarray) -> np.ndarray:
-        out = a.copy()
-        first = round(start_s * fs_hz)
-        for i in range(first, first + round(length_s * fs_hz), 3):
-            out[i : i + 2] = np.nan
+        for i in range(first, first + round(length_s * fs_hz), period):
+            out[i : i + missing] = np.nan
         return out
     return change
 
@@ -91,7 +84,7 @@ def _variants(fs_hz: float) -> dict[str, Callable[[np.ndarray], np.ndarray]]:
         "miss 1 %": _missing(0.01, 1),
         "gap 20 ms": _gap(5.6, 0.02, fs_hz),
         "g + gap": lambda a: _gap(5.6, 0.02, fs_hz)(a + 9.80665),
-        "lossy": _lossy(5.6, 0.1, fs_hz),
+        "lossy": _gap(5.6, 0.1, fs_hz, missing=2, period=3),
         "corrupt": _corrupt(5.6, 1e38, fs_hz),
     }
 
