@@ -251,7 +251,8 @@ def run_estimate_job(request: EstimateRequest) -> EstimateSummary:
     long_run = signals.samples > 4 * PIPELINE_CHUNK
     result = run_pipeline(signals, setup, settings, progress=progress() if long_run else None)
     notes = list(signals.notes) + run_notes(request, config, setup, settings, result)
-    notes += [n for n in (beyond_limit_note(signals, settings), constant_signal_note(signals)) if n]
+    notes += [n for n in (beyond_limit_note(signals, settings, result.conditioned),
+                          constant_signal_note(signals)) if n]
     acc, dwells, references = evaluate(
         signals, result,
         setup.position_map.frequency_range_hz if setup.position_map is not None else None)
@@ -350,12 +351,14 @@ def constant_signal_note(signals: MeasuredSignals) -> str | None:
             "vibration to estimate from, so the frequency and position are not measurements")
 
 
-def beyond_limit_note(signals: MeasuredSignals, settings: PipelineSettings) -> str | None:
+def beyond_limit_note(signals: MeasuredSignals, settings: PipelineSettings,
+                      conditioned: bool) -> str | None:
     """A note naming the samples beyond ``[conditioning] input_limit_m_s2`` (treated as missing).
 
-    None when there are none, or when the conditioner does not run (measured states).
+    None when there are none, or when the conditioner did not run (``conditioned`` false:
+    measured states).
     """
-    if signals.velocity_m_s is not None and signals.displacement_m is not None:
+    if not conditioned:
         return None
     limit = settings.conditioning.input_limit_m_s2
     with np.errstate(invalid="ignore"):

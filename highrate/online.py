@@ -143,13 +143,16 @@ class OnlineChain:
         """
         state: dict[str, np.ndarray] = {"chain.fs_hz": np.array([self.fs_hz]),
                                         "chain.centre_hz": np.array([self._centre])}
-        stages = (("conditioner", self.conditioner), ("estimator", self.estimator),
-                  ("averager", self.averager))
-        for prefix, stage in stages:
+        for prefix, stage in self._stages():
             if stage is not None:
                 state.update({f"{prefix}.{key}": value
                               for key, value in stage.state_dict().items()})
         return state
+
+    def _stages(self):
+        """(name, stage or None) of the stages that hold state, in the order they run."""
+        return (("conditioner", self.conditioner), ("estimator", self.estimator),
+                ("averager", self.averager))
 
     def load_state(self, state: Mapping[str, np.ndarray]) -> None:
         """Restore a state saved by `state_dict`.
@@ -168,28 +171,27 @@ class OnlineChain:
         if fs_saved != self.fs_hz:
             raise ValueError(f"chain state: saved at {fs_saved:g} Hz, this chain runs at "
                              f"{self.fs_hz:g} Hz")
-        stages = (("conditioner", self.conditioner), ("estimator", self.estimator),
-                  ("averager", self.averager))
+        stages = self._stages()
         parts = {}
         for prefix, stage in stages:
             part = {key[len(prefix) + 1:]: value for key, value in state.items()
                     if key.startswith(prefix + ".")}
             if (stage is None) != (not part):
-                has = "has" if part else "has no"
-                raise ValueError(f"chain state: it {has} a {prefix} state, and this chain "
-                                 f"{'has no' if stage is None else 'has a'} {prefix} (other "
-                                 "settings)")
+                raise ValueError(
+                    f"chain state: it {'holds' if part else 'lacks'} the {prefix} part, but "
+                    f"this chain {'has no' if stage is None else 'has a'} {prefix} (other "
+                    "settings)")
             parts[prefix] = part
-        # every stage is checked before any is changed: a refused state leaves the chain as it was
-        backup = {prefix: stage.state_dict() for prefix, stage in stages if stage is not None}
+        # A stage checks a state before taking it, but a later stage may refuse after an
+        # earlier one took its part: then every stage goes back to what it had.
+        present = [(prefix, stage) for prefix, stage in stages if stage is not None]
+        backup = {prefix: stage.state_dict() for prefix, stage in present}
         try:
-            for prefix, stage in stages:
-                if stage is not None:
-                    stage.load_state(parts[prefix])
+            for prefix, stage in present:
+                stage.load_state(parts[prefix])
         except ValueError:
-            for prefix, stage in stages:
-                if stage is not None:
-                    stage.load_state(backup[prefix])
+            for prefix, stage in present:
+                stage.load_state(backup[prefix])
             raise
         self._centre = float(np.asarray(state["chain.centre_hz"]).reshape(-1)[0])
 

@@ -177,7 +177,7 @@ def test_a_chain_refuses_a_state_of_another_rate_or_other_stages(recording):
     with pytest.raises(ValueError, match="saved at 5000 Hz, this chain runs at 10000 Hz"):
         OnlineChain(setup, settings, 10000.0).load_state(state)
     no_average = resolve_settings(setup.sections, {"estimator": {"dwell_average": False}}, None)
-    with pytest.raises(ValueError, match="has a averager state, and this chain has no averager"):
+    with pytest.raises(ValueError, match="holds the averager part, but this chain has no averager"):
         OnlineChain(setup, no_average, signals.fs_hz).load_state(state)
     longer = resolve_settings(setup.sections, {"estimator": {"dwell_average_max_s": 1.0}}, None)
     with pytest.raises(ValueError, match="dwell averager state: saved with skip"):
