@@ -35,12 +35,19 @@ class _Parser(argparse.ArgumentParser):
 
     json_errors = False
     command: str | None = None
+    # The sub-command's parser, set on the top-level parser: argparse reports a sub-command's
+    # unrecognised arguments from the top level, and they should name the sub-command.
+    command_parser: argparse.ArgumentParser | None = None
 
     def error(self, message: str) -> NoReturn:
-        self.print_usage(sys.stderr)
+        reporter = self.command_parser or self
+        # The error comes first, so that a script reading stderr's first line gets it, as it
+        # does for every other failure; the usage line follows as a reminder.
+        sys.stderr.write(f"{reporter.prog}: error: {message}\n")
+        reporter.print_usage(sys.stderr)
         if self.json_errors:
             _print_json_error(self.command, message, 2)
-        self.exit(2, f"{self.prog}: error: {message}\n")
+        self.exit(2)
 
 
 class _PipeSafeStdout(io.TextIOBase):
@@ -124,12 +131,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     """
     arguments = list(sys.argv[1:] if argv is None else argv)
     parser = build_parser()
-    # argparse takes any unambiguous prefix of an option (--jso), so the usage errors do too
-    wants_json = any(len(a) > 2 and "--json".startswith(a) for a in arguments)
+    # argparse takes any unambiguous prefix of an option (--jso), so the usage errors do too;
+    # "--json=1" is a usage error that must itself be JSON
+    wants_json = any(len(a.split("=", 1)[0]) > 2 and "--json".startswith(a.split("=", 1)[0])
+                     for a in arguments if a.startswith("--"))
     subcommands = _subcommand_parsers(parser)
     named = next((a for a in arguments if a in subcommands), None)
     for p in (parser, *subcommands.values()):
         p.json_errors, p.command = wants_json, named
+    parser.command_parser = subcommands.get(named)
     args = parser.parse_args(arguments)
     if not getattr(args, "func", None):
         parser.print_help()

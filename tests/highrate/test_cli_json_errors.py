@@ -42,7 +42,9 @@ def test_usage_errors_with_json_name_the_command(capsys):
     assert exit_info.value.code == 2
     obj, err = _json_error(capsys)
     assert obj == {"command": "modes", "error": "unrecognized arguments: --cuont 3", "exit_code": 2}
-    assert err[-1].endswith("error: unrecognized arguments: --cuont 3")  # after the usage line
+    # the error is stderr's first line, as for every other failure; the usage line follows
+    assert err[0] == "highrate modes: error: unrecognized arguments: --cuont 3"
+    assert err[1].startswith("usage: highrate modes")
 
     with pytest.raises(SystemExit):
         main(["mdoes", "dropbear", "--json"])
@@ -78,6 +80,17 @@ def test_an_abbreviated_json_option_counts(capsys):
         main(["modes", "dropbear", "--jso", "--count", "x"])
     obj, _ = _json_error(capsys)
     assert obj["command"] == "modes" and "--count" in obj["error"]
+
+
+def test_json_with_a_value_is_a_usage_error_in_json(capsys):
+    # "--json=1" is not a way to ask for JSON (the option takes no value), but the script that
+    # wrote it parses stdout: it gets the usage error as an object
+    with pytest.raises(SystemExit) as exit_info:
+        main(["modes", "dropbear", "--json=1"])
+    assert exit_info.value.code == 2
+    obj, err = _json_error(capsys)
+    assert obj["command"] == "modes" and "--json" in obj["error"]
+    assert err[0].startswith("highrate modes: error: ")
 
 
 def test_an_internal_error_gives_json_then_its_traceback(monkeypatch, capsys):
