@@ -22,6 +22,7 @@ import os
 import re
 import stat
 import warnings
+import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -50,6 +51,8 @@ STANDARD_GRAVITY_M_S2 = 9.80665
 #: rate x 0.5 s) would need gigabytes, and the run would end in a MemoryError rather than an
 #: answer. A rate above this is a typo (``--fs 1e12``) or a damaged file, refused as such.
 MAX_SAMPLE_RATE_HZ = 1e7
+
+_STREAM_CHUNK = 1 << 24
 
 _GZIP_MAGIC = b"\x1f\x8b"
 _HDF5_MAGIC = b"\x89HDF\r\n\x1a\n"
@@ -115,9 +118,41 @@ class TimeSeries:
 # format detection and the single entry point
 
 
+def memory_limit_bytes() -> int:
+    """The most memory a recording's bytes (or one HDF5 channel) may take: half of this machine's.
+
+    highrate holds a recording in memory: its bytes while they are parsed, then about 124 bytes
+    per sample through the chain (docs/pipeline.md, "Memory"). A recording beyond this cannot be
+    estimated here, and reading it would end with the operating system killing the process, not
+    with an answer; a pipe that never ends (``/dev/zero``) or a gzip file that inflates without
+    bound is stopped here too.
+    """
+    try:
+        total = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (AttributeError, ValueError, OSError):  # no sysconf (Windows): assume 32 GB
+        total = 32 << 30
+    return total // 2
+
+
+def _amount(size: int) -> str:
+    return f"{size / 2**30:.1f} GiB" if size >= 2**30 else f"{size} bytes"
+
+
+def _too_large(where: str | Path, what: str, limit: int) -> UserError:
+    return UserError(
+        f"{where}: {what} more than {_amount(limit)}, half of this machine's memory; "
+        "highrate estimates a recording in memory: split it into shorter files (a live "
+        "acquisition is for highrate.online.OnlineChain, which holds no recording)"
+    )
+
+
 def _read_bytes(path: Path) -> bytes:
     """Whole file as bytes, decompressed when it is gzip, and UTF-16 text as UTF-8."""
+    limit = memory_limit_bytes()
     try:
+        size = path.stat().st_size
+        if size > limit:
+            raise _too_large(path, f"the file has {_amount(size)},", limit)
         raw = path.read_bytes()
     except IsADirectoryError:
         raise UserError(f"{path}: is a directory, not a time-series file") from None
@@ -127,10 +162,14 @@ def _read_bytes(path: Path) -> bytes:
 def _decode_bytes(raw: bytes, path: str | Path) -> bytes:
     """A file's bytes decompressed when they are gzip, and UTF-16 text as UTF-8."""
     if raw[:2] == _GZIP_MAGIC:
+        limit = memory_limit_bytes()
         try:
-            raw = gzip.decompress(raw)
-        except (OSError, EOFError) as exc:
+            with gzip.GzipFile(fileobj=io.BytesIO(raw)) as unzipped:
+                raw = unzipped.read(limit + 1)
+        except (OSError, EOFError, zlib.error) as exc:
             raise UserError(f"{path}: damaged gzip file ({exc})") from None
+        if len(raw) > limit:
+            raise _too_large(path, "the gzip file inflates to", limit)
     if raw[:2] in _UTF16_BOMS:
         # UTF-16 text has a zero byte in every ASCII character: without this it would read as
         # binary. The byte-order mark says which of the two byte orders it is.
@@ -154,14 +193,24 @@ def _looks_binary(head: bytes) -> bool:
     return control > 0.05 * len(head)
 
 
+def _is_hdf5(path: Path) -> bool:
+    with open(path, "rb") as handle:
+        return handle.read(8) == _HDF5_MAGIC
+
+
 def detect_format(path: str | Path) -> str:
     """``"hdf5"``, ``"dropbear"`` or ``"csv"``, from the file's first bytes (not its name)."""
     path = Path(path)
-    with open(path, "rb") as handle:
-        head = handle.read(8)
-    if head == _HDF5_MAGIC:
+    if _is_hdf5(path):
         return "hdf5"
     return _text_format(_read_bytes(path)[:4096], path)
+
+
+def _text_series(text: bytes, where: str, fs_hz: float | None) -> TimeSeries:
+    """A DROPBEAR or CSV recording from its (decoded) bytes, the format told by its first ones."""
+    if _text_format(text[:4096], where) == "dropbear":
+        return _dropbear_from_bytes(text, where, fs_hz)
+    return _csv_from_bytes(text, where, fs_hz)
 
 
 def _text_format(raw: bytes, path: str | Path) -> str:
@@ -202,13 +251,11 @@ def read_time_series(path: str | Path, fs_hz: float | None = None) -> TimeSeries
         raise UserError(f"{path}: no such file")
     mode = os.stat(path).st_mode
     if stat.S_ISREG(mode) or stat.S_ISDIR(mode):
-        kind = detect_format(path)
-        if kind == "hdf5":
+        # a text file is read (and decompressed) once, for the detection and the reader alike
+        if _is_hdf5(path):
             series = read_hdf5(path, fs_hz=fs_hz)
-        elif kind == "dropbear":
-            series = read_dropbear(path, fs_hz=fs_hz)
         else:
-            series = read_csv(path, fs_hz=fs_hz)
+            series = _text_series(_read_bytes(path), str(path), fs_hz)
     else:
         series = _read_stream(path, fs_hz)
     if series.samples == 0:
@@ -223,18 +270,24 @@ def _read_stream(path: Path, fs_hz: float | None) -> TimeSeries:
     format and the reader use them (reading it again would find it empty). Messages still name
     ``path``.
     """
+    limit = memory_limit_bytes()
+    chunks, total = [], 0
     try:
         with open(path, "rb") as handle:
-            raw = handle.read()
+            while chunk := handle.read(_STREAM_CHUNK):
+                total += len(chunk)
+                if total > limit:
+                    raise _too_large(path, "the pipe delivered", limit)
+                chunks.append(chunk)
     except OSError as exc:
         raise UserError(f"{path}: cannot be read ({exc.strerror or exc})") from None
+    raw = b"".join(chunks)
+    del chunks
     if raw[:8] == _HDF5_MAGIC:
         return _hdf5_from(io.BytesIO(raw), str(path), fs_hz)
     text = _decode_bytes(raw, path)
     del raw
-    if _text_format(text[:4096], path) == "dropbear":
-        return _dropbear_from_bytes(text, str(path), fs_hz)
-    return _csv_from_bytes(text, str(path), fs_hz)
+    return _text_series(text, str(path), fs_hz)
 
 
 # --------------------------------------------------------------------------------------------
@@ -904,6 +957,10 @@ def _hdf5_samples(item, key: str, where: str) -> np.ndarray:
                         "of samples")
     if len(data.shape) != 1:
         raise UserError(f"{where}: {key} must be 1-D, has shape {data.shape}")
+    limit = memory_limit_bytes()
+    if data.shape[0] * 8 > limit:
+        raise _too_large(where, f"{key} holds {data.shape[0]} samples, "
+                         f"{_amount(8 * data.shape[0])} as floats,", limit)
     try:
         values = np.asarray(data[()], dtype=float)
     except _H5_ERRORS as exc:

@@ -669,3 +669,41 @@ def test_a_recording_on_a_pipe_reads_like_the_file(tmp_path: Path) -> None:
 def _write(path: Path, content: bytes) -> Path:
     path.write_bytes(content)
     return path
+
+
+def test_a_recording_beyond_the_memory_limit_is_refused_before_it_is_read(
+        tmp_path: Path, monkeypatch) -> None:
+    # an endless pipe (/dev/zero) was read until the machine ran out of memory, a gzip file that
+    # inflates without bound likewise; each is now one line naming the file, against a limit
+    # that here stands for half of a very small machine
+    import highrate.readers as readers
+
+    limit = 20_000
+    monkeypatch.setattr(readers, "memory_limit_bytes", lambda: limit)
+    monkeypatch.setattr(readers, "_STREAM_CHUNK", 4096)
+    small = _write(tmp_path / "small.txt", _dropbear_text(n=50).encode())
+    assert read_time_series(small).samples == 50  # below the limit: read as ever
+
+    large = _write(tmp_path / "large.txt", _dropbear_text(n=3000).encode())
+    with pytest.raises(UserError, match=r"large\.txt: the file has \d+ bytes, more than 20000 "
+                                        r"bytes, half of this machine's memory"):
+        read_time_series(large)
+    bomb = _write(tmp_path / "bomb.txt.gz", gzip.compress(b"0,0\n" * 100_000))
+    assert bomb.stat().st_size < limit
+    with pytest.raises(UserError, match=r"bomb\.txt\.gz: the gzip file inflates to more than"):
+        read_time_series(bomb)
+    h5 = tmp_path / "long.h5"
+    _write_h5(h5, {"acceleration": 100.0}, {"acceleration": 3000})
+    with pytest.raises(UserError, match=r"long\.h5: /channels/acceleration/data holds 3000 "
+                                        r"samples, 24000 bytes as floats, more than 20000"):
+        read_time_series(h5)
+    if Path("/dev/zero").exists():
+        with pytest.raises(UserError, match=r"/dev/zero: the pipe delivered more than 20000"):
+            read_time_series("/dev/zero")
+
+
+def test_the_memory_limit_is_half_of_the_machine() -> None:
+    from highrate.readers import memory_limit_bytes
+
+    total = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    assert memory_limit_bytes() == total // 2
