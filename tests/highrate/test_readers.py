@@ -93,21 +93,21 @@ def test_csv_windows_and_classic_mac_line_ends_read_the_same(tmp_path: Path,
 
 def test_one_pass_parse_equals_the_line_by_line_walk() -> None:
     # The C fast path and the fallback walk (which names bad lines) read numbers alike.
-    from highrate.readers import _parse_fast, _parse_numbers
+    from highrate.readers.text_parse import parse_fast, parse_numbers
 
     rng = np.random.default_rng(3)
     values = rng.standard_normal((500, 4)) * 10.0 ** rng.integers(-6, 6, (500, 4))
     body = "\n".join("\t".join(f"{v:.5E}" for v in row) for row in values)
-    fast = _parse_fast(body, 4, None)
+    fast = parse_fast(body, 4, None)
     assert fast is not None
     slow = np.array([[float(v) for v in line.split()] for line in body.splitlines()])
     np.testing.assert_array_equal(fast, slow)
     np.testing.assert_allclose(fast, values, rtol=5e-6)
     # a block that does not parse whole, or not ncol per line: no fast result
-    assert _parse_fast(body + "\n1\t2\t3", 4, None) is None
-    assert _parse_fast(body.replace("E", "x", 1), 4, None) is None
+    assert parse_fast(body + "\n1\t2\t3", 4, None) is None
+    assert parse_fast(body.replace("E", "x", 1), 4, None) is None
     with pytest.raises(UserError, match="line 510 has 3 values"):
-        _parse_numbers(body + "\n1\t2\t3", 10, 4, "x", None)
+        parse_numbers(body + "\n1\t2\t3", 10, 4, "x", None)
 
 
 def test_dropbear_truncated_last_line_names_the_line(tmp_path: Path) -> None:
@@ -366,24 +366,24 @@ def test_dropbear_shifted_rows_are_named_not_read(tmp_path: Path) -> None:
 
 
 def test_field_count_check_across_chunk_cuts(monkeypatch) -> None:
-    import highrate.readers as readers
+    import highrate.readers.text_parse as readers
 
     monkeypatch.setattr(readers, "_CHECK_CHUNK", 5)  # cuts inside and between lines
     good = "1 2\n3  4\n\t5 6\n7 8"
-    np.testing.assert_array_equal(readers._parse_fast(good, 2, None), [[1, 2], [3, 4], [5, 6],
+    np.testing.assert_array_equal(readers.parse_fast(good, 2, None), [[1, 2], [3, 4], [5, 6],
                                                                        [7, 8]])
-    np.testing.assert_array_equal(readers._parse_fast("1,2\n3,4\n5,6", 2, ","),
+    np.testing.assert_array_equal(readers.parse_fast("1,2\n3,4\n5,6", 2, ","),
                                   [[1, 2], [3, 4], [5, 6]])
     for bad in ("1 2\n3\n5 6", "1 2\n\n5 6", "1 2\n3 4 5\n6 7", "1 2\n3 4\n\n"):
-        assert readers._parse_fast(bad, 2, None) is None, bad  # the walk then names the line
-    assert readers._parse_fast("1,2\n3,4,\n5,6", 2, ",") is None
+        assert readers.parse_fast(bad, 2, None) is None, bad  # the walk then names the line
+    assert readers.parse_fast("1,2\n3,4,\n5,6", 2, ",") is None
 
 
 @pytest.mark.parametrize("chunk", [1, 7, 50, 333])
 def test_block_parse_equals_one_block_and_names_lines_across_cuts(tmp_path, monkeypatch, chunk):
     # Blocks of `chunk` bytes (cut after whole lines) read exactly what one block reads, for
     # both formats and every line end; a bad line is still named with its file line number.
-    import highrate.readers as readers
+    import highrate.readers.text_parse as readers
 
     text = _dropbear_text(n=40)
     csv_text = "time,acceleration\n" + "".join(f"{i / 1000},{np.sin(i):.6f}\n" for i in range(40))
@@ -676,11 +676,11 @@ def test_a_recording_beyond_the_memory_limit_is_refused_before_it_is_read(
     # an endless pipe (/dev/zero) was read until the machine ran out of memory, a gzip file that
     # inflates without bound likewise; each is now one line naming the file, against a limit
     # that here stands for half of a very small machine
-    import highrate.readers as readers
+    import highrate.readers.raw as raw
 
     limit = 20_000
-    monkeypatch.setattr(readers, "memory_limit_bytes", lambda: limit)
-    monkeypatch.setattr(readers, "_STREAM_CHUNK", 4096)
+    monkeypatch.setattr(raw, "memory_limit_bytes", lambda: limit)
+    monkeypatch.setattr(raw, "STREAM_CHUNK", 4096)
     small = _write(tmp_path / "small.txt", _dropbear_text(n=50).encode())
     assert read_time_series(small).samples == 50  # below the limit: read as ever
 

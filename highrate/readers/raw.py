@@ -1,0 +1,103 @@
+"""A recording's bytes: read once, inflated when gzip, UTF-16 text as UTF-8, within memory.
+
+Every file and pipe is read here, and nothing beyond half of the machine's memory: a recording
+that large could not be estimated in memory, and reading it would end with the system killing
+the process rather than with a message naming the file.
+"""
+
+from __future__ import annotations
+
+import gzip
+import io
+import os
+import zlib
+from pathlib import Path
+
+from highrate.errors import UserError
+
+#: Bytes read from a pipe at a time.
+STREAM_CHUNK = 1 << 24
+
+GZIP_MAGIC = b"\x1f\x8b"
+HDF5_MAGIC = b"\x89HDF\r\n\x1a\n"
+#: Byte-order marks of UTF-16 text (a CSV saved as UTF-16 by Excel or other Windows tools).
+_UTF16_BOMS = (b"\xff\xfe", b"\xfe\xff")
+
+
+def memory_limit_bytes() -> int:
+    """The most memory a recording's bytes (or one HDF5 channel) may take: half of this machine's.
+
+    highrate holds a recording in memory: its bytes while they are parsed, then about 124 bytes
+    per sample through the chain (docs/pipeline.md, "Memory"). A recording beyond this cannot be
+    estimated here, and reading it would end with the operating system killing the process, not
+    with an answer; a pipe that never ends (``/dev/zero``) or a gzip file that inflates without
+    bound is stopped here too.
+    """
+    try:
+        total = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (AttributeError, ValueError, OSError):  # no sysconf (Windows): assume 32 GB
+        total = 32 << 30
+    return total // 2
+
+
+def amount(size: int) -> str:
+    return f"{size / 2**30:.1f} GiB" if size >= 2**30 else f"{size} bytes"
+
+
+def too_large(where: str | Path, what: str, limit: int) -> UserError:
+    return UserError(
+        f"{where}: {what} more than {amount(limit)}, half of this machine's memory; "
+        "highrate estimates a recording in memory: split it into shorter files (a live "
+        "acquisition is for highrate.online.OnlineChain, which holds no recording)"
+    )
+
+
+def read_file_bytes(path: Path) -> bytes:
+    """Whole file as bytes, decompressed when it is gzip, and UTF-16 text as UTF-8."""
+    limit = memory_limit_bytes()
+    try:
+        size = path.stat().st_size
+        if size > limit:
+            raise too_large(path, f"the file has {amount(size)},", limit)
+        raw = path.read_bytes()
+    except IsADirectoryError:
+        raise UserError(f"{path}: is a directory, not a time-series file") from None
+    return decode_bytes(raw, path)
+
+
+def decode_bytes(raw: bytes, path: str | Path) -> bytes:
+    """A file's bytes decompressed when they are gzip, and UTF-16 text as UTF-8."""
+    if raw[:2] == GZIP_MAGIC:
+        limit = memory_limit_bytes()
+        try:
+            with gzip.GzipFile(fileobj=io.BytesIO(raw)) as unzipped:
+                raw = unzipped.read(limit + 1)
+        except (OSError, EOFError, zlib.error) as exc:
+            raise UserError(f"{path}: damaged gzip file ({exc})") from None
+        if len(raw) > limit:
+            raise too_large(path, "the gzip file inflates to", limit)
+    if raw[:2] in _UTF16_BOMS:
+        # UTF-16 text has a zero byte in every ASCII character: without this it would read as
+        # binary. The byte-order mark says which of the two byte orders it is.
+        try:
+            return raw.decode("utf-16").encode("utf-8")
+        except UnicodeDecodeError as exc:
+            raise UserError(f"{path}: UTF-16 text (by its byte-order mark) that does not "
+                            f"decode at byte {exc.start}: a truncated or damaged file") from None
+    return raw
+
+
+def read_stream_bytes(path: Path) -> bytes:
+    """All bytes of a pipe or a character device, refused beyond `memory_limit_bytes`."""
+    limit = memory_limit_bytes()
+    chunks, total = [], 0
+    try:
+        with open(path, "rb") as handle:
+            while chunk := handle.read(STREAM_CHUNK):
+                total += len(chunk)
+                if total > limit:
+                    raise too_large(path, "the pipe delivered", limit)
+                chunks.append(chunk)
+    except OSError as exc:
+        raise UserError(f"{path}: cannot be read ({exc.strerror or exc})") from None
+    return b"".join(chunks)
