@@ -13,7 +13,6 @@ the memory limit), `text_parse` (numbers of text lines), `dropbear`, `csv_text`,
 `checks` (rates, time columns), `series` (`TimeSeries`), `volts` (volts -> SI).
 """
 
-
 from highrate.readers.checks import MAX_SAMPLE_RATE_HZ
 from highrate.readers.csv_text import read_csv
 from highrate.readers.dropbear import read_dropbear

@@ -98,8 +98,7 @@ def _hdf5_channels(handle, where: str, fs_hz: float | None):
         else:
             rates[name] = _hdf5_rate(item.attrs["fs"], f"{where}: /channels/{name}")
         channels[name] = _hdf5_samples(item, f"/channels/{name}/data", where)
-        unit = item.attrs.get("unit_str", "")
-        units[name] = unit.decode() if isinstance(unit, bytes) else str(unit)
+        units[name] = _hdf5_unit(item.attrs.get("unit_str", ""), f"{where}: /channels/{name}")
     return channels, units, rates, from_caller
 
 
@@ -122,6 +121,28 @@ def _hdf5_rate(value, where: str) -> float:
     if values.dtype.kind not in "iuf" or values.size != 1:
         raise UserError(f"{where}: attribute 'fs' is not a number")
     return positive_rate(float(values.reshape(())), where)
+
+
+def _hdf5_unit(value, where: str) -> str:
+    """A ``unit_str`` attribute as text: a string, or an array of one string.
+
+    Some writers store every attribute as an array (MATLAB's ``h5writeatt`` of a cell, h5py of
+    a list): one string in it is the unit. A number or several strings are refused, naming the
+    channel; read as text they would have become a unit such as ``"[b'g']"``, refused later
+    without saying where it came from.
+    """
+    values = np.asarray(value)
+    if values.size == 1 and values.dtype.kind in "OSU":
+        first = values.reshape(-1)[0]
+        if isinstance(first, bytes):
+            return first.decode(errors="replace").strip()
+        if isinstance(first, str):
+            return first.strip()
+    if values.dtype.kind in "OSU":
+        raise UserError(f"{where}: attribute 'unit_str' holds {values.size} strings, not one "
+                        "unit")
+    raise UserError(f"{where}: attribute 'unit_str' is {values.tolist()!r}, not a unit string "
+                    "(such as 'm/s^2' or 'g')")
 
 
 def _hdf5_dtype_words(dtype: np.dtype) -> str:

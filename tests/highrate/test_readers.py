@@ -707,3 +707,24 @@ def test_the_memory_limit_is_half_of_the_machine() -> None:
 
     total = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
     assert memory_limit_bytes() == total // 2
+
+
+def test_hdf5_unit_stored_as_an_array_of_one_string_is_that_unit(tmp_path: Path) -> None:
+    # writers that store every attribute as an array (MATLAB, h5py of a list) gave units such
+    # as "[b'g']", refused later without naming the channel; a number was read as the unit "5.0"
+    cases = {"one": np.array([b"g"]), "two": np.array([b"m/s^2", b"g"]), "number": 5.0,
+             "text": " mm/s^2 "}
+    for name, unit in cases.items():
+        with h5py.File(tmp_path / f"{name}.h5", "w") as f:
+            g = f.create_group("channels/acceleration")
+            g.create_dataset("data", data=np.zeros(4))
+            g.attrs["fs"] = 100.0
+            g.attrs["unit_str"] = unit
+    assert read_time_series(tmp_path / "one.h5").unit("acceleration") == "g"
+    assert read_time_series(tmp_path / "text.h5").unit("acceleration") == "mm/s^2"
+    with pytest.raises(UserError, match=r"two\.h5: /channels/acceleration: attribute 'unit_str' "
+                                        r"holds 2 strings, not one unit"):
+        read_time_series(tmp_path / "two.h5")
+    with pytest.raises(UserError, match=r"number\.h5: /channels/acceleration: attribute "
+                                        r"'unit_str' is 5\.0, not a unit string"):
+        read_time_series(tmp_path / "number.h5")
