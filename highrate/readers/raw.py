@@ -12,10 +12,11 @@ import io
 import os
 import zlib
 from pathlib import Path
+from typing import BinaryIO
 
 from highrate.errors import UserError
 
-#: Bytes read from a pipe at a time.
+#: Bytes read from a pipe (or inflated from a gzip file) at a time.
 STREAM_CHUNK = 1 << 24
 
 GZIP_MAGIC = b"\x1f\x8b"
@@ -41,10 +42,12 @@ def memory_limit_bytes() -> int:
 
 
 def amount(size: int) -> str:
+    """A size for a message: GiB from one GiB up, else bytes."""
     return f"{size / 2**30:.1f} GiB" if size >= 2**30 else f"{size} bytes"
 
 
 def too_large(where: str | Path, what: str, limit: int) -> UserError:
+    """The error for a recording beyond ``limit``: ``what`` says what was too large."""
     return UserError(
         f"{where}: {what} more than {amount(limit)}, half of this machine's memory; "
         "highrate estimates a recording in memory: split it into shorter files (a live "
@@ -68,14 +71,11 @@ def read_file_bytes(path: Path) -> bytes:
 def decode_bytes(raw: bytes, path: str | Path) -> bytes:
     """A file's bytes decompressed when they are gzip, and UTF-16 text as UTF-8."""
     if raw[:2] == GZIP_MAGIC:
-        limit = memory_limit_bytes()
         try:
             with gzip.GzipFile(fileobj=io.BytesIO(raw)) as unzipped:
-                raw = unzipped.read(limit + 1)
+                raw = _read_within_memory(unzipped, path, "the gzip file inflates to")
         except (OSError, EOFError, zlib.error) as exc:
             raise UserError(f"{path}: damaged gzip file ({exc})") from None
-        if len(raw) > limit:
-            raise too_large(path, "the gzip file inflates to", limit)
     if raw[:2] in _UTF16_BOMS:
         # UTF-16 text has a zero byte in every ASCII character: without this it would read as
         # binary. The byte-order mark says which of the two byte orders it is.
@@ -89,15 +89,21 @@ def decode_bytes(raw: bytes, path: str | Path) -> bytes:
 
 def read_stream_bytes(path: Path) -> bytes:
     """All bytes of a pipe or a character device, refused beyond `memory_limit_bytes`."""
-    limit = memory_limit_bytes()
-    chunks, total = [], 0
     try:
         with open(path, "rb") as handle:
-            while chunk := handle.read(STREAM_CHUNK):
-                total += len(chunk)
-                if total > limit:
-                    raise too_large(path, "the pipe delivered", limit)
-                chunks.append(chunk)
+            return _read_within_memory(handle, path, "the pipe delivered")
     except OSError as exc:
         raise UserError(f"{path}: cannot be read ({exc.strerror or exc})") from None
+
+
+def _read_within_memory(handle: BinaryIO, where: str | Path, what: str) -> bytes:
+    """Everything ``handle`` gives, in chunks (``read(limit)`` would allocate the limit at once:
+    a MemoryError on a machine without overcommit), refused beyond `memory_limit_bytes`."""
+    limit = memory_limit_bytes()
+    chunks, total = [], 0
+    while chunk := handle.read(STREAM_CHUNK):
+        total += len(chunk)
+        if total > limit:
+            raise too_large(where, what, limit)
+        chunks.append(chunk)
     return b"".join(chunks)
