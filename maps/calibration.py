@@ -12,7 +12,17 @@ by bounded nonlinear least squares on the relative frequency residuals
 Readings are either metres (scale starts at 1, offset at 0) or volts from a position transducer
 (scale in m/V and offset start from the rig's `[instrumentation]`). Stiffnesses are fitted in
 log10 so that the search spans decades. Standard errors come from the Jacobian at the optimum,
-``cov = s^2 (J^T J)^-1`` with ``s^2 = sum r^2 / (n - p)`` (Gauss-Newton approximation).
+``cov = s^2 (J^T J)^-1`` with ``s^2 = sum r^2 / (n - p)`` (Gauss-Newton approximation), over the
+parameters that are neither at a bound nor undetermined (a relative standard error above 100 %,
+or a decade in log10); those are reported as such and held at their values.
+
+Replicates: readings that agree to `REPLICATE_TOLERANCE` of their span are one stop of the
+roller. Residuals shared by the points of a stop are the model's error there, not independent
+noise; when the scatter between stops exceeds the scatter within them (the lack-of-fit F test,
+p < `LACK_OF_FIT_P`), the standard errors come from the stops instead: the same formula with the
+residuals and Jacobian rows averaged per stop, ``s^2 = sum_g rbar_g^2 / (G - p)``. Treating 20
+points at 6 stops as 20 independent ones made the uncertainties 2x too small (Draper & Smith,
+*Applied Regression Analysis*, 3rd ed., section 2.1, "lack of fit and pure error").
 """
 
 from __future__ import annotations
@@ -26,11 +36,20 @@ from pathlib import Path
 
 import numpy as np
 from scipy.optimize import least_squares
+from scipy.stats import f as f_distribution
+from scipy.stats import t as t_distribution
 
 from fem import Rig, RigError, assemble_beam
 from fem.rig import InstrumentationSpec
 from maps.errors import MapError
 from maps.sweep import sweep_first_mode
+
+#: Readings that differ by less than this fraction of their span are one stop (replicates).
+REPLICATE_TOLERANCE = 0.005
+#: Below this p-value of the lack-of-fit F test, the standard errors come from the stops.
+LACK_OF_FIT_P = 0.05
+#: A parameter within this fraction of its typical size of a bound sits on that bound.
+AT_BOUND_TOLERANCE = 1e-6
 
 
 @dataclass(frozen=True)
@@ -64,10 +83,12 @@ class Measurements:
         object.__setattr__(self, "frequency_hz", f)
 
 
-def read_measurements(path: str | Path) -> Measurements:
+def read_measurements(path: str | Path, trials: Sequence[str] | None = None) -> Measurements:
     """Read a CSV with a header row: ``frequency_hz`` and ``position_m`` (or ``pinloc_v``).
 
-    Other columns (trial names, dwell times...) are ignored. Errors name the file, line and column.
+    Other columns (dwell times...) are ignored, except ``trial`` when ``trials`` is given: then
+    only the rows of those trials are read (each must have at least one). Errors name the file,
+    line and column.
     """
     path = Path(path)
     try:
@@ -93,10 +114,20 @@ def read_measurements(path: str | Path) -> Measurements:
             f"{path}: needs a 'position_m' or a 'pinloc_v' column (columns: {', '.join(header)})"
         )
     ri, fi = header.index(reading_column), header.index("frequency_hz")
-    readings, freqs = [], []
+    wanted = None if trials is None else {t.strip() for t in trials if t.strip()}
+    if wanted is not None and "trial" not in header:
+        raise MapError(f"{path}: no 'trial' column to select trials from (columns: "
+                       f"{', '.join(header)})")
+    ti = header.index("trial") if wanted is not None else -1
+    readings, freqs, seen = [], [], set()
     for line_no, row in enumerate(rows[1:], start=2):
         if not any(cell.strip() for cell in row):
             continue
+        if wanted is not None:
+            trial = row[ti].strip() if ti < len(row) else ""
+            if trial not in wanted:
+                continue
+            seen.add(trial)
         try:
             readings.append(float(row[ri]))
             freqs.append(float(row[fi]))
@@ -105,9 +136,12 @@ def read_measurements(path: str | Path) -> Measurements:
                 f"{path}: line {line_no}: cannot read '{reading_column}' and "
                 f"'frequency_hz' as numbers"
             ) from None
+    if wanted is not None and wanted - seen:
+        raise MapError(f"{path}: no rows of trial(s) {', '.join(sorted(wanted - seen))}")
     if not readings:
         raise MapError(f"{path}: no data rows")
-    return Measurements(np.array(readings), np.array(freqs), unit, str(path))
+    source = str(path) if wanted is None else f"{path} (trials {', '.join(sorted(wanted))})"
+    return Measurements(np.array(readings), np.array(freqs), unit, source)
 
 
 @dataclass(frozen=True)
@@ -230,11 +264,27 @@ class CalibrationResult:
     axis
         Fitted position axis a = offset + scale * reading.
     names, values, standard_errors
-        Fitted parameters, in the units of `PARAMETERS`, with 1-sigma standard errors.
+        Fitted parameters, in the units of `PARAMETERS`, with 1-sigma standard errors (NaN for
+        a parameter at a bound or undetermined).
     positions_m, measured_hz, model_hz
         Per point: model pin position, measured and fitted frequency.
     at_bound
-        Per parameter: the optimum sits on a bound (its standard error then means little).
+        Per parameter: the optimum sits on a bound; it is held there for the uncertainties.
+    undetermined
+        Per parameter: the data hardly constrain it (a relative standard error above 100 %, or
+        a decade in log10); it is held at its value for the other parameters' uncertainties.
+    degrees_of_freedom
+        Of the residual variance behind the standard errors (n - p, or G - p from the stops).
+    uncertainty_basis
+        ``"points"`` (independent residuals) or ``"stops"`` (residuals shared within a stop).
+    stops
+        Number of distinct positions (readings within `REPLICATE_TOLERANCE` of their span).
+    lack_of_fit_p
+        p-value of the lack-of-fit F test (None without replicates to test it).
+    repeatability_percent
+        RMS scatter of the residuals within the stops, percent (None without replicates).
+    correlations
+        Correlation matrix of the parameters with a standard error (NaN elsewhere).
     """
 
     rig: Rig
@@ -247,6 +297,13 @@ class CalibrationResult:
     model_hz: np.ndarray
     unit: str
     at_bound: tuple[bool, ...] = ()
+    undetermined: tuple[bool, ...] = ()
+    degrees_of_freedom: int = 0
+    uncertainty_basis: str = "points"
+    stops: int = 0
+    lack_of_fit_p: float | None = None
+    repeatability_percent: float | None = None
+    correlations: np.ndarray | None = None
 
     #: An rms residual above this (percent) means the model does not describe the data.
     POOR_FIT_PERCENT = 2.0
@@ -261,18 +318,50 @@ class CalibrationResult:
         """Root mean square of the relative residuals, in percent."""
         return float(100.0 * np.sqrt(np.mean(self.relative_residuals**2)))
 
+    @property
+    def t_factor_95(self) -> float:
+        """Student's t for a two-sided 95 % interval with `degrees_of_freedom` (NaN without)."""
+        dof = self.degrees_of_freedom
+        return float(t_distribution.ppf(0.975, dof)) if dof > 0 else math.nan
+
     def report_lines(self) -> list[str]:
         """Human-readable report: fitted values with uncertainties, then residuals per point."""
+        n = self.measured_hz.size
         lines = [
-            f"fit of {len(self.names)} parameter(s) to {self.measured_hz.size} points, "
-            f"rms residual {self.rms_percent:.3f} %"
+            f"fit of {len(self.names)} parameter(s) to {n} points at {self.stops} distinct "
+            f"positions, rms residual {self.rms_percent:.3f} %"
         ]
-        flags = self.at_bound or (False,) * len(self.names)
-        for name, value, err, bound in zip(
-            self.names, self.values, self.standard_errors, flags, strict=True
+        bound = self.at_bound or (False,) * len(self.names)
+        loose = self.undetermined or (False,) * len(self.names)
+        for name, value, err, at, free in zip(
+            self.names, self.values, self.standard_errors, bound, loose, strict=True
         ):
-            note = "   (at its bound: the uncertainty is not meaningful)" if bound else ""
-            lines.append(f"  {name:16s} = {value:.6g} +- {err:.2g} {PARAMETERS[name].unit}{note}")
+            unit = PARAMETERS[name].unit
+            if at:
+                lines.append(f"  {name:16s} = {value:.6g} {unit}   (at its bound: held there)")
+            elif free:
+                lines.append(f"  {name:16s} = {value:.6g} {unit}   (not determined by these data: "
+                             "fit without it, or bound it)")
+            else:
+                lines.append(f"  {name:16s} = {value:.6g} +- {err:.2g} {unit}")
+        if self.degrees_of_freedom > 0 and np.any(np.isfinite(self.standard_errors)):
+            basis = (f"from the scatter between the {self.stops} positions" if
+                     self.uncertainty_basis == "stops" else "from the residuals")
+            lines.append(f"  (1-sigma, {basis}, {self.degrees_of_freedom} degrees of freedom: "
+                         f"a 95 % interval is +- {self.t_factor_95:.2f} sigma)")
+        if self.lack_of_fit_p is not None:
+            verdict = ("the residuals are model error shared by the points at a position, not "
+                       "independent noise, so each position counts once" if
+                       self.uncertainty_basis == "stops" else "no significant lack of fit")
+            lines.append(f"  repeatability within a position {self.repeatability_percent:.3f} %; "
+                         f"lack-of-fit p = {self.lack_of_fit_p:.2g}: {verdict}")
+        if self.correlations is not None:
+            for i in range(len(self.names)):
+                for j in range(i + 1, len(self.names)):
+                    rho = self.correlations[i, j]
+                    if np.isfinite(rho):
+                        lines.append(f"  correlation {self.names[i]} / {self.names[j]}: "
+                                     f"{rho:+.3f}")
         if self.rms_percent > self.POOR_FIT_PERCENT:
             lines.append(
                 f"  warning: rms residual above {self.POOR_FIT_PERCENT} %: the model "
@@ -282,6 +371,21 @@ class CalibrationResult:
         for a, fm, fc in zip(self.positions_m, self.measured_hz, self.model_hz, strict=True):
             lines.append(f"  {a:10.5f}  {fm:11.4f}  {fc:8.4f}  {100 * (fc / fm - 1):+10.3f}")
         return lines
+
+
+def replicate_stops(readings: np.ndarray, tolerance: float = REPLICATE_TOLERANCE) -> np.ndarray:
+    """Stop index per reading: readings closer than ``tolerance`` x their span share a stop.
+
+    Sorted readings are cut where the gap to the next exceeds the tolerance (single linkage),
+    and stops are numbered in increasing reading.
+    """
+    readings = np.asarray(readings, dtype=float)
+    order = np.argsort(readings, kind="stable")
+    span = float(np.ptp(readings)) if readings.size else 0.0
+    cuts = np.diff(readings[order]) > tolerance * span
+    labels = np.empty(readings.size, dtype=int)
+    labels[order] = np.concatenate([[0], np.cumsum(cuts)]) if readings.size else []
+    return labels
 
 
 def calibrate(
@@ -352,16 +456,17 @@ def calibrate(
         a = np.clip(axis(measurements.reading), floor, length)
         return model_frequencies(trial, a) / measurements.frequency_hz - 1.0
 
-    # Forward differences with a step of 1e-6 of each parameter's size, and of the beam length
-    # for the offset: a relative step alone (least_squares' diff_step) vanishes when the offset
-    # passes near zero, and the fit then stopped there with a zero Jacobian.
-    typical = np.array([length if p.name == "position_offset" else 0.0 for p in params])
+    # Forward differences with a step of 1e-6 of each parameter's size, floored at 1e-6 of its
+    # typical size: a relative step alone vanishes when a parameter passes near zero (an offset
+    # crossing zero stopped the fit with a zero Jacobian; a tip mass fitted to 1e-10 kg got a
+    # step of 1e-16 kg, a derivative of round-off, and a standard error 1e7 times too small).
+    typical = _typical_sizes(params, rig, np.array(x0))
 
     def jacobian(x: np.ndarray) -> np.ndarray:
         f0 = residuals(x)
         columns = []
         for i in range(x.size):
-            h = 1e-6 * max(abs(float(x[i])), typical[i], 1e-12)
+            h = 1e-6 * max(abs(float(x[i])), typical[i])
             if x[i] + h > hi[i]:  # step inwards at an upper bound
                 h = -h
             shifted = x.copy()
@@ -379,15 +484,17 @@ def calibrate(
         ftol=1e-12,
         gtol=1e-12,
     )
-    rank = np.linalg.matrix_rank(solution.jac)
-    if rank < len(names):
-        raise MapError(
-            f"the data do not determine all of {', '.join(names)} (the Jacobian has rank {rank} "
-            f"< {len(names)}): measure at more distinct positions or fit fewer parameters"
-        )
-    values = unpack(solution.x)
+    x = solution.x
+    tolerance = AT_BOUND_TOLERANCE * typical
+    at_bound = (solution.active_mask != 0) | (x - np.array(lo) <= tolerance) | (
+        np.array(hi) - x <= tolerance)
+    stops = replicate_stops(measurements.reading)
+    jac = jacobian(x)  # at the optimum, with the step above (scipy's last one may be older)
+    _check_determined(jac * typical, ~at_bound, names, int(stops.max()) + 1)
+    values = unpack(x)
     fitted_rig, axis = apply_parameters(rig, axis0, values)
     _check_on_beam(axis(measurements.reading), length, measurements, "the fitted")
+    _check_outside_first_element(axis(measurements.reading), floor, measurements)
     if measurements.unit == "V":
         fitted_rig = dataclasses.replace(
             fitted_rig,
@@ -397,27 +504,159 @@ def calibrate(
                 position_offset_m=axis.offset_m,
             ),
         )
-    errors = _standard_errors(solution.jac, solution.fun, len(names))
     natural = np.array([values[n] for n in names])
-    natural_errors = np.array(
-        [
-            v * math.log(10.0) * e if p.log10 else e
-            for p, v, e in zip(params, natural, errors, strict=True)
-        ]
-    )
-    positions = np.clip(axis(measurements.reading), floor, length)
+    # In natural units: d(10^u) = 10^u ln(10) du for the parameters fitted in log10.
+    to_natural = np.array([v * math.log(10.0) if p.log10 else 1.0
+                           for p, v in zip(params, natural, strict=True)])
+    # Relative to the parameter (one decade in log10; the beam's length for an offset, which may
+    # well be zero), a standard error above 1 leaves it
+    # undetermined: it is held at its value, like one at a bound, for the others. One at a
+    # time, the loosest first: a flat parameter inflates the errors of those it correlates with.
+    relative = np.array([1.0 if p.log10 else max(abs(v), typical[i] if p.name ==
+                                                  "position_offset" else 1e-300)
+                         for i, (p, v) in enumerate(zip(params, natural, strict=True))])
+    undetermined = np.zeros(len(names), dtype=bool)
+    while True:
+        spread = _spread(jac, solution.fun, ~at_bound & ~undetermined, stops)
+        loose = np.where(~at_bound & ~undetermined, spread.errors / relative, 0.0)
+        if not np.any(np.nan_to_num(loose, nan=np.inf) > 1.0):
+            break
+        undetermined[int(np.argmax(np.nan_to_num(loose, nan=np.inf)))] = True
+    positions = axis(measurements.reading)
+    scaled = spread.covariance * np.outer(to_natural, to_natural)
+    errors = np.sqrt(np.maximum(np.diag(scaled), 0.0))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        correlations = scaled / np.outer(errors, errors)
     return CalibrationResult(
         rig=fitted_rig,
         axis=axis,
         names=names,
         values=natural,
-        standard_errors=natural_errors,
+        standard_errors=errors,
         positions_m=positions,
         measured_hz=measurements.frequency_hz,
         model_hz=model_frequencies(fitted_rig, positions),
         unit=measurements.unit,
-        at_bound=tuple(bool(m != 0) for m in solution.active_mask),
+        at_bound=tuple(bool(b) for b in at_bound),
+        undetermined=tuple(bool(u) for u in undetermined),
+        degrees_of_freedom=spread.degrees_of_freedom,
+        uncertainty_basis=spread.basis,
+        stops=int(stops.max()) + 1,
+        lack_of_fit_p=spread.lack_of_fit_p,
+        repeatability_percent=spread.repeatability_percent,
+        correlations=correlations if len(names) > 1 else None,
     )
+
+
+def _typical_sizes(params: list[Parameter], rig: Rig, x0: np.ndarray) -> np.ndarray:
+    """A size per fitted coordinate that does not vanish with the parameter: one decade for
+    log10, the beam's mass for the tip mass, its length for the offset, else the start."""
+    beam = rig.beam
+    sizes = []
+    for p, start in zip(params, x0, strict=True):
+        if p.log10:
+            sizes.append(1.0)
+        elif p.name == "tip_mass":
+            sizes.append(beam.density_kg_m3 * beam.width_m * beam.thickness_m * beam.length_m)
+        elif p.name == "position_offset":
+            sizes.append(beam.length_m)
+        else:
+            sizes.append(abs(float(start)) or 1.0)
+    return np.array(sizes)
+
+
+def _check_determined(scaled_jac: np.ndarray, free: np.ndarray, names: tuple[str, ...],
+                      stops: int) -> None:
+    """Refuse what no data of this design can determine: more free parameters than distinct
+    positions, or Jacobian columns that are parallel to round-off (compared as directions).
+
+    A parameter that is merely poorly determined (a flat or a nearly parallel column: a clamp
+    spring near rigid, thickness and Young's modulus without a tip mass, which f sees only as
+    t sqrt(E)) is not an error: `calibrate` reports it undetermined, by its standard error.
+    """
+    free_names = [n for n, f in zip(names, free, strict=True) if f]
+    if stops < len(free_names):
+        raise MapError(
+            f"the data do not determine all of {', '.join(free_names)}: {stops} distinct "
+            f"position(s) cannot determine {len(free_names)} parameters: measure at more "
+            "positions or fit fewer parameters")
+    columns = scaled_jac[:, free]
+    norms = np.linalg.norm(columns, axis=0)
+    if columns.shape[1] < 2 or not np.all(norms > 0):
+        return  # a column of zeros: undetermined, by its standard error
+    singular = np.linalg.svd(columns / norms, compute_uv=False)
+    if singular[-1] <= 1e-9 * singular[0]:
+        raise MapError(
+            f"the data do not determine all of {', '.join(free_names)}: their effects on the "
+            "frequencies are the same (the Jacobian is singular): fit fewer parameters")
+
+
+@dataclass(frozen=True)
+class _Spread:
+    covariance: np.ndarray  # of the fitted coordinates, NaN rows for those not free
+    errors: np.ndarray
+    degrees_of_freedom: int
+    basis: str
+    lack_of_fit_p: float | None
+    repeatability_percent: float | None
+
+
+def _spread(jac: np.ndarray, res: np.ndarray, free: np.ndarray, stops: np.ndarray) -> _Spread:
+    """Gauss-Newton covariance over the free columns, from the points or from the stops.
+
+    With replicates (fewer stops G than points n) the residual sum splits into pure error
+    (within stops, n - G degrees of freedom) and lack of fit (between, G - p); when the lack of
+    fit is significant, each stop counts once: residuals and Jacobian rows are averaged per stop.
+    """
+    n, total_p = jac.shape
+    p = int(free.sum())
+    covariance = np.full((total_p, total_p), np.nan)
+    groups = int(stops.max()) + 1
+    counts = np.bincount(stops, minlength=groups).astype(float)
+    lack_p = repeat = None
+    if groups < n and groups > p:
+        mean_res = np.bincount(stops, res, minlength=groups) / counts
+        pure = float(np.sum((res - mean_res[stops]) ** 2))
+        lack = max(float(res @ res) - pure, 0.0)
+        repeat = 100.0 * math.sqrt(pure / (n - groups))
+        if pure > 0.0:
+            ratio = (lack / (groups - p)) / (pure / (n - groups))
+            lack_p = float(f_distribution.sf(ratio, groups - p, n - groups))
+        else:
+            lack_p = 0.0 if lack > 0.0 else 1.0
+    use_stops = lack_p is not None and lack_p < LACK_OF_FIT_P
+    if use_stops:
+        rows = np.stack([np.bincount(stops, jac[:, j], minlength=groups) / counts
+                         for j in range(total_p)], axis=1)
+        r, dof, basis = np.bincount(stops, res, minlength=groups) / counts, groups - p, "stops"
+    else:
+        rows, r, dof, basis = jac, res, n - p, "points"
+    if p == 0 or dof <= 0:
+        return _Spread(covariance, np.full(total_p, np.nan), max(dof, 0), basis, lack_p, repeat)
+    s2 = float(r @ r) / dof
+    j = rows[:, free]
+    try:
+        covariance[np.ix_(free, free)] = s2 * np.linalg.inv(j.T @ j)
+    except np.linalg.LinAlgError:
+        covariance[np.ix_(free, free)] = np.inf
+    return _Spread(covariance, np.sqrt(np.maximum(np.diag(covariance), 0.0)), dof, basis,
+                   lack_p, repeat)
+
+
+def _check_outside_first_element(positions: np.ndarray, floor: float,
+                                 measurements: Measurements) -> None:
+    """The fitted axis must not put a point inside the first element, where the model cannot
+    hold a rigid pin (the search clips trial positions there; a result may not rely on it)."""
+    inside = np.flatnonzero(positions < floor)
+    if inside.size:
+        i = int(inside[0])
+        raise MapError(
+            f"{measurements.source}: point {i + 1} (reading {measurements.reading[i]:g} "
+            f"{measurements.unit}) is at {positions[i] * 1e3:.3g} mm with the fitted position "
+            f"axis, inside the first element (< {floor * 1e3:.3g} mm), where the model cannot "
+            "place a rigid pin: the fit is unphysical; bound position_offset (--bound "
+            "position_offset=LOW:HIGH), fit other parameters, or refine [mesh] elements"
+        )
 
 
 def _check_on_beam(
@@ -431,15 +670,3 @@ def _check_on_beam(
             f"{measurements.unit}) is at {positions[i]:.4g} m with {which} position axis, off "
             f"the beam (0, {length}] m; {off.size} point(s) in all"
         )
-
-
-def _standard_errors(jacobian: np.ndarray, residuals: np.ndarray, p: int) -> np.ndarray:
-    n = residuals.size
-    if n <= p:
-        return np.full(p, np.nan)
-    s2 = float(residuals @ residuals) / (n - p)
-    try:
-        cov = s2 * np.linalg.inv(jacobian.T @ jacobian)
-    except np.linalg.LinAlgError:
-        return np.full(p, np.inf)
-    return np.sqrt(np.maximum(np.diag(cov), 0.0))

@@ -18,6 +18,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         help="CSV with frequency_hz and position_m (or pinloc_v) columns",
     )
     p.add_argument(
+        "--trials",
+        metavar="NAMES",
+        help="comma-separated trial names: use only those rows (the CSV's 'trial' column)",
+    )
+    p.add_argument(
         "--fit",
         required=True,
         metavar="NAMES",
@@ -68,7 +73,8 @@ def run(args: argparse.Namespace) -> int:
     )
     out = Path(args.out)
     rig = resolve_rig(args.rig)
-    measurements = read_measurements(args.measurements)
+    trials = None if args.trials is None else [t for t in args.trials.split(",") if t.strip()]
+    measurements = read_measurements(args.measurements, trials)
     names = [n.strip() for n in args.fit.split(",") if n.strip()]
     result = calibrate(rig, measurements, names, _parse_bounds(args.bound))
     report = result.report_lines()
@@ -101,6 +107,14 @@ def run(args: argparse.Namespace) -> int:
                     n: e for n, e in zip(result.names, result.standard_errors, strict=True)
                 },
                 "at_bound": {n: b for n, b in zip(result.names, result.at_bound, strict=True)},
+                "undetermined": {n: b for n, b in zip(result.names, result.undetermined,
+                                                      strict=True)},
+                "degrees_of_freedom": result.degrees_of_freedom,
+                "uncertainty_basis": result.uncertainty_basis,
+                "stops": result.stops,
+                "lack_of_fit_p": result.lack_of_fit_p,
+                "repeatability_percent": result.repeatability_percent,
+                "correlations": result.correlations,
                 "rms_percent": result.rms_percent,
                 "residuals_percent": 100 * result.relative_residuals,
                 "positions_m": result.positions_m,

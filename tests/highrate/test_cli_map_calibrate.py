@@ -84,3 +84,27 @@ def test_calibrate_writes_a_loadable_rig(tmp_path, capsys):
     rig = load_rig_file(out)
     assert rig.beam.thickness_m == pytest.approx(info["parameters"]["thickness"])
     assert "rms residual" in out.read_text()
+
+
+def test_calibrate_the_ds8_axis_from_its_10steps_trials(tmp_path, capsys):
+    # what the dropbear-ds8 rig's comments say, reproduced: the 20 dwells at 6 stops, the
+    # uncertainties from the stops (the residuals are model error shared within a stop)
+    from importlib import resources
+
+    table = resources.files("highrate") / "rigs" / "ds8_dwell_measurements.csv"
+    out = tmp_path / "ds8.toml"
+    assert main(["calibrate", "dropbear-ds8", "--measurements", str(table),
+                 "--trials", "steps10_test0,steps10_test1",
+                 "--fit", "position_scale,position_offset", "--out", str(out), "--json"]) == 0
+    info = json.loads(capsys.readouterr().out)
+    assert len(info["residuals_percent"]) == 20 and info["stops"] == 6
+    assert info["uncertainty_basis"] == "stops" and info["degrees_of_freedom"] == 4
+    assert info["lack_of_fit_p"] < 1e-8
+    assert info["parameters"]["position_scale"] == pytest.approx(0.05626, abs=1e-5)
+    assert info["standard_errors"]["position_scale"] == pytest.approx(0.00074, abs=2e-5)
+    assert info["standard_errors"]["position_offset"] == pytest.approx(0.0019, abs=1e-4)
+    assert info["correlations"][0][1] == pytest.approx(-0.96, abs=0.01)
+    assert "each position counts once" in out.read_text()
+    assert main(["calibrate", "dropbear-ds8", "--measurements", str(table), "--trials", "nope",
+                 "--fit", "position_offset", "--out", str(out)]) == 2
+    assert "no rows of trial(s) nope" in capsys.readouterr().err

@@ -10,7 +10,13 @@ import pytest
 from fem import InstrumentationSpec, TipSpec
 from highrate.rigs import resolve_rig
 from maps import MapError
-from maps.calibration import Measurements, calibrate, model_frequencies, read_measurements
+from maps.calibration import (
+    LACK_OF_FIT_P,
+    Measurements,
+    calibrate,
+    model_frequencies,
+    read_measurements,
+)
 
 TABLE_1 = Measurements(
     np.array([0.05, 0.10, 0.15, 0.20]), np.array([17.7, 21.0, 25.0, 31.0]), "m", "paper Table 1"
@@ -162,8 +168,22 @@ def test_unphysical_bounds_off_beam_points_and_undetermined_fits_are_refused(ste
     with pytest.raises(MapError, match="pts.csv: point 2 .* off the beam"):
         calibrate(steel_rig, off, ["tip_mass"])
     same = Measurements(np.array([0.3, 0.3]), np.array([12.0, 12.0]), "m")
-    with pytest.raises(MapError, match="do not determine"):
-        calibrate(steel_rig, same, ["thickness", "youngs_modulus"])
+    with pytest.raises(MapError, match="do not determine .*1 distinct position"):
+        calibrate(steel_rig, same, ["thickness", "position_offset"])
+    # without a tip mass f scales with t sqrt(E) exactly: distinct positions do not help, and
+    # one of the two is reported undetermined (round-off keeps the Jacobian from singular)
+    a = np.linspace(0.2, 0.6, 5)
+    rng = np.random.default_rng(1)
+    spread = Measurements(a, model_frequencies(steel_rig, a) * (1 + 1e-3 * rng.standard_normal(5)),
+                          "m")
+    result = calibrate(steel_rig, spread, ["thickness", "youngs_modulus"])
+    assert sum(result.undetermined) == 1
+    # with a tip mass they differ (the tip's inertia does not scale with t): a fit, not an error
+    tipped = dataclasses.replace(steel_rig, tip=TipSpec(mass_kg=0.3))
+    spread = Measurements(a, model_frequencies(tipped, a) * (1 + 1e-5 * rng.standard_normal(5)),
+                          "m")
+    result = calibrate(tipped, spread, ["thickness", "youngs_modulus"])
+    assert not any(result.undetermined)
 
 
 def test_ds8_rig_reproduces_its_calibration_dwells():
@@ -182,3 +202,158 @@ def test_ds8_rig_reproduces_its_calibration_dwells():
     refit = calibrate(rig, Measurements(volts, freqs, "V"), ["position_scale", "position_offset"])
     assert refit.axis.scale == pytest.approx(inst.position_m_per_v, rel=2e-3)
     assert refit.axis.offset_m == pytest.approx(inst.position_offset_m, abs=2e-4)
+
+
+def _independent_standard_errors(columns: list[np.ndarray], residuals: np.ndarray) -> np.ndarray:
+    """Gauss-Newton standard errors from derivative columns computed by the test itself."""
+    jac = np.column_stack(columns)
+    n, p = jac.shape
+    s2 = residuals @ residuals / (n - p)
+    return np.sqrt(np.diag(s2 * np.linalg.inv(jac.T @ jac)))
+
+
+def test_standard_errors_equal_an_independent_gauss_newton_computation(steel_rig):
+    # Central differences of the model (not the fit's forward differences), s^2 with n - p
+    # degrees of freedom, the inverse of J^T J, and log10 parameters back in natural units:
+    # a wrong divisor (sqrt(7/9) here), scale or missing inverse fails this by far more than 2 %
+    rig = dataclasses.replace(
+        steel_rig, instrumentation=InstrumentationSpec(position_m_per_v=0.1, position_offset_m=0.04)
+    )
+    volts = np.linspace(0.5, 4.5, 9)
+    rng = np.random.default_rng(7)
+    freqs = model_frequencies(rig, 0.04 + 0.1 * volts) * (1 + 2e-3 * rng.standard_normal(9))
+    result = calibrate(rig, Measurements(volts, freqs, "V"), ["position_scale", "position_offset"])
+    assert result.uncertainty_basis == "points" and result.degrees_of_freedom == 7
+    a = result.axis(volts)
+    h = 1e-5
+    dfda = (model_frequencies(result.rig, a + h) - model_frequencies(result.rig, a - h)) / (2 * h)
+    expected = _independent_standard_errors([dfda * volts / freqs, dfda / freqs],
+                                            result.relative_residuals)
+    np.testing.assert_allclose(result.standard_errors, expected, rtol=0.02)
+    # the correlation of scale and offset, from the same matrix
+    jac = np.column_stack([dfda * volts / freqs, dfda / freqs])
+    cov = np.linalg.inv(jac.T @ jac)
+    assert result.correlations[0, 1] == pytest.approx(cov[0, 1] / np.sqrt(cov[0, 0] * cov[1, 1]),
+                                                      abs=0.01)
+
+    # a stiffness fitted in log10 (a spring pin): its error in N/m, not in decades
+    from maps.calibration import PositionAxis, apply_parameters
+
+    def with_pin(k):
+        return apply_parameters(steel_rig, PositionAxis(1.0, 0.0), {"pin_stiffness": k})[0]
+
+    a = np.linspace(0.15, 0.7, 8)
+    freqs = model_frequencies(with_pin(3e3), a) * (1 + 2e-3 * rng.standard_normal(8))
+    result = calibrate(with_pin(1e4), Measurements(a, freqs, "m"), ["pin_stiffness"])
+    k = result.values[0]
+    dfdk = (model_frequencies(with_pin(k * 1.0001), a)
+            - model_frequencies(with_pin(k / 1.0001), a)) / (k * 1.0001 - k / 1.0001)
+    expected = _independent_standard_errors([dfdk / freqs], result.relative_residuals)
+    assert result.standard_errors[0] == pytest.approx(expected[0], rel=0.02)
+
+
+def test_replicates_with_a_model_error_per_stop_count_each_stop_once(steel_rig):
+    # 5 stops x 4 repeats: a model error of 0.3 % shared by the repeats of a stop, and 0.02 %
+    # of scatter within it. The 20 residuals are not independent; the errors then come from
+    # the 5 stop means (3 degrees of freedom), as an independent fit to those means gives them
+    rng = np.random.default_rng(11)
+    stops = np.linspace(0.2, 0.6, 5)
+    shared = 3e-3 * rng.standard_normal(5)
+    a = np.repeat(stops, 4) + 1e-5 * rng.standard_normal(20)  # repeat readings differ a little
+    truth = dataclasses.replace(steel_rig, tip=TipSpec(mass_kg=0.2))
+    freqs = model_frequencies(truth, a) * (1 + np.repeat(shared, 4)
+                                           + 2e-4 * rng.standard_normal(20))
+    result = calibrate(truth, Measurements(a, freqs, "m"), ["position_offset", "tip_mass"])
+    assert result.stops == 5 and result.uncertainty_basis == "stops"
+    assert result.degrees_of_freedom == 3 and result.lack_of_fit_p < 1e-6
+    assert result.repeatability_percent == pytest.approx(0.02, rel=0.5)
+    # independently: residuals and central-difference derivatives averaged per stop
+    from maps.calibration import apply_parameters
+
+    fitted = result.rig
+    pos = result.positions_m
+    h = 1e-5
+    dfda = (model_frequencies(fitted, pos + h) - model_frequencies(fitted, pos - h)) / (2 * h)
+    mass = result.values[1]
+    heavier = apply_parameters(fitted, result.axis, {"tip_mass": mass + 1e-4})[0]
+    lighter = apply_parameters(fitted, result.axis, {"tip_mass": mass - 1e-4})[0]
+    dfdm = (model_frequencies(heavier, pos) - model_frequencies(lighter, pos)) / 2e-4
+    group = np.repeat(np.arange(5), 4)
+
+    def per_stop(values):
+        return np.bincount(group, values) / 4
+
+    expected = _independent_standard_errors(
+        [per_stop(dfda / freqs), per_stop(dfdm / freqs)], per_stop(result.relative_residuals))
+    np.testing.assert_allclose(result.standard_errors, expected, rtol=0.02)
+    # treating the 20 points as independent would have claimed about 2x less
+    points = _independent_standard_errors([dfda / freqs, dfdm / freqs], result.relative_residuals)
+    assert np.all(result.standard_errors > 1.5 * points)
+
+    # the same stops with independent scatter only: no lack of fit, the points' formula holds
+    freqs = model_frequencies(truth, a) * (1 + 2e-4 * rng.standard_normal(20))
+    result = calibrate(truth, Measurements(a, freqs, "m"), ["position_offset"])
+    assert result.uncertainty_basis == "points" and result.lack_of_fit_p > LACK_OF_FIT_P
+    assert result.degrees_of_freedom == 19
+
+
+def _data_that_want_a_negative_tip_mass(rig):
+    # frequencies 0.3 % high at the last position and 0.3 % low at the first, against the
+    # model: a tip mass would have to be negative to follow, a clamp more than rigid
+    a = np.linspace(0.2, 0.6, 7)
+    freqs = model_frequencies(rig, a + 0.01) * (1 - 3e-3 * (a - 0.4) / 0.2)
+    return Measurements(a, freqs, "m")
+
+
+def test_a_parameter_at_its_bound_is_held_there_and_the_others_keep_their_errors(steel_rig):
+    # the fitted tip mass goes to 0, to round-off above it (1e-22 kg, which the optimiser's own
+    # active-bound test can miss): it is flagged, has no standard error, and the offset's error
+    # is the one of a fit without it
+    data = _data_that_want_a_negative_tip_mass(steel_rig)
+    both = calibrate(steel_rig, data, ["tip_mass", "position_offset"])
+    alone = calibrate(steel_rig, data, ["position_offset"])
+    assert both.at_bound == (True, False) and both.values[0] < 1e-9
+    assert np.isnan(both.standard_errors[0])
+    assert both.standard_errors[1] == pytest.approx(alone.standard_errors[0], rel=1e-3)
+    assert "at its bound" in "\n".join(both.report_lines())
+
+
+def test_a_parameter_the_data_do_not_constrain_is_reported_undetermined(steel_rig):
+    # a clamp spring fitted to data that want it stiffer than rigid, with a bound far out: it
+    # wanders off to 1e10-1e15 N m/rad, where f no longer depends on it, without reaching the
+    # bound. Its standard error was then a silent huge number that inflated the offset's; it is
+    # now flagged, and held for the offset's error
+    data = _data_that_want_a_negative_tip_mass(steel_rig)
+    result = calibrate(steel_rig, data, ["clamp_stiffness", "position_offset"],
+                       {"clamp_stiffness": (1.0, 1e16)})
+    alone = calibrate(steel_rig, data, ["position_offset"])
+    assert result.undetermined == (True, False) and not any(result.at_bound)
+    assert result.values[0] > 1e9 and np.isnan(result.standard_errors[0])
+    assert result.standard_errors[1] == pytest.approx(alone.standard_errors[0], rel=1e-3)
+    assert "not determined by these data" in "\n".join(result.report_lines())
+
+
+def test_a_fitted_axis_inside_the_first_element_is_refused():
+    # the ds8 dwells with thickness and a clamp spring fitted: the axis puts home at 2.4 mm,
+    # inside the first element, where the search had clipped it to the first node; the result
+    # used to be accepted with home reported at 5.01 mm
+    from importlib import resources
+
+    path = resources.files("highrate") / "rigs" / "ds8_dwell_measurements.csv"
+    data = read_measurements(str(path), trials=["steps10_test0", "steps10_test1"])
+    with pytest.raises(MapError, match=r"point \d+ .* inside the first element"):
+        calibrate(resolve_rig("dropbear-ds8"), data,
+                  ["thickness", "clamp_stiffness", "position_scale", "position_offset"])
+
+
+def test_measurements_of_chosen_trials(tmp_path):
+    path = tmp_path / "m.csv"
+    path.write_text("trial,pinloc_v,frequency_hz\na,1.0,20\nb,2.0,25\na,3.0,30\n")
+    data = read_measurements(path, trials=["a"])
+    np.testing.assert_array_equal(data.reading, [1.0, 3.0])
+    assert data.source.endswith("(trials a)")
+    with pytest.raises(MapError, match="no rows of trial\\(s\\) c"):
+        read_measurements(path, trials=["a", "c"])
+    (tmp_path / "n.csv").write_text("pinloc_v,frequency_hz\n1.0,20\n")
+    with pytest.raises(MapError, match="no 'trial' column"):
+        read_measurements(tmp_path / "n.csv", trials=["a"])
