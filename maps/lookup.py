@@ -101,9 +101,15 @@ class PositionMap:
         return float(self.pin_position_m[0]), float(self.pin_position_m[-1])
 
     def frequency_at(self, position_m: np.ndarray | float) -> np.ndarray:
-        """f_1 at pin positions (PCHIP); positions outside the map are clamped to its ends."""
-        a = np.clip(np.asarray(position_m, dtype=float), *self.position_range_m)
-        return self._forward(a)
+        """f_1 at pin positions (PCHIP); NaN outside the map's positions.
+
+        Never clamped: 0.3 m on a map of 0.05-0.20 m used to give the frequency at 0.20 m
+        (31 Hz where the beam has 53 Hz), a wrong number with nothing to say so.
+        """
+        a = np.asarray(position_m, dtype=float)
+        lo, hi = self.position_range_m
+        inside = (a >= lo) & (a <= hi)
+        return np.where(inside, self._forward(np.clip(a, lo, hi)), np.nan)
 
     @cached_property
     def _forward(self) -> PchipInterpolator:
