@@ -8,10 +8,10 @@ import stat
 from pathlib import Path
 
 from highrate.errors import UserError
-from highrate.readers.csv_text import csv_from_bytes
-from highrate.readers.dropbear import DROPBEAR_RATE, dropbear_from_bytes
+from highrate.readers.csv_text import csv_from_bytes, read_csv
+from highrate.readers.dropbear import DROPBEAR_RATE, dropbear_from_bytes, read_dropbear
 from highrate.readers.hdf5 import hdf5_from, read_hdf5
-from highrate.readers.raw import HDF5_MAGIC, decode_bytes, read_file_bytes, read_stream_bytes
+from highrate.readers.raw import HDF5_MAGIC, decode_bytes, read_head_bytes, read_stream_bytes
 from highrate.readers.series import TimeSeries
 
 
@@ -37,14 +37,7 @@ def detect_format(path: str | Path) -> str:
     path = Path(path)
     if _is_hdf5(path):
         return "hdf5"
-    return _text_format(read_file_bytes(path)[:4096], path)
-
-
-def _text_series(text: bytes, where: str, fs_hz: float | None) -> TimeSeries:
-    """A DROPBEAR or CSV recording from its (decoded) bytes, the format told by its first ones."""
-    if _text_format(text[:4096], where) == "dropbear":
-        return dropbear_from_bytes(text, where, fs_hz)
-    return csv_from_bytes(text, where, fs_hz)
+    return _text_format(read_head_bytes(path), path)
 
 
 def _text_format(raw: bytes, path: str | Path) -> str:
@@ -85,11 +78,13 @@ def read_time_series(path: str | Path, fs_hz: float | None = None) -> TimeSeries
         raise UserError(f"{path}: no such file")
     mode = os.stat(path).st_mode
     if stat.S_ISREG(mode) or stat.S_ISDIR(mode):
-        # a text file is read (and decompressed) once, for the detection and the reader alike
-        if _is_hdf5(path):
+        kind = detect_format(path)  # from the head only: the reader reads the file once
+        if kind == "hdf5":
             series = read_hdf5(path, fs_hz=fs_hz)
+        elif kind == "dropbear":
+            series = read_dropbear(path, fs_hz=fs_hz)
         else:
-            series = _text_series(read_file_bytes(path), str(path), fs_hz)
+            series = read_csv(path, fs_hz=fs_hz)
     else:
         series = _read_stream(path, fs_hz)
     if series.samples == 0:
@@ -107,6 +102,10 @@ def _read_stream(path: Path, fs_hz: float | None) -> TimeSeries:
     raw = read_stream_bytes(path)
     if raw[:8] == HDF5_MAGIC:
         return hdf5_from(io.BytesIO(raw), str(path), fs_hz)
-    text = decode_bytes(raw, path)
+    text = [decode_bytes(raw, path)]
     del raw
-    return _text_series(text, str(path), fs_hz)
+    reader = dropbear_from_bytes if _text_format(text[0][:4096], path) == "dropbear" else (
+        csv_from_bytes)
+    # popped, so that no reference stays in this frame: the reader frees the text once parsed
+    # (a local here held it to the end, 50 bytes per row more at the peak)
+    return reader(text.pop(), str(path), fs_hz)

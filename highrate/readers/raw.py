@@ -87,6 +87,28 @@ def decode_bytes(raw: bytes, path: str | Path) -> bytes:
     return raw
 
 
+def read_head_bytes(path: Path, count: int = 4096) -> bytes:
+    """The first ``count`` bytes of a file's (decoded) text, for telling its format.
+
+    Only the head is read and inflated: a gzip file is not decompressed whole twice (once to
+    look at it, once to read it). Damage further on is found by the reader.
+    """
+    with open(path, "rb") as handle:
+        gzipped = handle.read(2) == GZIP_MAGIC
+        handle.seek(0)
+        try:
+            if gzipped:
+                with gzip.GzipFile(fileobj=handle) as unzipped:
+                    raw = unzipped.read(2 * count)
+            else:
+                raw = handle.read(2 * count)
+        except (OSError, EOFError, zlib.error) as exc:
+            raise UserError(f"{path}: damaged gzip file ({exc})") from None
+    if raw[:2] in _UTF16_BOMS:
+        raw = raw[: len(raw) // 2 * 2].decode("utf-16", errors="replace").encode("utf-8")
+    return raw[:count]
+
+
 def read_stream_bytes(path: Path) -> bytes:
     """All bytes of a pipe or a character device, refused beyond `memory_limit_bytes`."""
     try:
