@@ -65,6 +65,15 @@ def test_single_dof_with_a_spring_pin(steel_rig):
     reduced = reduce_at_sensor(rig, 0.5)
     assert reduced.frequency_hz == pytest.approx(natural_frequencies_hz(rig, 0.5, 1)[0], rel=1e-10)
     assert reduced.frequency_hz > natural_frequencies_hz(rig, None, 1)[0]
+    # k and m themselves (f alone cannot tell where the sensor is): with one mode and one
+    # master, SEREP's T = phi / phi(s) gives m = 1 / phi(s)^2 and k = omega^2 / phi(s)^2 for the
+    # mass-normalised mode phi; phi(s) read off the full model's mode at the sensor
+    modes = solve_modes(apply_pin(assemble_beam(rig), 0.5), 1)
+    phi_s = modes.deflection_at(rig.sensor.position_m)[0, 0]
+    assert reduced.m_kg == pytest.approx(1.0 / phi_s**2, rel=1e-8)
+    assert reduced.k_n_m == pytest.approx(modes.eigenvalues[0] / phi_s**2, rel=1e-8)
+    moved = dataclasses.replace(rig, sensor=dataclasses.replace(rig.sensor, position_m=0.33))
+    assert reduce_at_sensor(moved, 0.5).m_kg != pytest.approx(reduced.m_kg, rel=1e-3)
 
 
 def test_sensor_on_the_pin_is_a_clear_error(steel_rig):
