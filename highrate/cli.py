@@ -139,7 +139,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     named = next((a for a in arguments if a in subcommands), None)
     for p in (parser, *subcommands.values()):
         p.json_errors, p.command = wants_json, named
-    parser.command_parser = subcommands.get(named)
+    # a top-level option before the sub-command (`highrate --bogus estimate f`) is not the
+    # sub-command's fault: its errors then name `highrate`
+    before = arguments[: arguments.index(named)] if named else []
+    parser.command_parser = None if any(a.startswith("-") for a in before) else (
+        subcommands.get(named))
     args = parser.parse_args(arguments)
     if not getattr(args, "func", None):
         parser.print_help()

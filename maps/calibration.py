@@ -16,13 +16,14 @@ log10 so that the search spans decades. Standard errors come from the Jacobian a
 parameters that are neither at a bound nor undetermined (a relative standard error above 100 %,
 or a decade in log10); those are reported as such and held at their values.
 
-Replicates: readings that agree to `REPLICATE_TOLERANCE` of their span are one stop of the
-roller. Residuals shared by the points of a stop are the model's error there, not independent
-noise; when the scatter between stops exceeds the scatter within them (the lack-of-fit F test,
-p < `LACK_OF_FIT_P`), the standard errors come from the stops instead: the same formula with the
-residuals and Jacobian rows averaged per stop, ``s^2 = sum_g rbar_g^2 / (G - p)``. Treating 20
-points at 6 stops as 20 independent ones made the uncertainties 2x too small (Draper & Smith,
-*Applied Regression Analysis*, 3rd ed., section 2.1, "lack of fit and pure error").
+Replicates: points within `REPLICATE_TOLERANCE` of the beam's length of each other (with the
+starting position axis) are one stop of the roller. Residuals shared by the points of a stop
+are the model's error there, not independent noise; when the scatter between stops exceeds the
+scatter within them (the lack-of-fit F test, p < `LACK_OF_FIT_P`; Draper & Smith, *Applied
+Regression Analysis*, 3rd ed., section 2.1, "lack of fit and pure error"), the standard errors
+come from the stops instead: one error per stop, through the fit that weighs a stop by its
+points (`_spread`). Treating 20 points at 6 stops as 20 independent ones made the uncertainties
+2.2x too small.
 """
 
 from __future__ import annotations
@@ -44,8 +45,10 @@ from fem.rig import InstrumentationSpec
 from maps.errors import MapError
 from maps.sweep import sweep_first_mode
 
-#: Readings that differ by less than this fraction of their span are one stop (replicates).
-REPLICATE_TOLERANCE = 0.005
+#: Points within this fraction of the beam's length (0.5 mm on a 0.5 m beam, with the starting
+#: position axis) are one stop of the roller: repeats of one measurement (DS8: within 0.34 mm;
+#: its distinct stops are at least 1.1 mm apart).
+REPLICATE_TOLERANCE = 1e-3
 #: Below this p-value of the lack-of-fit F test, the standard errors come from the stops.
 LACK_OF_FIT_P = 0.05
 #: A parameter within this fraction of its typical size of a bound sits on that bound.
@@ -280,7 +283,8 @@ class CalibrationResult:
     stops
         Number of distinct positions (readings within `REPLICATE_TOLERANCE` of their span).
     lack_of_fit_p
-        p-value of the lack-of-fit F test (None without replicates to test it).
+        p-value of the lack-of-fit F test (None without replicates, or with no more stops than
+        fitted parameters: then lack of fit cannot be told from noise).
     repeatability_percent
         RMS scatter of the residuals within the stops, percent (None without replicates).
     correlations
@@ -324,6 +328,11 @@ class CalibrationResult:
         dof = self.degrees_of_freedom
         return float(t_distribution.ppf(0.975, dof)) if dof > 0 else math.nan
 
+    @property
+    def fitted_count(self) -> int:
+        """Parameters the fit moved (all but those at a bound)."""
+        return len(self.names) - sum(self.at_bound)
+
     def report_lines(self) -> list[str]:
         """Human-readable report: fitted values with uncertainties, then residuals per point."""
         n = self.measured_hz.size
@@ -355,6 +364,10 @@ class CalibrationResult:
                        self.uncertainty_basis == "stops" else "no significant lack of fit")
             lines.append(f"  repeatability within a position {self.repeatability_percent:.3f} %; "
                          f"lack-of-fit p = {self.lack_of_fit_p:.2g}: {verdict}")
+        if self.stops < n and self.lack_of_fit_p is None:
+            lines.append(f"  warning: {self.stops} positions for {self.fitted_count} fitted "
+                         "parameter(s): the errors come from the repeats' scatter alone, which "
+                         "cannot show the model's error; measure at more positions")
         if self.correlations is not None:
             for i in range(len(self.names)):
                 for j in range(i + 1, len(self.names)):
@@ -373,18 +386,22 @@ class CalibrationResult:
         return lines
 
 
-def replicate_stops(readings: np.ndarray, tolerance: float = REPLICATE_TOLERANCE) -> np.ndarray:
-    """Stop index per reading: readings closer than ``tolerance`` x their span share a stop.
+def replicate_stops(positions_m: np.ndarray, tolerance_m: float) -> np.ndarray:
+    """Stop index per point: points within ``tolerance_m`` of a stop's first one share it.
 
-    Sorted readings are cut where the gap to the next exceeds the tolerance (single linkage),
-    and stops are numbered in increasing reading.
+    In increasing position, a point starts a new stop when it lies more than the tolerance
+    beyond the current stop's first point, so a stop is never wider than the tolerance: a dense
+    sweep is not chained into one stop, and repeats of one stop stay one however close they
+    are. Stops are numbered in increasing position.
     """
-    readings = np.asarray(readings, dtype=float)
-    order = np.argsort(readings, kind="stable")
-    span = float(np.ptp(readings)) if readings.size else 0.0
-    cuts = np.diff(readings[order]) > tolerance * span
-    labels = np.empty(readings.size, dtype=int)
-    labels[order] = np.concatenate([[0], np.cumsum(cuts)]) if readings.size else []
+    positions = np.asarray(positions_m, dtype=float)
+    order = np.argsort(positions, kind="stable")
+    labels = np.empty(positions.size, dtype=int)
+    stop, first = -1, -math.inf
+    for i in order:
+        if positions[i] - first > tolerance_m:
+            stop, first = stop + 1, positions[i]
+        labels[i] = stop
     return labels
 
 
@@ -488,7 +505,7 @@ def calibrate(
     tolerance = AT_BOUND_TOLERANCE * typical
     at_bound = (solution.active_mask != 0) | (x - np.array(lo) <= tolerance) | (
         np.array(hi) - x <= tolerance)
-    stops = replicate_stops(measurements.reading)
+    stops = replicate_stops(axis0(measurements.reading), REPLICATE_TOLERANCE * length)
     jac = jacobian(x)  # at the optimum, with the step above (scipy's last one may be older)
     _check_determined(jac * typical, ~at_bound, names, int(stops.max()) + 1)
     values = unpack(x)
@@ -515,13 +532,19 @@ def calibrate(
     relative = np.array([1.0 if p.log10 else max(abs(v), typical[i] if p.name ==
                                                   "position_offset" else 1e-300)
                          for i, (p, v) in enumerate(zip(params, natural, strict=True))])
+    # Every parameter not at a bound was fitted and costs a degree of freedom, also when it
+    # turns out undetermined; only the determined ones enter the covariance.
+    fitted = ~at_bound
     undetermined = np.zeros(len(names), dtype=bool)
     while True:
-        spread = _spread(jac, solution.fun, ~at_bound & ~undetermined, stops)
-        loose = np.where(~at_bound & ~undetermined, spread.errors / relative, 0.0)
-        if not np.any(np.nan_to_num(loose, nan=np.inf) > 1.0):
+        spread = _spread(jac, solution.fun, fitted, fitted & ~undetermined, stops)
+        if spread.degrees_of_freedom <= 0:
+            break  # no residual variance: no errors, and nothing to call undetermined
+        loose = np.where(fitted & ~undetermined, spread.errors / relative, 0.0)
+        loose = np.nan_to_num(loose, nan=np.inf)
+        if not np.any(loose > 1.0):
             break
-        undetermined[int(np.argmax(np.nan_to_num(loose, nan=np.inf)))] = True
+        undetermined[int(np.argmax(loose))] = True
     positions = axis(measurements.reading)
     scaled = spread.covariance * np.outer(to_natural, to_natural)
     errors = np.sqrt(np.maximum(np.diag(scaled), 0.0))
@@ -593,28 +616,36 @@ def _check_determined(scaled_jac: np.ndarray, free: np.ndarray, names: tuple[str
 
 @dataclass(frozen=True)
 class _Spread:
-    covariance: np.ndarray  # of the fitted coordinates, NaN rows for those not free
+    covariance: np.ndarray  # of the fitted coordinates, NaN rows for those not in it
     errors: np.ndarray
     degrees_of_freedom: int
     basis: str
     lack_of_fit_p: float | None
     repeatability_percent: float | None
+    testable: bool  # more stops than fitted parameters: lack of fit can be told from noise
 
 
-def _spread(jac: np.ndarray, res: np.ndarray, free: np.ndarray, stops: np.ndarray) -> _Spread:
-    """Gauss-Newton covariance over the free columns, from the points or from the stops.
+def _spread(jac: np.ndarray, res: np.ndarray, fitted: np.ndarray, kept: np.ndarray,
+            stops: np.ndarray) -> _Spread:
+    """Gauss-Newton covariance of the ``kept`` columns, from the points or from the stops.
 
-    With replicates (fewer stops G than points n) the residual sum splits into pure error
-    (within stops, n - G degrees of freedom) and lack of fit (between, G - p); when the lack of
-    fit is significant, each stop counts once: residuals and Jacobian rows are averaged per stop.
+    ``fitted`` (a superset of ``kept``) are the parameters the fit moved: each costs a degree
+    of freedom. With replicates (fewer stops G than points n) the residual sum splits into pure
+    error (within stops, n - G degrees of freedom) and lack of fit (between, G - p); when the
+    lack of fit is significant, the stops' errors dominate, and the covariance is that of the
+    fit (which weighs a stop by its n_g points) under one error tau^2 per stop:
+    tau^2 A^-1 (Jb^T W^2 Jb) A^-1 with Jb the Jacobian rows averaged per stop, W = diag(n_g),
+    A = Jb^T W Jb, and tau^2 = sum rbar_g^2 / tr((I - H)^T (I - H)), H = Jb A^-1 Jb^T W, its
+    unbiased estimate (G - p in the denominator when all stops have as many points).
     """
     n, total_p = jac.shape
-    p = int(free.sum())
+    p = int(fitted.sum())
     covariance = np.full((total_p, total_p), np.nan)
     groups = int(stops.max()) + 1
     counts = np.bincount(stops, minlength=groups).astype(float)
     lack_p = repeat = None
-    if groups < n and groups > p:
+    testable = n > groups > p
+    if testable:
         mean_res = np.bincount(stops, res, minlength=groups) / counts
         pure = float(np.sum((res - mean_res[stops]) ** 2))
         lack = max(float(res @ res) - pure, 0.0)
@@ -625,22 +656,35 @@ def _spread(jac: np.ndarray, res: np.ndarray, free: np.ndarray, stops: np.ndarra
         else:
             lack_p = 0.0 if lack > 0.0 else 1.0
     use_stops = lack_p is not None and lack_p < LACK_OF_FIT_P
+    dof = groups - p if use_stops else n - p
+    basis = "stops" if use_stops else "points"
+    if not kept.any() or dof <= 0:
+        return _Spread(covariance, np.full(total_p, np.nan), max(dof, 0), basis, lack_p, repeat,
+                       testable)
     if use_stops:
-        rows = np.stack([np.bincount(stops, jac[:, j], minlength=groups) / counts
-                         for j in range(total_p)], axis=1)
-        r, dof, basis = np.bincount(stops, res, minlength=groups) / counts, groups - p, "stops"
+        mean_rows = np.stack([np.bincount(stops, jac[:, j], minlength=groups) / counts
+                              for j in range(total_p)], axis=1)
+        rbar = np.bincount(stops, res, minlength=groups) / counts
+        with_fitted = mean_rows[:, fitted]
+        hat = with_fitted @ np.linalg.pinv(with_fitted.T @ (counts[:, None] * with_fitted)) @ (
+            with_fitted.T * counts)
+        rest = np.eye(groups) - hat
+        tau2 = float(rbar @ rbar) / float(np.trace(rest.T @ rest))
+        j = mean_rows[:, kept]
+        try:
+            inner = np.linalg.inv(j.T @ (counts[:, None] * j))
+        except np.linalg.LinAlgError:
+            inner = np.full((j.shape[1], j.shape[1]), np.inf)
+        block = tau2 * inner @ (j.T @ (counts[:, None] ** 2 * j)) @ inner
     else:
-        rows, r, dof, basis = jac, res, n - p, "points"
-    if p == 0 or dof <= 0:
-        return _Spread(covariance, np.full(total_p, np.nan), max(dof, 0), basis, lack_p, repeat)
-    s2 = float(r @ r) / dof
-    j = rows[:, free]
-    try:
-        covariance[np.ix_(free, free)] = s2 * np.linalg.inv(j.T @ j)
-    except np.linalg.LinAlgError:
-        covariance[np.ix_(free, free)] = np.inf
+        j = jac[:, kept]
+        try:
+            block = float(res @ res) / dof * np.linalg.inv(j.T @ j)
+        except np.linalg.LinAlgError:
+            block = np.full((j.shape[1], j.shape[1]), np.inf)
+    covariance[np.ix_(kept, kept)] = block
     return _Spread(covariance, np.sqrt(np.maximum(np.diag(covariance), 0.0)), dof, basis,
-                   lack_p, repeat)
+                   lack_p, repeat, testable)
 
 
 def _check_outside_first_element(positions: np.ndarray, floor: float,

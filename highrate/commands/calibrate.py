@@ -60,6 +60,7 @@ def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from fem.rig import rig_to_toml
+    from highrate.errors import UserError
     from highrate.output import print_json
     from highrate.output_paths import check_outputs, replacing_note
     from highrate.rigs import resolve_rig
@@ -74,6 +75,9 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.out)
     rig = resolve_rig(args.rig)
     trials = None if args.trials is None else [t for t in args.trials.split(",") if t.strip()]
+    if trials == []:
+        raise UserError(f"--trials {args.trials!r}: no trial names (give them separated by "
+                        "commas, or leave --trials out for every row)")
     measurements = read_measurements(args.measurements, trials)
     names = [n.strip() for n in args.fit.split(",") if n.strip()]
     result = calibrate(rig, measurements, names, _parse_bounds(args.bound))

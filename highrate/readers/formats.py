@@ -77,7 +77,9 @@ def read_time_series(path: str | Path, fs_hz: float | None = None) -> TimeSeries
     if not path.exists():
         raise UserError(f"{path}: no such file")
     mode = os.stat(path).st_mode
-    if stat.S_ISREG(mode) or stat.S_ISDIR(mode):
+    if stat.S_ISDIR(mode):
+        raise UserError(f"{path}: is a directory, not a time-series file")
+    if stat.S_ISREG(mode):
         kind = detect_format(path)  # from the head only: the reader reads the file once
         if kind == "hdf5":
             series = read_hdf5(path, fs_hz=fs_hz)

@@ -46,10 +46,12 @@ def amount(size: int) -> str:
     return f"{size / 2**30:.1f} GiB" if size >= 2**30 else f"{size} bytes"
 
 
-def too_large(where: str | Path, what: str, limit: int) -> UserError:
-    """The error for a recording beyond ``limit``: ``what`` says what was too large."""
+def too_large(where: str | Path, what: str, limit: int,
+              share: str = "half of this machine's memory") -> UserError:
+    """The error for a recording beyond ``limit``: ``what`` says what was too large, ``share``
+    what part of the machine's memory ``limit`` is."""
     return UserError(
-        f"{where}: {what} more than {amount(limit)}, half of this machine's memory; "
+        f"{where}: {what} more than {amount(limit)}, {share}; "
         "highrate estimates a recording in memory: split it into shorter files (a live "
         "acquisition is for highrate.online.OnlineChain, which holds no recording)"
     )
@@ -120,12 +122,14 @@ def read_stream_bytes(path: Path) -> bytes:
 
 def _read_within_memory(handle: BinaryIO, where: str | Path, what: str) -> bytes:
     """Everything ``handle`` gives, in chunks (``read(limit)`` would allocate the limit at once:
-    a MemoryError on a machine without overcommit), refused beyond `memory_limit_bytes`."""
-    limit = memory_limit_bytes()
+    a MemoryError on a machine without overcommit), refused beyond half of
+    `memory_limit_bytes`: joining the chunks holds them and the result at once."""
+    limit = memory_limit_bytes() // 2
     chunks, total = [], 0
     while chunk := handle.read(STREAM_CHUNK):
         total += len(chunk)
         if total > limit:
-            raise too_large(where, what, limit)
+            raise too_large(where, what, limit, "a quarter of this machine's memory (read in "
+                            "pieces, it is held twice while they are joined)")
         chunks.append(chunk)
     return b"".join(chunks)

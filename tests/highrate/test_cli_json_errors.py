@@ -45,6 +45,10 @@ def test_usage_errors_with_json_name_the_command(capsys):
     # the error is stderr's first line, as for every other failure; the usage line follows
     assert err[0] == "highrate modes: error: unrecognized arguments: --cuont 3"
     assert err[1].startswith("usage: highrate modes")
+    # an unknown option before the sub-command is the top level's, not the sub-command's
+    with pytest.raises(SystemExit):
+        main(["--bogus", "modes", "dropbear"])
+    assert capsys.readouterr().err.startswith("highrate: error: unrecognized arguments: --bogus")
 
     with pytest.raises(SystemExit):
         main(["mdoes", "dropbear", "--json"])

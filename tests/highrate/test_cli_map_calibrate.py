@@ -101,10 +101,13 @@ def test_calibrate_the_ds8_axis_from_its_10steps_trials(tmp_path, capsys):
     assert info["uncertainty_basis"] == "stops" and info["degrees_of_freedom"] == 4
     assert info["lack_of_fit_p"] < 1e-8
     assert info["parameters"]["position_scale"] == pytest.approx(0.05626, abs=1e-5)
-    assert info["standard_errors"]["position_scale"] == pytest.approx(0.00074, abs=2e-5)
+    assert info["standard_errors"]["position_scale"] == pytest.approx(0.00076, abs=2e-5)
     assert info["standard_errors"]["position_offset"] == pytest.approx(0.0019, abs=1e-4)
     assert info["correlations"][0][1] == pytest.approx(-0.96, abs=0.01)
     assert "each position counts once" in out.read_text()
     assert main(["calibrate", "dropbear-ds8", "--measurements", str(table), "--trials", "nope",
                  "--fit", "position_offset", "--out", str(out)]) == 2
     assert "no rows of trial(s) nope" in capsys.readouterr().err
+    assert main(["calibrate", "dropbear-ds8", "--measurements", str(table), "--trials", " , ",
+                 "--fit", "position_offset", "--out", str(out)]) == 2
+    assert "--trials ' , ': no trial names" in capsys.readouterr().err

@@ -329,7 +329,10 @@ def test_a_parameter_the_data_do_not_constrain_is_reported_undetermined(steel_ri
     alone = calibrate(steel_rig, data, ["position_offset"])
     assert result.undetermined == (True, False) and not any(result.at_bound)
     assert result.values[0] > 1e9 and np.isnan(result.standard_errors[0])
-    assert result.standard_errors[1] == pytest.approx(alone.standard_errors[0], rel=1e-3)
+    # the same fit, but the spring was fitted and costs a degree of freedom (5 against 6)
+    assert result.degrees_of_freedom == alone.degrees_of_freedom - 1 == 5
+    assert result.standard_errors[1] == pytest.approx(alone.standard_errors[0] * np.sqrt(6 / 5),
+                                                      rel=1e-3)
     assert "not determined by these data" in "\n".join(result.report_lines())
 
 
@@ -357,3 +360,64 @@ def test_measurements_of_chosen_trials(tmp_path):
     (tmp_path / "n.csv").write_text("pinloc_v,frequency_hz\n1.0,20\n")
     with pytest.raises(MapError, match="no 'trial' column"):
         read_measurements(tmp_path / "n.csv", trials=["a"])
+
+
+def test_stops_are_positions_not_fractions_of_the_readings_span(steel_rig):
+    from maps.calibration import replicate_stops
+
+    # four repeats of one stop are one position (0.5 % of their own span made them four) ...
+    rng = np.random.default_rng(2)
+    one = 0.3 + 2e-5 * rng.standard_normal(4)
+    assert set(replicate_stops(one, 1e-3)) == {0}
+    with pytest.raises(MapError, match="1 distinct position"):
+        calibrate(steel_rig, Measurements(one, model_frequencies(steel_rig, one), "m"),
+                  ["thickness", "position_offset"])
+    # ... and a dense sweep stays a sweep (chaining by gaps merged 250 positions into one)
+    dense = np.linspace(0.05, 0.20, 250)
+    assert replicate_stops(dense, 0.5e-3).max() + 1 > 100
+    assert list(replicate_stops(np.array([0.0, 0.4, 0.8, 1.2, 5.0]), 1.0)) == [0, 0, 0, 1, 2]
+
+
+def test_as_many_stops_as_parameters_warns_and_as_many_points_gives_no_errors(steel_rig):
+    tipped = dataclasses.replace(steel_rig, tip=TipSpec(mass_kg=0.2))
+    rng = np.random.default_rng(4)
+    a = np.repeat([0.3, 0.5], 2) + 1e-5 * rng.standard_normal(4)
+    freqs = model_frequencies(tipped, a) * (1 + 1e-4 * rng.standard_normal(4))
+    result = calibrate(tipped, Measurements(a, freqs, "m"), ["thickness", "tip_mass"])
+    assert result.stops == 2 and result.lack_of_fit_p is None
+    assert "the errors come from the repeats' scatter alone" in "\n".join(result.report_lines())
+    # n = p: no residual variance, so no errors, and no parameter called undetermined for it
+    a = np.array([0.3, 0.5])
+    result = calibrate(tipped, Measurements(a, model_frequencies(tipped, a) * 1.001, "m"),
+                       ["thickness", "tip_mass"])
+    assert result.degrees_of_freedom == 0 and not any(result.undetermined)
+    assert np.isnan(result.standard_errors).all()
+
+
+def test_stops_of_unequal_size_get_the_covariance_of_the_point_weighted_fit(steel_rig):
+    # 10 repeats at one stop and 1 at each of four others, one error per stop: the fit weighs
+    # the first stop 10 times; its covariance, computed here from the per-point Jacobian and the
+    # stop membership, tau^2 (J^T J)^-1 J^T E E^T J (J^T J)^-1 (the means' formula was 15 % off)
+    truth = dataclasses.replace(steel_rig, tip=TipSpec(mass_kg=0.2))
+    rng = np.random.default_rng(3)
+    counts = np.array([10, 1, 1, 1, 1])
+    a = np.repeat([0.2, 0.3, 0.4, 0.5, 0.6], counts) + 1e-5 * rng.standard_normal(14)
+    freqs = model_frequencies(truth, a + 0.01) * (
+        1 + np.repeat(3e-3 * rng.standard_normal(5), counts) + 1e-5 * rng.standard_normal(14))
+    result = calibrate(truth, Measurements(a, freqs, "m"), ["position_offset"])
+    assert result.uncertainty_basis == "stops" and result.degrees_of_freedom == 4
+    pos = result.positions_m
+    h = 1e-5
+    jac = ((model_frequencies(result.rig, pos + h) - model_frequencies(result.rig, pos - h))
+           / (2 * h) / freqs)[:, None]
+    member = np.repeat(np.eye(5), counts, axis=0)  # E, points x stops
+    rbar = member.T @ result.relative_residuals / counts
+    jbar = member.T @ jac / counts[:, None]
+    weight = np.diag(counts.astype(float))
+    hat = jbar @ np.linalg.inv(jbar.T @ weight @ jbar) @ jbar.T @ weight
+    tau2 = rbar @ rbar / np.trace((np.eye(5) - hat).T @ (np.eye(5) - hat))
+    inv = np.linalg.inv(jac.T @ jac)
+    expected = np.sqrt(tau2 * inv @ jac.T @ member @ member.T @ jac @ inv)[0, 0]
+    assert result.standard_errors[0] == pytest.approx(expected, rel=0.02)
+    means_formula = np.sqrt(rbar @ rbar / 4 * np.linalg.inv(jbar.T @ jbar))[0, 0]
+    assert abs(means_formula / expected - 1) > 0.05  # so the test can tell the two apart
