@@ -525,13 +525,14 @@ def calibrate(
     # In natural units: d(10^u) = 10^u ln(10) du for the parameters fitted in log10.
     to_natural = np.array([v * math.log(10.0) if p.log10 else 1.0
                            for p, v in zip(params, natural, strict=True)])
-    # Relative to the parameter (one decade in log10; the beam's length for an offset, which may
-    # well be zero), a standard error above 1 leaves it
-    # undetermined: it is held at its value, like one at a bound, for the others. One at a
-    # time, the loosest first: a flat parameter inflates the errors of those it correlates with.
-    relative = np.array([1.0 if p.log10 else max(abs(v), typical[i] if p.name ==
-                                                  "position_offset" else 1e-300)
-                         for i, (p, v) in enumerate(zip(params, natural, strict=True))])
+    # A standard error above its parameter (one decade in log10; the beam's length for an
+    # offset, which may well be zero) leaves it undetermined: it is held at its value, like one
+    # at a bound, for the others. One at a time, the loosest first: a flat parameter inflates
+    # the errors of those it correlates with.
+    relative = np.array([
+        1.0 if p.log10 else (max(abs(v), size) if p.name == "position_offset" else abs(v))
+        for p, v, size in zip(params, natural, typical, strict=True)
+    ])
     # Every parameter not at a bound was fitted and costs a degree of freedom, also when it
     # turns out undetermined; only the determined ones enter the covariance.
     fitted = ~at_bound
@@ -540,7 +541,8 @@ def calibrate(
         spread = _spread(jac, solution.fun, fitted, fitted & ~undetermined, stops)
         if spread.degrees_of_freedom <= 0:
             break  # no residual variance: no errors, and nothing to call undetermined
-        loose = np.where(fitted & ~undetermined, spread.errors / relative, 0.0)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            loose = np.where(fitted & ~undetermined, spread.errors / relative, 0.0)
         loose = np.nan_to_num(loose, nan=np.inf)
         if not np.any(loose > 1.0):
             break
