@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from highrate.errors import UserError
 from highrate.evaluation import (
     MIN_SEARCH_HZ,
     detect_dwells_reference,
@@ -83,3 +84,28 @@ def trial_name(path: str | Path) -> str:
     for suffix in (".gz", ".txt", ".csv", ".h5", ".hdf5"):
         name = name.removesuffix(suffix)
     return name
+
+
+def trial_names(paths: list[str]) -> list[str]:
+    """One distinct name per recording: `trial_name`, else the file name, else the path.
+
+    ``sim.csv`` and ``sim.h5`` would both be trial ``sim``, and `highrate calibrate --trials`
+    could not tell them apart. The same file given twice is refused: its dwells would count
+    twice in a calibration, as independent points.
+    """
+    seen = {}
+    for path in paths:
+        key = Path(path).resolve()
+        if key in seen:
+            raise UserError(f"{path}: given twice (as {seen[key]!r} too): its dwells would "
+                            "count twice")
+        seen[key] = path
+    levels = (trial_name, lambda p: Path(p).name, str)
+    names = []
+    for path in paths:
+        for level in levels:
+            name = level(path)
+            if [level(other) for other in paths].count(name) == 1:
+                break
+        names.append(name)
+    return names

@@ -256,6 +256,8 @@ def run_estimate_job(request: EstimateRequest) -> EstimateSummary:
     acc, dwells, references = evaluate(
         signals, result,
         setup.position_map.frequency_range_hz if setup.position_map is not None else None)
+    notes += [n for n in (unflagged_moves_note(result, dwells, settings),
+                          initial_stop_note(signals)) if n]
     if acc is None and signals.true_position_m is not None:
         notes.append("no dwell with a reference (the roller standing still for 0.3 s after a "
                      "move, with a spectral peak): no accuracy figures")
@@ -335,6 +337,50 @@ def run_notes(request: EstimateRequest, config: dict[str, Any] | None, setup: Mo
         notes.append("the estimate never converged (never within 1 % for 50 ms): treat the "
                      "frequency and position as unreliable")
     return notes
+
+
+def unflagged_moves_note(result: PipelineResult, dwells: list | None,
+                         settings: PipelineSettings) -> str | None:
+    """A note when the position channel shows moves that the conditioner did not flag.
+
+    Each scored dwell follows a move (the roller was seen to arrive). With ``motion_reset`` the
+    estimator's memory and the dwell average restart at a flagged move; where none was flagged
+    between the previous dwell's end and 100 ms into this one, they did not, and the dwell is
+    estimated from the previous one's data too. The move detector's threshold assumes moves
+    that jolt the beam as DROPBEAR's roller does.
+    """
+    c = settings.conditioning
+    if not dwells or result.motion is None or not c.motion_reset:
+        return None
+    fs = dwells[0].fs_hz
+    missed, previous_stop = [], 0
+    for d in dwells:
+        window = result.motion[previous_stop: min(d.start + round(0.1 * fs), result.samples)]
+        if not window.any():
+            missed.append(d)
+        previous_stop = d.stop
+    if not missed:
+        return None
+    return (f"the conditioner flagged no roller move before {len(missed)} of the {len(dwells)} "
+            f"dwells the position channel shows (the first at {missed[0].start_s:.2f} s): the "
+            "estimator's memory and the dwell average did not restart there; for moves that "
+            "jolt the beam less than DROPBEAR's roller, lower [conditioning] motion_threshold "
+            f"(now {c.motion_threshold:g}), or set [estimator] dwell_average = false "
+            '(docs/pipeline.md, "A new rig, end to end")')
+
+
+def initial_stop_note(signals: MeasuredSignals) -> str | None:
+    """A note when the record begins with the roller standing still: that stop is not scored."""
+    if signals.true_position_m is None:
+        return None
+    from highrate.evaluation import detect_dwells_reference
+
+    first = detect_dwells_reference(signals.true_position_m, signals.fs_hz,
+                                    include_initial=True)[:1]
+    if not first or first[0].start != 0:
+        return None
+    return (f"the stop the record begins with (0-{first[0].stop_s:.2f} s) has no accuracy "
+            "figures: no move was seen before it, so the beam was not jolted into ringing")
 
 
 def constant_signal_note(signals: MeasuredSignals) -> str | None:

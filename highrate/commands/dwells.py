@@ -32,7 +32,7 @@ def run(args: argparse.Namespace) -> int:
     import math
     from dataclasses import asdict
 
-    from highrate.dwell_table import dwell_table_csv, measure_dwells, trial_name
+    from highrate.dwell_table import dwell_table_csv, measure_dwells, trial_names
     from highrate.errors import UserError
     from highrate.evaluation import MIN_SEARCH_HZ
     from highrate.output import announce_large_read, print_json
@@ -48,10 +48,10 @@ def run(args: argparse.Namespace) -> int:
     replaced = check_outputs({"--out": args.out}, {f"DATA {d}": d for d in args.data})
     column = None
     rows = []
-    for path in args.data:
+    for path, trial in zip(args.data, trial_names(args.data), strict=True):
         announce_large_read(path)
         series = read_time_series(path, fs_hz=args.fs_hz)
-        this_column, these = measure_dwells(series, trial_name(path), args.channel,
+        this_column, these = measure_dwells(series, trial, args.channel,
                                             args.position_channel, args.min_search_hz)
         if column is not None and this_column != column:
             raise UserError(f"{path}: its position is in {this_column}, the files before it "

@@ -90,8 +90,11 @@ def _hdf5_channels(handle, where: str, fs_hz: float | None):
             raise UserError(f"{where}: /channels/{name} has no dataset 'data'")
         if "fs" not in item.attrs:
             if fs_hz is None:
+                misplaced = isinstance(item["data"], h5py.Dataset) and "fs" in item["data"].attrs
+                hint = (f" (/channels/{name}/data has one: the layout keeps 'fs' and 'unit_str' "
+                        f"on the group /channels/{name})" if misplaced else "")
                 raise UserError(f"{where}: /channels/{name} has no attribute 'fs' (sample "
-                                "rate): add it, or give the rate (--fs)")
+                                f"rate){hint}: add it, or give the rate (--fs)")
             # the caller's rate fills the gap
             rates[name] = positive_rate(fs_hz, f"{where}: --fs")
             from_caller.add(name)

@@ -79,3 +79,21 @@ def test_gaps_in_the_channels_and_a_comma_in_the_name(tmp_path, capsys):
     (row,) = _rows(out)
     assert row["trial"] == "a,b"  # quoted in the CSV, read back whole
     assert abs(float(row["frequency_hz"]) - 31.0) < 0.01
+
+
+def test_recordings_of_one_stem_get_distinct_trial_names_and_a_file_given_twice_is_refused(
+        tmp_path, capsys):
+    # sim.csv and sim.h5 were both trial "sim"; `calibrate --trials` could not tell them apart
+    from highrate.dwell_table import trial_names
+
+    assert trial_names(["a/sim.csv", "a/sim.h5", "b/run.txt"]) == ["sim.csv", "sim.h5", "run"]
+    assert trial_names(["a/x.txt", "b/x.txt"]) == ["a/x.txt", "b/x.txt"]
+    fs = 5000.0
+    t = np.arange(int(3.0 * fs)) / fs
+    position = np.where(t < 1.0, 0.06, np.where(t < 1.2, 0.06 + 0.2 * (t - 1.0), 0.10))
+    a = np.where(t > 1.2, np.exp(-(t - 1.2)) * np.sin(2 * np.pi * 31.0 * t), 0.0)
+    path = write_time_series(tmp_path / "r.h5", {"acceleration": a, "pin_position": position},
+                             fs, {"acceleration": "m/s^2", "pin_position": "m"})
+    capsys.readouterr()
+    assert main(["dwells", str(path), str(path), "--out", str(tmp_path / "m.csv")]) == 2
+    assert "given twice" in capsys.readouterr().err

@@ -276,3 +276,22 @@ def test_shipped_recordings_are_byte_identical_to_the_dataset(name, shipped_reco
         pytest.skip(f"shared DROPBEAR data not present at {SHARED_DATA} (set HIGHRATE_SHARED_DATA)")
     with gzip.open(shipped_recording(name)) as handle:
         assert handle.read() == source.read_bytes()
+
+
+def test_a_stop_at_the_start_of_the_record_is_named_as_unscored():
+    # "accuracy over 4 dwells" for a record with 5 stops: the first, standing since the record
+    # began, has no move before it; the note says so (and nothing when the record starts moving)
+    from highrate.estimate_job import initial_stop_note
+    from highrate.signals import MeasuredSignals
+
+    fs = 1000.0
+    t = np.arange(4000) / fs
+    position = np.where(t < 1.0, 0.1, np.where(t < 1.5, 0.1 + 0.2 * (t - 1.0), 0.2))
+    signals = MeasuredSignals(np.zeros(t.size), fs, "x.csv", "acceleration",
+                              true_position_m=position)
+    note = initial_stop_note(signals)
+    assert note is not None and "begins with (0-0.9" in note  # smoothing ends it 40 ms early
+    moving = MeasuredSignals(np.zeros(t.size), fs, "x.csv", "acceleration",
+                             true_position_m=0.1 + 0.05 * np.minimum(t, 0.5))
+    assert initial_stop_note(moving) is None
+    assert initial_stop_note(MeasuredSignals(np.zeros(3), fs, "x.csv", "a")) is None

@@ -126,10 +126,13 @@ def _write_recording(path, rolling_m_s2: float = 7.0):
     return path
 
 
-def _estimate_json(csv, map_file, capsys) -> dict:
+def _estimate_json(csv, map_file, capsys, notes: list | None = None) -> dict:
     capsys.readouterr()
     assert main(["estimate", str(csv), "--map", str(map_file), "--json"]) == 0
-    return json.loads(capsys.readouterr().out)["accuracy"]
+    out = json.loads(capsys.readouterr().out)
+    if notes is not None:
+        notes.extend(out["notes"])
+    return out["accuracy"]
 
 
 @pytest.fixture(scope="module")
@@ -154,7 +157,9 @@ def _toml_sections(parsed: dict, names: tuple[str, ...]) -> str:
 
 def test_a_new_beam_is_estimated_with_the_recommended_settings(estimated, capsys):
     rig, csv, map_file = estimated
-    accuracy = _estimate_json(csv, map_file, capsys)
+    notes: list[str] = []
+    accuracy = _estimate_json(csv, map_file, capsys, notes)
+    assert not [n for n in notes if "flagged no roller move" in n]  # every move flagged
     assert accuracy["dwells"] == len(STOPS)
     assert accuracy["never_settled"] == 0
     # two FE modes and noise, no roller-coupled component: far inside the DS8 targets
@@ -200,9 +205,15 @@ def test_quiet_moves_with_what_the_docs_advise(tmp_path, capsys, override, media
     csv = _write_recording(tmp_path / "quiet.csv", rolling_m_s2=1.5)
     map_file = tmp_path / "quiet.h5"
     assert main(["map", str(rig), "--out", str(map_file), "--count", "61"]) == 0
-    accuracy = _estimate_json(csv, map_file, capsys)
+    notes: list[str] = []
+    accuracy = _estimate_json(csv, map_file, capsys, notes)
+    unflagged = [n for n in notes if "flagged no roller move" in n]
     if median_below is None:
         assert accuracy["median_error"] > 0.01 and accuracy["never_settled"] >= 1
+        # the run says why: the position channel shows moves the detector missed
+        assert unflagged and "lower [conditioning] motion_threshold (now 5)" in unflagged[0]
         return
+    if "motion_threshold" in override:
+        assert not unflagged
     assert accuracy["median_error"] < median_below
     assert accuracy["never_settled"] == 0

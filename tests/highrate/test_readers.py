@@ -708,3 +708,13 @@ def test_a_directory_is_one_line(tmp_path: Path) -> None:
     # it was a bare IsADirectoryError from the library (the CLI caught it, a script did not)
     with pytest.raises(UserError, match=r": is a directory, not a time-series file"):
         read_time_series(tmp_path)
+
+
+def test_a_rate_on_the_dataset_instead_of_the_group_is_named(tmp_path: Path) -> None:
+    path = tmp_path / "on_data.h5"
+    with h5py.File(path, "w") as f:
+        data = f.create_group("channels/acceleration").create_dataset("data", data=np.zeros(4))
+        data.attrs["fs"] = 100.0
+    with pytest.raises(UserError, match=r"no attribute 'fs' \(sample rate\) \(/channels/"
+                                        r"acceleration/data has one: the layout keeps 'fs'"):
+        read_time_series(path)
