@@ -19,6 +19,16 @@ def _rows(path) -> list[dict[str, str]]:
         return list(csv.DictReader(handle))
 
 
+def _one_dwell_recording(path: Path) -> Path:
+    """3 s at 5 kS/s: the roller moves from 60 to 100 mm at 1.0-1.2 s, then rings at 31 Hz."""
+    fs = 5000.0
+    t = np.arange(int(3.0 * fs)) / fs
+    position = np.where(t < 1.0, 0.06, np.where(t < 1.2, 0.06 + 0.2 * (t - 1.0), 0.10))
+    a = np.where(t > 1.2, np.exp(-(t - 1.2)) * np.sin(2 * np.pi * 31.0 * t), 0.0)
+    return write_time_series(path, {"acceleration": a, "pin_position": position}, fs,
+                             {"acceleration": "m/s^2", "pin_position": "m"})
+
+
 def test_shipped_trial_gives_the_rigs_calibration_rows(shipped_recording, tmp_path, capsys):
     out = tmp_path / "meas.csv"
     assert main(["dwells", str(shipped_recording("steps10_test0")), "--out", str(out)]) == 0
@@ -38,12 +48,7 @@ def test_shipped_trial_gives_the_rigs_calibration_rows(shipped_recording, tmp_pa
 
 
 def test_position_in_metres_and_json(tmp_path, capsys):
-    fs = 5000.0
-    t = np.arange(int(3.0 * fs)) / fs
-    position = np.where(t < 1.0, 0.06, np.where(t < 1.2, 0.06 + 0.2 * (t - 1.0), 0.10))
-    a = np.where(t > 1.2, np.exp(-(t - 1.2)) * np.sin(2 * np.pi * 31.0 * t), 0.0)
-    path = write_time_series(tmp_path / "r.h5", {"acceleration": a, "pin_position": position},
-                             fs, {"acceleration": "m/s^2", "pin_position": "m"})
+    path = _one_dwell_recording(tmp_path / "r.h5")
     out = tmp_path / "m.csv"
     assert main(["dwells", str(path), "--out", str(out), "--json"]) == 0
     info = json.loads(capsys.readouterr().out)
@@ -88,12 +93,7 @@ def test_recordings_of_one_stem_get_distinct_trial_names_and_a_file_given_twice_
 
     assert trial_names(["a/sim.csv", "a/sim.h5", "b/run.txt"]) == ["sim.csv", "sim.h5", "run"]
     assert trial_names(["a/x.txt", "b/x.txt"]) == ["a/x.txt", "b/x.txt"]
-    fs = 5000.0
-    t = np.arange(int(3.0 * fs)) / fs
-    position = np.where(t < 1.0, 0.06, np.where(t < 1.2, 0.06 + 0.2 * (t - 1.0), 0.10))
-    a = np.where(t > 1.2, np.exp(-(t - 1.2)) * np.sin(2 * np.pi * 31.0 * t), 0.0)
-    path = write_time_series(tmp_path / "r.h5", {"acceleration": a, "pin_position": position},
-                             fs, {"acceleration": "m/s^2", "pin_position": "m"})
+    path = _one_dwell_recording(tmp_path / "r.h5")
     capsys.readouterr()
     assert main(["dwells", str(path), str(path), "--out", str(tmp_path / "m.csv")]) == 2
     assert "given twice" in capsys.readouterr().err
