@@ -624,7 +624,6 @@ class _Spread:
     basis: str
     lack_of_fit_p: float | None
     repeatability_percent: float | None
-    testable: bool  # more stops than fitted parameters: lack of fit can be told from noise
 
 
 def _spread(jac: np.ndarray, res: np.ndarray, fitted: np.ndarray, kept: np.ndarray,
@@ -646,8 +645,7 @@ def _spread(jac: np.ndarray, res: np.ndarray, fitted: np.ndarray, kept: np.ndarr
     groups = int(stops.max()) + 1
     counts = np.bincount(stops, minlength=groups).astype(float)
     lack_p = repeat = None
-    testable = n > groups > p
-    if testable:
+    if n > groups > p:  # replicates, and more stops than parameters: lack of fit is testable
         mean_res = np.bincount(stops, res, minlength=groups) / counts
         pure = float(np.sum((res - mean_res[stops]) ** 2))
         lack = max(float(res @ res) - pure, 0.0)
@@ -661,8 +659,7 @@ def _spread(jac: np.ndarray, res: np.ndarray, fitted: np.ndarray, kept: np.ndarr
     dof = groups - p if use_stops else n - p
     basis = "stops" if use_stops else "points"
     if not kept.any() or dof <= 0:
-        return _Spread(covariance, np.full(total_p, np.nan), max(dof, 0), basis, lack_p, repeat,
-                       testable)
+        return _Spread(covariance, np.full(total_p, np.nan), max(dof, 0), basis, lack_p, repeat)
     if use_stops:
         mean_rows = np.stack([np.bincount(stops, jac[:, j], minlength=groups) / counts
                               for j in range(total_p)], axis=1)
@@ -686,7 +683,7 @@ def _spread(jac: np.ndarray, res: np.ndarray, fitted: np.ndarray, kept: np.ndarr
             block = np.full((j.shape[1], j.shape[1]), np.inf)
     covariance[np.ix_(kept, kept)] = block
     return _Spread(covariance, np.sqrt(np.maximum(np.diag(covariance), 0.0)), dof, basis,
-                   lack_p, repeat, testable)
+                   lack_p, repeat)
 
 
 def _check_outside_first_element(positions: np.ndarray, floor: float,
