@@ -281,7 +281,8 @@ class CalibrationResult:
     uncertainty_basis
         ``"points"`` (independent residuals) or ``"stops"`` (residuals shared within a stop).
     stops
-        Number of distinct positions (readings within `REPLICATE_TOLERANCE` of their span).
+        Number of distinct positions (`replicate_stops`: points within `REPLICATE_TOLERANCE` of
+        the beam's length of a stop's first point share it).
     lack_of_fit_p
         p-value of the lack-of-fit F test (None without replicates, or with no more stops than
         fitted parameters: then lack of fit cannot be told from noise).
