@@ -507,12 +507,14 @@ def calibrate(
     at_bound = (solution.active_mask != 0) | (x - np.array(lo) <= tolerance) | (
         np.array(hi) - x <= tolerance)
     stops = replicate_stops(axis0(measurements.reading), REPLICATE_TOLERANCE * length)
+    stop_count = int(stops.max()) + 1
     jac = jacobian(x)  # at the optimum, with the step above (scipy's last one may be older)
-    _check_determined(jac * typical, ~at_bound, names, int(stops.max()) + 1)
+    _check_determined(jac * typical, ~at_bound, names, stop_count)
     values = unpack(x)
     fitted_rig, axis = apply_parameters(rig, axis0, values)
-    _check_on_beam(axis(measurements.reading), length, measurements, "the fitted")
-    _check_outside_first_element(axis(measurements.reading), floor, measurements)
+    positions = axis(measurements.reading)
+    _check_on_beam(positions, length, measurements, "the fitted")
+    _check_outside_first_element(positions, floor, measurements)
     if measurements.unit == "V":
         fitted_rig = dataclasses.replace(
             fitted_rig,
@@ -526,29 +528,14 @@ def calibrate(
     # In natural units: d(10^u) = 10^u ln(10) du for the parameters fitted in log10.
     to_natural = np.array([v * math.log(10.0) if p.log10 else 1.0
                            for p, v in zip(params, natural, strict=True)])
-    # A standard error above its parameter (one decade in log10; the beam's length for an
-    # offset, which may well be zero) leaves it undetermined: it is held at its value, like one
-    # at a bound, for the others. One at a time, the loosest first: a flat parameter inflates
-    # the errors of those it correlates with.
+    # The size a standard error is judged against: one decade in log10, the beam's length for
+    # an offset (which may well be zero), else the value itself.
     relative = np.array([
         1.0 if p.log10 else (max(abs(v), size) if p.name == "position_offset" else abs(v))
         for p, v, size in zip(params, natural, typical, strict=True)
     ])
-    # Every parameter not at a bound was fitted and costs a degree of freedom, also when it
-    # turns out undetermined; only the determined ones enter the covariance.
-    fitted = ~at_bound
-    undetermined = np.zeros(len(names), dtype=bool)
-    while True:
-        spread = _spread(jac, solution.fun, fitted, fitted & ~undetermined, stops)
-        if spread.degrees_of_freedom <= 0:
-            break  # no residual variance: no errors, and nothing to call undetermined
-        with np.errstate(divide="ignore", invalid="ignore"):
-            loose = np.where(fitted & ~undetermined, spread.errors / relative, 0.0)
-        loose = np.nan_to_num(loose, nan=np.inf)
-        if not np.any(loose > 1.0):
-            break
-        undetermined[int(np.argmax(loose))] = True
-    positions = axis(measurements.reading)
+    spread, undetermined = _spread_holding_undetermined(jac, solution.fun, ~at_bound, stops,
+                                                        relative)
     scaled = spread.covariance * np.outer(to_natural, to_natural)
     errors = np.sqrt(np.maximum(np.diag(scaled), 0.0))
     with np.errstate(invalid="ignore", divide="ignore"):
@@ -567,7 +554,7 @@ def calibrate(
         undetermined=tuple(bool(u) for u in undetermined),
         degrees_of_freedom=spread.degrees_of_freedom,
         uncertainty_basis=spread.basis,
-        stops=int(stops.max()) + 1,
+        stops=stop_count,
         lack_of_fit_p=spread.lack_of_fit_p,
         repeatability_percent=spread.repeatability_percent,
         correlations=correlations if len(names) > 1 else None,
@@ -615,6 +602,29 @@ def _check_determined(scaled_jac: np.ndarray, free: np.ndarray, names: tuple[str
         raise MapError(
             f"the data do not determine all of {', '.join(free_names)}: their effects on the "
             "frequencies are the same (the Jacobian is singular): fit fewer parameters")
+
+
+def _spread_holding_undetermined(jac: np.ndarray, res: np.ndarray, fitted: np.ndarray,
+                                 stops: np.ndarray, relative: np.ndarray
+                                 ) -> tuple[_Spread, np.ndarray]:
+    """`_spread` of the determined parameters, and which of the ``fitted`` ones are not.
+
+    A standard error above ``relative`` leaves a parameter undetermined: it is held at its
+    value, like one at a bound, for the others' errors, but it was fitted and still costs a
+    degree of freedom. One at a time, the loosest first: a flat parameter inflates the errors of
+    those it correlates with.
+    """
+    undetermined = np.zeros(fitted.size, dtype=bool)
+    while True:
+        spread = _spread(jac, res, fitted, fitted & ~undetermined, stops)
+        if spread.degrees_of_freedom <= 0:
+            return spread, undetermined  # no residual variance: no errors to judge by
+        with np.errstate(divide="ignore", invalid="ignore"):
+            loose = np.where(fitted & ~undetermined, spread.errors / relative, 0.0)
+        loose = np.nan_to_num(loose, nan=np.inf)
+        if not np.any(loose > 1.0):
+            return spread, undetermined
+        undetermined[int(np.argmax(loose))] = True
 
 
 @dataclass(frozen=True)
