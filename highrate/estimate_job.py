@@ -339,7 +339,7 @@ def run_notes(request: EstimateRequest, config: dict[str, Any] | None, setup: Mo
     return notes
 
 
-def unflagged_moves_note(result: PipelineResult, dwells: list | None,
+def unflagged_moves_note(result: PipelineResult, dwells: list[Dwell] | None,
                          settings: PipelineSettings) -> str | None:
     """A note when the position channel shows moves that the conditioner did not flag.
 
