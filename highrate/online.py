@@ -50,7 +50,7 @@ class ChainSample(NamedTuple):
     frequency_hz: float
     position_m: float  # NaN without a map
     in_range: bool
-    moving: bool  # the conditioner flags a roller move at this sample
+    motion: bool  # the conditioner flags a roller move at this sample (as ChainBlock.motion)
 
 
 class OnlineChain:
@@ -200,13 +200,13 @@ class OnlineChain:
         if self.conditioner is None:
             raise ValueError("step needs the conditioner: use process() with measured states")
         a, v, x = self.conditioner.step(acceleration, self._centre if self._track else None)
-        moving = self.conditioner.last_motion
-        theta = self.estimator.step(a, v, x, moving, self.conditioner.last_weight)
+        motion = self.conditioner.last_motion
+        theta = self.estimator.step(a, v, x, motion, self.conditioner.last_weight)
         f_est = self.estimator.regression.frequency_hz_scalar(theta)
         self._follow(f_est)
         raw = unwarp_frequency_hz_scalar(f_est, self.fs_hz)
-        frequency = raw if self.averager is None else self.averager.step(raw, moving)
+        frequency = raw if self.averager is None else self.averager.step(raw, motion)
         if self.setup.position_map is None:
-            return ChainSample(frequency, math.nan, False, moving)
+            return ChainSample(frequency, math.nan, False, motion)
         position, inside = self.setup.position_map.position_at_scalar(frequency)
-        return ChainSample(frequency, position, inside, moving)
+        return ChainSample(frequency, position, inside, motion)

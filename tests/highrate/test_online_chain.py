@@ -49,7 +49,7 @@ def test_steps_give_the_pipeline_to_rounding(recording):
     position = np.array([s.position_m for s in samples])
     np.testing.assert_allclose(frequency, reference.frequency_hz, rtol=1e-12)
     np.testing.assert_allclose(position, reference.position.position_m, rtol=1e-12, atol=1e-15)
-    assert [s.moving for s in samples] == reference.motion.tolist()
+    assert [s.motion for s in samples] == reference.motion.tolist()
     assert [s.in_range for s in samples] == reference.position.in_range.tolist()
 
 
