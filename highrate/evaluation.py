@@ -80,6 +80,45 @@ def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
     return list(zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1), strict=True))
 
 
+def _stationary_speed_sigma(speed: np.ndarray, clip: float = 3.0,
+                            max_iterations: int = 100) -> float:
+    """Robust standard deviation of the speed over the samples where the roller stands still.
+
+    Start from the MAD of the whole signal, then keep only the samples within ``clip`` times
+    the current value and recompute, until the value no longer changes (to 1e-6). With moves,
+    each pass drops the fastest motion and the value falls towards that of the stationary
+    samples, a fixed point. For Gaussian noise a clip at 3 sigma lowers the MAD by 0.2 %
+    (median of |z| given |z| < 3: 0.6733 against 0.6745), so no correction is applied; what
+    remains is the slowest creep, which no statistic can tell from noise: on a synthetic random
+    record (`tests/highrate/test_evaluation.py`) the value is 1.5-1.7 times the noise, against
+    50 times for the whole-record MAD.
+    """
+    def mad_sigma(x: np.ndarray) -> float:
+        return float(1.4826 * np.median(np.abs(x - np.median(x))))
+
+    sigma = mad_sigma(speed)
+    for _ in range(max_iterations):
+        kept = speed[np.abs(speed) <= clip * sigma]
+        if kept.size < max(16, speed.size // 100):  # too few to say: keep the last value
+            break
+        new = mad_sigma(kept)
+        if abs(new - sigma) <= 1e-6 * sigma:
+            return new
+        sigma = new
+    return sigma
+
+
+def _merge_close_runs(runs: list[tuple[int, int]], gap: int) -> list[tuple[int, int]]:
+    """Join runs separated by fewer than ``gap`` samples."""
+    merged: list[tuple[int, int]] = []
+    for start, stop in runs:
+        if merged and start - merged[-1][1] < gap:
+            merged[-1] = (merged[-1][0], stop)
+        else:
+            merged.append((start, stop))
+    return merged
+
+
 def detect_dwells_reference(
     position: np.ndarray,
     fs_hz: float,
@@ -102,7 +141,15 @@ def detect_dwells_reference(
     2. The roller counts as stationary while ``|speed|`` stays below the larger of
        ``speed_fraction`` of the fastest move in the record (scale-free, so volts or metres both
        work; a move slowed to 3 % of its travel speed has practically arrived) and
-       ``noise_factor`` robust standard deviations of the speed (noise never reads as motion).
+       ``noise_factor`` robust standard deviations of the speed *while stationary* (noise never
+       reads as motion). That standard deviation comes from the samples within 3 of it,
+       iterated to a fixed point (`_stationary_speed_sigma`): over the whole record it would
+       count the moves as noise, 19x the stationary value on a random-dwell trial, where the
+       roller moves 40 % of the time, and the limit would then depend on how much motion the
+       record holds.
+       Two stationary runs less than one smoothing window apart are one dwell: the speed is a
+       difference over that window, so an excursion shorter than it is a wobble of the cart
+       (rocking), not a resolved move.
     3. The long smoothing makes a stationary run begin late (by up to ``smoothing_s``); the start
        is moved back over the samples whose lightly smoothed (``edge_smoothing_s``) position is
        already within the dwell's own noise band (4 robust standard deviations of that signal
@@ -149,7 +196,7 @@ def detect_dwells_reference(
     speed[:lag] = speed[lag]
     speed[-lag:] = speed[-lag - 1]
     abs_speed = np.abs(speed)
-    noise = 1.4826 * np.median(np.abs(speed - np.median(speed)))
+    noise = _stationary_speed_sigma(speed)
     # Speeds below rounding of the position's own magnitude are no motion (a noise-free,
     # constant transducer signal would otherwise split into "dwells" on rounding noise).
     rounding = 1e-9 * float(np.max(np.abs(p))) * fs_hz
@@ -157,7 +204,7 @@ def detect_dwells_reference(
     light = _moving_average(p, max(1, round(edge_smoothing_s * fs_hz)))
     dwells: list[Dwell] = []
     previous_stop = 0
-    for start, stop in _runs(abs_speed < tolerance):
+    for start, stop in _merge_close_runs(_runs(abs_speed < tolerance), width):
         if start == 0 and not include_initial:
             previous_stop = int(stop)
             continue

@@ -51,6 +51,98 @@ def test_dwells_found_where_the_roller_stands_still() -> None:
     assert [d.index for d in dwells] == [0, 1]
 
 
+def _random_moves(rng: np.random.Generator, moves: int = 24) -> np.ndarray:
+    """A random-dwell-like PinLoc record: the roller moves about 45 % of the time.
+
+    Cosine ramps of 0.25-0.45 s cover 95 % of each step; the last 5 % is an exponential creep
+    (time constant 50-80 ms) inside the 0.45-0.7 s plateaus, as on DROPBEAR's random trials.
+    """
+    pieces, level = [np.full(int(0.4 * FS), 1.5)], 1.5
+    for _ in range(moves):
+        n = int(rng.uniform(0.25, 0.45) * FS)
+        step = rng.uniform(0.3, 1.5) * rng.choice([-1, 1])
+        if not 0.5 < level + step < 4.5:
+            step = -step
+        creep, tau = 0.05 * step, rng.uniform(0.05, 0.08)
+        ramp = level + (step - creep) * (1 - np.cos(np.pi * np.arange(1, n + 1) / n)) / 2
+        t = np.arange(1, int(rng.uniform(0.45, 0.7) * FS) + 1) / FS
+        pieces += [ramp, level + step - creep * np.exp(-t / tau)]
+        level += step
+    p = np.concatenate(pieces)
+    return p + 0.002 * rng.standard_normal(p.size)
+
+
+def _speed_sigma_closed_form(noise: float, width: int, fs: float) -> float:
+    """Standard deviation of the detector's speed for white position noise: two centred means
+    of ``width`` samples, ``width - 1`` apart (so sharing one sample), differenced over that lag."""
+    lag = width // 2
+    var_difference = 2 * noise**2 / width - 2 * noise**2 / width**2
+    return math.sqrt(var_difference) * fs / (2 * lag)
+
+
+def test_speed_noise_is_measured_where_the_roller_stands() -> None:
+    from highrate.evaluation import _moving_average, _stationary_speed_sigma
+
+    rng = np.random.default_rng(4)
+    width, lag = 251, 125  # what the detector uses at 5 kS/s (50 ms, odd)
+    want = _speed_sigma_closed_form(0.002, width, FS)
+
+    def speed_of(p: np.ndarray) -> np.ndarray:
+        smooth = _moving_average(p, width)
+        return (smooth[2 * lag:] - smooth[:-2 * lag]) * FS / (2 * lag)
+
+    still = speed_of(1.5 + 0.002 * rng.standard_normal(100_000))
+    # no moves: the clip at 3 sigma takes 0.2 % off the MAD
+    assert _stationary_speed_sigma(still) == pytest.approx(want, rel=0.03)
+    moves = speed_of(_random_moves(rng))
+    whole_record_mad = 1.4826 * np.median(np.abs(moves - np.median(moves)))
+    assert whole_record_mad > 30 * want  # the moves and the creep, counted as noise
+    # the slowest creep is indistinguishable from noise and stays in (1.5-1.7x measured)
+    assert want < _stationary_speed_sigma(moves) < 2 * want
+
+
+def test_random_dwells_hold_no_creep_and_do_not_depend_on_the_crop() -> None:
+    from highrate.evaluation import _moving_average
+
+    for seed in range(1, 5):
+        p = _random_moves(np.random.default_rng(seed))
+        dwells = detect_dwells_reference(p, FS)
+        assert len(dwells) == 24
+        light = _moving_average(p, 51)
+        # inside a dwell the position moves by its noise only (the creep is 15-75 mV at the
+        # ramp's end; the whole-record noise estimate let 100-180 mV of it in)
+        assert max(np.ptp(light[d.start:d.stop]) for d in dwells) < 0.025
+        # a record cut 2 s later holds the same dwells (the old estimate moved them by up
+        # to 10 ms and dropped one)
+        cut = round(2.0 * FS)
+        later = [(d.start + cut, d.stop + cut) for d in detect_dwells_reference(p[cut:], FS)
+                 if d.start > 20]
+        same = [(d.start, d.stop) for d in dwells if d.start > cut + 20]
+        assert len(later) == len(same)
+        assert np.max(np.abs(np.array(later) - np.array(same))) <= 2
+
+
+def test_a_rocking_swing_shorter_than_the_smoothing_does_not_split_a_dwell() -> None:
+    # one 12 Hz swing of 12 mV, as DROPBEAR's cart rocks after some stops: its speed passes
+    # the limit for less than the 50 ms window, twice (unjoined: dwells ending at 2.48 and 3.0)
+    p, truth = _fake_pinloc(np.random.default_rng(9))
+    t = np.arange(p.size) / FS
+    swing = (t >= 2.45) & (t < 2.45 + 1 / 12)
+    p[swing] += 0.012 * np.sin(2 * np.pi * 12 * (t[swing] - 2.45))
+    dwells = detect_dwells_reference(p, FS, min_duration_s=0.3)
+    assert [(round(d.start_s, 1), round(d.stop_s, 1)) for d in dwells] == [(0.7, 1.5), (2.1, 3.0)]
+
+
+def test_a_small_real_step_inside_a_plateau_still_ends_a_dwell() -> None:
+    # one smoothing window joins runs split by a wobble; a step over 100 ms is a move
+    p, _ = _fake_pinloc(np.random.default_rng(8))
+    t = np.arange(p.size) / FS
+    ramp = np.clip((t - 2.4) / 0.1, 0.0, 1.0)
+    p += 0.05 * ramp  # 50 mV, 7 % of the smallest step, in the last dwell (1.9-3.0 s)
+    dwells = detect_dwells_reference(p, FS, min_duration_s=0.3)
+    assert [round(d.stop_s, 1) for d in dwells] == [1.5, 2.4, 3.0]
+
+
 def test_short_dwell_kept_when_minimum_is_lowered() -> None:
     p, _ = _fake_pinloc(np.random.default_rng(2))
     dwells = detect_dwells_reference(p, FS, min_duration_s=0.1)
@@ -168,6 +260,25 @@ def test_shipped_steps_trial_dwells_and_frequencies(shipped_recording) -> None:
     assert f[4] == pytest.approx(42.0, abs=0.1) and f[-1] == pytest.approx(26.2, abs=0.15)
     # the same plateau reached going up and coming down agrees to 0.1 Hz
     np.testing.assert_allclose(f[1:4], f[7:4:-1], atol=0.1)
+
+
+def test_shipped_random_trial_dwells_do_not_depend_on_where_the_record_starts(
+        shipped_recording) -> None:
+    from highrate.evaluation import _moving_average
+    from highrate.readers import read_time_series
+
+    ts = read_time_series(shipped_recording("randdwell_set0_test0"))
+    p, fs = ts.channel("PinLoc"), ts.fs_hz
+    whole = [(d.start, d.stop) for d in detect_dwells_reference(p, fs)]
+    # the roller stands still in them: at most 0.03 V (1.7 mm) of creep or rocking (the
+    # whole-record noise estimate let 0.04-0.13 V in, and found 11 "dwells", not 8)
+    light = _moving_average(p, round(0.01 * fs))
+    assert len(whole) == 8
+    assert max(np.ptp(light[a:b]) for a, b in whole) < 0.03
+    for start_s in (0.5, 1.0, 2.0):
+        cut = round(start_s * fs)
+        later = [(d.start + cut, d.stop + cut) for d in detect_dwells_reference(p[cut:], fs)]
+        assert later == [w for w in whole if w[0] > cut + 0.1 * fs]
 
 
 def test_a_still_noise_free_transducer_has_no_dwells():

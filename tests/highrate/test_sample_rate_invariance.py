@@ -69,14 +69,16 @@ def test_resampled_recording_gives_the_same_accuracy(at_5k, fs_hz):
     figures = accuracy(resampled.frequency_hz, same_dwells, references,
                        position_m=resampled.position.position_m,
                        true_position_m=signals.true_position_m)
-    # Measured (5 kS/s -> 2.5 / 12.5 kS/s): median 0.175 -> 0.209 / 0.174 %, p90 0.610 -> 0.613 /
-    # 0.615 %, settle 127 -> 142 / 127 ms, position 1.24 -> 1.24 / 1.32 mm. At 2.5 kS/s the
+    # Measured (5 kS/s -> 2.5 / 12.5 kS/s): median 0.199 -> 0.201 / 0.198 %, p90 1.944 -> 1.778 /
+    # 1.950 %, settle 17 -> 33 / 17 ms, position 1.23 -> 1.12 / 1.24 mm. At 2.5 kS/s the
     # move-end detector sees only 685-1250 Hz of the rolling noise, some moves end sooner, and
-    # a few dwells of the eleven move (docs 5g); the outputs themselves agree to 4e-5 (below).
+    # a few dwells of the eight move (docs 5g: the 67 mm dwell 0.92 -> 0.60 %, and with eight
+    # dwells p90 takes 0.7 of the 7th, so -0.17 points); the outputs themselves agree to 4e-5
+    # (below).
     loose = fs_hz < series.fs_hz
     assert figures.median_error == pytest.approx(summary.median_error,
                                                  abs=0.0005 if loose else 0.0002)
-    assert figures.p90_error == pytest.approx(summary.p90_error, abs=0.0005)
+    assert figures.p90_error == pytest.approx(summary.p90_error, abs=0.0025 if loose else 0.0005)
     assert figures.median_settle_s == pytest.approx(summary.median_settle_s,
                                                     abs=0.025 if loose else 0.005)
     assert figures.never_settled == summary.never_settled

@@ -336,17 +336,23 @@ def test_a_parameter_the_data_do_not_constrain_is_reported_undetermined(steel_ri
     assert "not determined by these data" in "\n".join(result.report_lines())
 
 
-def test_a_fitted_axis_inside_the_first_element_is_refused():
-    # the ds8 dwells with thickness and a clamp spring fitted: the axis puts home at 2.4 mm,
-    # inside the first element, where the search had clipped it to the first node; the result
-    # used to be accepted with home reported at 5.01 mm
-    from importlib import resources
-
-    path = resources.files("highrate") / "rigs" / "ds8_dwell_measurements.csv"
-    data = read_measurements(str(path), trials=["steps10_test0", "steps10_test1"])
-    with pytest.raises(MapError, match=r"point \d+ .* inside the first element"):
-        calibrate(resolve_rig("dropbear-ds8"), data,
-                  ["thickness", "clamp_stiffness", "position_scale", "position_offset"])
+def test_a_fitted_axis_inside_the_first_element_is_refused(steel_rig):
+    # Readings taken 4-200 mm from the clamp on a beam modelled with 1000 elements (1 mm), fitted
+    # with the 100-element rig (10 mm elements): the best offset puts the lowest reading 4 mm
+    # from the clamp, inside the first element, where the search clips trial positions to the
+    # first node. Such a fit used to be accepted with that point reported at the node (the ds8
+    # dwells with thickness and a clamp spring fitted once put home at 2.4 mm).
+    fine = dataclasses.replace(steel_rig, mesh=dataclasses.replace(steel_rig.mesh, elements=1000))
+    volts = np.linspace(0.0, 4.0, 9)
+    readings = Measurements(volts, model_frequencies(fine, 0.004 + 0.049 * volts), "V")
+    rig = dataclasses.replace(steel_rig, instrumentation=InstrumentationSpec(
+        position_m_per_v=0.049, position_offset_m=0.02))
+    with pytest.raises(MapError, match=r"point 1 .* inside the first element"):
+        calibrate(rig, readings, ["position_offset"])
+    # with the lowest reading left out, the same fit is fine and finds the offset
+    rest = Measurements(volts[1:], readings.frequency_hz[1:], "V")
+    assert calibrate(rig, rest, ["position_offset"]).axis.offset_m == pytest.approx(0.004,
+                                                                                   abs=2e-4)
 
 
 def test_measurements_of_chosen_trials(tmp_path):
