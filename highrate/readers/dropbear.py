@@ -53,7 +53,33 @@ def dropbear_from_bytes(raw: bytes, where: str, fs_hz: float | None) -> TimeSeri
         raise UserError(f"{where}: line 6 names a column twice: {names}")
     unit_fields = [u.strip() for u in lines[6].split("\t")]
     units_raw = (unit_fields + [""] * len(names))[: len(names)]
-    first = DROPBEAR_HEADER_LINES + 1
+    header = _header_length(lines, len(names))
+    if header < DROPBEAR_HEADER_LINES:
+        # lines 8-9 are junk by the format; a full row of numbers there is data of a file
+        # written with a shorter header, and skipping it would lose samples without a word
+        raw, _, body_start = head_lines(raw, header)
+    first = header + 1
     data = parse_numbers(raw, first, len(names), where, None, start=body_start)
     del raw  # the channels are copied out of the array next: the text need not wait for it
-    return assemble_channels(data, names, units_raw, fs_file, where, DROPBEAR_HEADER_LINES + 1)
+    return assemble_channels(data, names, units_raw, fs_file, where, first)
+
+
+def _is_data_row(line: str, columns: int) -> bool:
+    """A tab-separated row of ``columns`` numbers (a header line never is one)."""
+    fields = line.split("\t")
+    if len(fields) != columns:
+        return False
+    try:
+        [float(f) for f in fields]
+    except ValueError:
+        return False
+    return True
+
+
+def _header_length(lines: list[str], columns: int) -> int:
+    """7, 8 or 9: the lines before the first data row (the format's 9, unless line 8 or 9
+    already holds data)."""
+    for index in (7, 8):
+        if index < len(lines) and _is_data_row(lines[index], columns):
+            return index
+    return DROPBEAR_HEADER_LINES

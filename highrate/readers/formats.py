@@ -54,6 +54,15 @@ def _text_format(raw: bytes, path: str | Path) -> str:
     # "Voltage (unscaled)"/"Sec" units on line 7: read it as such, so the error names line 4.
     if len(text) >= 7 and "\t" in text[5] and ("Voltage" in text[6] or "Sec" in text[6]):
         return "dropbear"
+    # The rate line elsewhere near the top: a DROPBEAR header with lines added or removed above
+    # it. Read as CSV it would fail on the path in line 1; say what the format needs instead.
+    for number, line in enumerate(text[:12], start=1):
+        if DROPBEAR_RATE.match(line):
+            raise UserError(
+                f"{path}: a DROPBEAR header has 'Sampling Frequency - <Hz>' on line 4, this file "
+                f"has it on line {number}: the header must be 9 lines (rate on 4, column names "
+                "on 6, units on 7)"
+            )
     return "csv"
 
 

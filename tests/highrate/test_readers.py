@@ -155,6 +155,33 @@ def test_dropbear_missing_rate_line_is_named(tmp_path: Path) -> None:
         read_time_series(path)
 
 
+@pytest.mark.parametrize("dropped", [[8], [7, 8]])
+def test_dropbear_header_without_its_junk_lines_keeps_every_sample(tmp_path: Path,
+                                                                     dropped: list[int]) -> None:
+    # lines 8-9 carry junk; a writer that leaves them out must not cost the first data rows
+    # (they were read as header: 49 or 48 samples of 50, without a word)
+    lines = _dropbear_text().splitlines()
+    kept = [line for i, line in enumerate(lines) if i not in dropped]
+    path = tmp_path / "short.txt"
+    path.write_text("\n".join(kept) + "\n")
+    ts = read_time_series(path)
+    assert ts.channel("PinLoc").size == 50
+    assert ts.channel("PinLoc")[0] == pytest.approx(1.2) and ts.t0_s == 0.0
+    # and a bad row names its own line of the file
+    kept[len(kept) - 50 + 3] = "1.0\t2.0"
+    path.write_text("\n".join(kept) + "\n")
+    with pytest.raises(UserError, match=rf"line {len(kept) - 50 + 4}\b"):
+        read_time_series(path)
+
+
+def test_dropbear_header_with_a_line_added_on_top_says_where_the_rate_is(tmp_path: Path) -> None:
+    path = tmp_path / "extra.txt"
+    path.write_text("exported by a logger\n" + _dropbear_text())
+    with pytest.raises(UserError, match=r"extra\.txt: a DROPBEAR header has 'Sampling Frequency"
+                                        r" - <Hz>' on line 4, this file has it on line 5"):
+        read_time_series(path)
+
+
 def test_dropbear_time_tolerance_follows_printed_precision(tmp_path: Path) -> None:
     # At t ~ 14 s, %.5E rounds time to 1e-4 s (half a sample): that must not be "non-uniform".
     fs = 5000.0
