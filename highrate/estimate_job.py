@@ -482,6 +482,7 @@ def write_result_file(
         "data_source": signals.source,
         "channel": signals.channel,
         "fs_hz": signals.fs_hz,
+        "t0_s": signals.t0_s,
         "method": settings.method,
         "parameters": list(settings.estimator.unknown),
         "estimator_settings": settings.estimator.to_dict(),

@@ -31,6 +31,7 @@ class MeasuredSignals:
     displacement_m: np.ndarray | None = None
     true_position_m: np.ndarray | None = None
     notes: tuple[str, ...] = ()
+    t0_s: float = 0.0  # the file's own time of the first sample (its Time column), if any
 
     @property
     def samples(self) -> int:
@@ -176,4 +177,5 @@ def signals_from_series(
         displacement_m=displacement,
         true_position_m=truth,
         notes=tuple(notes),
+        t0_s=series.t0_s,
     )

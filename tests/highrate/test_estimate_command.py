@@ -190,6 +190,23 @@ def test_csv_with_missing_samples_is_conditioned_skipped_and_counted(
     assert 25.0 < np.nanmedian(f[-4000:]) < 36.0 and np.all(np.isfinite(f[-4000:]))
 
 
+def test_the_files_own_start_time_is_kept_in_the_result(dropbear_file, tmp_path, capsys):
+    # a recording cut from a longer one: its Time column starts at 3.7 s; time_s counts from
+    # the first sample (as every time the run prints), and t0_s keeps the file's own
+    from highrate.readers import read_time_series
+
+    ts = read_time_series(dropbear_file)
+    path = tmp_path / "cut.csv"
+    rows = [f"{3.7 + t!r},{v!r}" for t, v in zip(ts.time_s.tolist(),
+                                                  ts.channel("Low G Accel").tolist(), strict=True)]
+    path.write_text("time,Low G Accel [V]\n" + "\n".join(rows) + "\n")
+    out = tmp_path / "r.h5"
+    assert main(["estimate", str(path), "--rig", "dropbear-ds8", "--out", str(out)]) == 0
+    with h5py.File(out) as h5:
+        assert h5.attrs["t0_s"] == pytest.approx(3.7)
+        assert h5["time_s"][0] == 0.0 and h5["time_s"][1] == pytest.approx(1 / ts.fs_hz)
+
+
 def test_a_corrupt_value_is_skipped_and_named(dropbear_file, tmp_path, capsys):
     # A row of 1e30 V (a corrupt file) is beyond the rig's 100 m/s^2: missing, like NaN, and
     # the notes say which sample and why; the rest of the run is the clean one's.
