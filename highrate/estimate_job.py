@@ -252,7 +252,7 @@ def run_estimate_job(request: EstimateRequest) -> EstimateSummary:
     result = run_pipeline(signals, setup, settings, progress=progress() if long_run else None)
     notes = list(signals.notes) + run_notes(request, config, setup, settings, result)
     notes += [n for n in (beyond_limit_note(signals, settings, result.conditioned),
-                          constant_signal_note(signals)) if n]
+                          constant_signal_note(signals), clipped_channel_note(signals)) if n]
     acc, dwells, references = evaluate(
         signals, result,
         setup.position_map.frequency_range_hz if setup.position_map is not None else None)
@@ -395,6 +395,37 @@ def constant_signal_note(signals: MeasuredSignals) -> str | None:
         return None  # all zero: the estimator's own "no excitation" note says it
     return (f"the acceleration is constant ({finite[0]:.6g} m/s^2 in every sample): no "
             "vibration to estimate from, so the frequency and position are not measurements")
+
+
+def clipped_channel_note(signals: MeasuredSignals) -> str | None:
+    """A note when the acceleration holds its largest or smallest value for 1 ms or more.
+
+    A vibration signal passes its peaks: sampled at kS/s, consecutive samples at the record's
+    extreme differ (a 26 Hz peak moves by 1-2 ADC steps per sample even at full scale). A run of
+    them is a channel that clips at its range, or sticks at a rail; its samples are still read
+    as accelerations (within ``input_limit_m_s2``), so the estimate and the dwell references
+    over them are not measurements.
+    """
+    a = signals.acceleration_m_s2
+    finite = np.isfinite(a)
+    if np.count_nonzero(finite) < 2:
+        return None
+    hi, lo = float(np.max(a[finite])), float(np.min(a[finite]))
+    if hi == lo:
+        return None  # constant: constant_signal_note says it
+    at_extreme = finite & ((a == hi) | (a == lo))
+    edges = np.diff(np.concatenate([[0], at_extreme.astype(np.int8), [0]]))
+    starts, stops = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
+    lengths = stops - starts
+    held = lengths >= max(3, round(1e-3 * signals.fs_hz))
+    if not held.any():
+        return None
+    longest = int(np.argmax(lengths))
+    return (f"the acceleration holds its extreme values ({lo:.4g} / {hi:.4g} m/s^2) in "
+            f"{int(held.sum())} run(s) of 1 ms or more, the longest {lengths[longest]} samples "
+            f"({1e3 * lengths[longest] / signals.fs_hz:.3g} ms) from t = "
+            f"{starts[longest] / signals.fs_hz:.4f} s: the channel clips at its range "
+            "or is stuck; the estimate and the dwell references there are not measurements")
 
 
 def beyond_limit_note(signals: MeasuredSignals, settings: PipelineSettings,

@@ -207,6 +207,30 @@ def test_the_files_own_start_time_is_kept_in_the_result(dropbear_file, tmp_path,
         assert h5["time_s"][0] == 0.0 and h5["time_s"][1] == pytest.approx(1 / ts.fs_hz)
 
 
+@pytest.mark.parametrize("fault", ["none", "clipped", "stuck"])
+def test_a_clipped_or_stuck_channel_is_named(dropbear_file, tmp_path, capsys, fault):
+    from highrate.readers import read_time_series
+
+    ts = read_time_series(dropbear_file)
+    volts = ts.channel("Low G Accel").copy()
+    if fault == "clipped":  # an ADC range at a third of the jolts' peaks
+        limit = np.abs(volts).max() / 3
+        volts = np.clip(volts, -limit, limit)
+    elif fault == "stuck":  # 200 ms at the positive rail inside a dwell
+        volts[15000:16000] = 9.99878
+    rows = [f"{t!r},{v!r}" for t, v in zip(ts.time_s.tolist(), volts.tolist(), strict=True)]
+    path = tmp_path / f"{fault}.csv"
+    path.write_text("time,Low G Accel [V]\n" + "\n".join(rows) + "\n")
+    assert main(["estimate", str(path), "--rig", "dropbear-ds8", "--json"]) == 0
+    notes = [n for n in json.loads(capsys.readouterr().out)["notes"] if "extreme values" in n]
+    if fault == "none":
+        assert notes == []  # a ringing beam passes its peaks: no run at the extremes
+    else:
+        assert len(notes) == 1 and "clips at its range or is stuck" in notes[0]
+    if fault == "stuck":
+        assert "the longest 1000 samples (200 ms) from t = 3.0000 s" in notes[0]
+
+
 def test_a_corrupt_value_is_skipped_and_named(dropbear_file, tmp_path, capsys):
     # A row of 1e30 V (a corrupt file) is beyond the rig's 100 m/s^2: missing, like NaN, and
     # the notes say which sample and why; the rest of the run is the clean one's.
