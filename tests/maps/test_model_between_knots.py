@@ -1,0 +1,26 @@
+"""The map's single-DOF model between its knots is the SEREP model there."""
+
+from __future__ import annotations
+
+import pytest
+
+from fem import assemble_beam
+from highrate.rigs import resolve_rig
+from maps import build_position_map
+from reduction import reduce_at_sensor
+
+
+def test_model_at_between_knots_is_the_serep_model_there():
+    # model_at interpolates k, m, c (PCHIP, error ~5e-8 here); an independent SEREP reduction
+    # at the same off-knot pin position is the reference (linear interpolation: ~5e-6 off)
+    rig = resolve_rig("dropbear-ds8")
+    m = build_position_map(rig)
+    model = assemble_beam(rig)
+    knots = m.pin_position_m
+    for a in 0.5 * (knots[1:] + knots[:-1])[::16]:
+        want = reduce_at_sensor(rig, float(a), model)
+        got = m.model_at(float(a))
+        assert got.k_n_m == pytest.approx(want.k_n_m, rel=1e-6)
+        assert got.m_kg == pytest.approx(want.m_kg, rel=1e-6)
+        assert got.c_ns_m == pytest.approx(want.c_ns_m, rel=1e-6, abs=1e-12)
+        assert got.frequency_hz == pytest.approx(float(m.frequency_at(a)), rel=1e-7)
