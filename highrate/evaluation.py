@@ -363,12 +363,24 @@ class AccuracySummary:
         }
 
 
+#: Stands in for +inf (a missing estimate) inside the interpolation of `_percentile`.
+_HUGE = 1e300
+
+
 def _percentile(values: np.ndarray, q: float) -> float:
-    """Percentile that tolerates +inf entries (missing estimates) without producing NaN."""
-    finite = np.isfinite(values)
+    """Percentile by linear interpolation (numpy's default), with +inf entries allowed.
+
+    +inf (a missing estimate, infinitely wrong) is ranked last; a percentile that interpolates
+    towards it is +inf, one at a finite rank is the same number as without any inf. (A switch
+    to nearest-rank whenever one value was missing made a median jump by half a rank when a
+    single estimate went NaN.)
+    """
+    v = np.asarray(values, dtype=float)
+    finite = np.isfinite(v)
     if finite.all():
-        return float(np.percentile(values, q))
-    return float(np.percentile(values, q, method="nearest"))
+        return float(np.percentile(v, q))
+    value = float(np.percentile(np.where(finite, v, _HUGE), q))
+    return math.inf if value > np.max(v[finite], initial=-math.inf) else value
 
 
 def _settle_time_s(rel_err: np.ndarray, tolerance: float, fs_hz: float) -> float:
