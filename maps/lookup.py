@@ -159,7 +159,14 @@ class PositionMap:
         return pp.x.tolist(), [tuple(col) for col in pp.c.T.tolist()]
 
     def model_at(self, position_m: float) -> ReducedModel:
-        """Single-DOF model at a pin position, interpolated (PCHIP) in k, m and c.
+        """Single-DOF model at a pin position, interpolated between the map's knots.
+
+        k, m and c themselves grow without bound as the pin nears the sensor (m = 1 / phi_s^2
+        with phi_s the mass-normalised mode at the sensor, which the pin holds at zero), and
+        PCHIP through them was 18 % off in the knot interval next to the sensor. So the
+        interpolated quantities are the smooth ones: w^2 = k / m, |phi_s| = 1 / sqrt(m) (which
+        goes to zero linearly) and c / m (= 2 zeta w); then m = 1 / |phi_s|^2, k = w^2 m,
+        c = (c / m) m.
 
         Raises
         ------
@@ -168,14 +175,17 @@ class PositionMap:
         """
         a = float(np.clip(position_m, *self.position_range_m))
         ok = np.isfinite(self.m_kg)
-        values = [
-            float(PchipInterpolator(self.pin_position_m[ok], col[ok])(a))
-            for col in (self.k_n_m, self.m_kg, self.c_ns_m)
-        ]
         nearest = np.argmin(np.abs(self.pin_position_m - a))
         if not ok[nearest]:
             raise MapError(f"no single-DOF model with the pin at {a} m: it is on the sensor")
-        k, m, c = values
+        knots = self.pin_position_m[ok]
+        w2, phi, c_per_m = (
+            float(PchipInterpolator(knots, col)(a))
+            for col in (self.k_n_m[ok] / self.m_kg[ok], 1.0 / np.sqrt(self.m_kg[ok]),
+                        self.c_ns_m[ok] / self.m_kg[ok])
+        )
+        m = 1.0 / phi**2
+        k, c = w2 * m, c_per_m * m
         sensor = self.provenance.get("sensor_position_m")
         return ReducedModel(
             k_n_m=k,
