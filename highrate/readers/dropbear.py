@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import re
 from pathlib import Path
 
@@ -53,7 +54,8 @@ def dropbear_from_bytes(raw: bytes, where: str, fs_hz: float | None) -> TimeSeri
         raise UserError(f"{where}: line 6 names a column twice: {names}")
     unit_fields = [u.strip() for u in lines[6].split("\t")]
     units_raw = (unit_fields + [""] * len(names))[: len(names)]
-    header = _header_length(lines, len(names))
+    _, with_first_row, _ = head_lines(raw, DROPBEAR_HEADER_LINES + 1)
+    header = _header_length(with_first_row, len(names))
     if header < DROPBEAR_HEADER_LINES:
         # lines 8-9 are junk by the format; a full row of numbers there is data of a file
         # written with a shorter header, and skipping it would lose samples without a word
@@ -65,21 +67,23 @@ def dropbear_from_bytes(raw: bytes, where: str, fs_hz: float | None) -> TimeSeri
 
 
 def _is_data_row(line: str, columns: int) -> bool:
-    """A tab-separated row of ``columns`` numbers (a header line never is one)."""
-    fields = line.split("\t")
+    """A tab-separated row of ``columns`` finite numbers (trailing tabs and blanks allowed, as
+    the data parser allows them); no header line of the format is one."""
+    fields = line.rstrip("\t \r").split("\t")
     if len(fields) != columns:
         return False
     try:
-        [float(f) for f in fields]
+        values = [float(f) for f in fields]
     except ValueError:
         return False
-    return True
+    return all(math.isfinite(v) for v in values)
 
 
 def _header_length(lines: list[str], columns: int) -> int:
-    """7, 8 or 9: the lines before the first data row (the format's 9, unless line 8 or 9
-    already holds data)."""
+    """7, 8 or 9: the lines before the first data row. The format's 9, unless line 8 or 9 and
+    the line after it are both data rows (a junk line of numbers alone is still junk)."""
     for index in (7, 8):
-        if index < len(lines) and _is_data_row(lines[index], columns):
+        if index + 1 < len(lines) and all(_is_data_row(lines[i], columns)
+                                          for i in (index, index + 1)):
             return index
     return DROPBEAR_HEADER_LINES

@@ -174,6 +174,25 @@ def test_dropbear_header_without_its_junk_lines_keeps_every_sample(tmp_path: Pat
         read_time_series(path)
 
 
+def test_dropbear_header_line_of_numbers_alone_is_still_header(tmp_path: Path) -> None:
+    # line 8 written as "0\t0\t0\t0" (a junk line that happens to parse), line 9 blank: the
+    # header is the format's 9 lines, and all 50 rows are read
+    lines = _dropbear_text().splitlines()
+    lines[7] = "0\t0\t0\t0"
+    path = tmp_path / "numeric8.txt"
+    path.write_text("\n".join(lines) + "\n")
+    assert read_time_series(path).channel("PinLoc").size == 50
+
+
+def test_dropbear_short_header_with_rows_ending_in_a_tab(tmp_path: Path) -> None:
+    lines = _dropbear_text().splitlines()
+    kept = lines[:7] + [row + "\t" for row in lines[9:]]
+    path = tmp_path / "tabbed.txt"
+    path.write_text("\n".join(kept) + "\n")
+    ts = read_time_series(path)
+    assert ts.channel("PinLoc").size == 50 and ts.t0_s == 0.0
+
+
 def test_dropbear_header_with_a_line_added_on_top_says_where_the_rate_is(tmp_path: Path) -> None:
     path = tmp_path / "extra.txt"
     path.write_text("exported by a logger\n" + _dropbear_text())
