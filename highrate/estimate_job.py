@@ -398,13 +398,16 @@ def constant_signal_note(signals: MeasuredSignals) -> str | None:
 
 
 def clipped_channel_note(signals: MeasuredSignals) -> str | None:
-    """A note when the acceleration holds its largest or smallest value for 1 ms or more.
+    """A note when the acceleration holds its largest or its smallest value for 1 ms or more.
 
-    A vibration signal passes its peaks: sampled at kS/s, consecutive samples at the record's
-    extreme differ (a 26 Hz peak moves by 1-2 ADC steps per sample even at full scale). A run of
-    them is a channel that clips at its range, or sticks at a rail; its samples are still read
-    as accelerations (within ``input_limit_m_s2``), so the estimate and the dwell references
-    over them are not measurements.
+    A ringing beam passes its crests: one sample off a 26 Hz crest at 5 kS/s the signal has
+    fallen by A (1 - cos(2 pi 26 / 5000)) = 5.3e-4 A, 4.4 ADC steps of a 14-bit +-10 V channel
+    at 10 V (0.4 at 1 V, where the sensor's noise still moves the code). A run of 5 samples at
+    the record's extreme is a channel that clips at its range or sticks at a rail; its samples
+    are still read as accelerations (within ``input_limit_m_s2``), so the estimate and the
+    dwell references over them are not measurements. A noise-free quantised ringing of a few
+    tens of steps can hold its crest that long too (a false note); a single glitch beyond the
+    clip level hides the clip (the extremes are then the glitch's).
     """
     a = signals.acceleration_m_s2
     finite = np.isfinite(a)
@@ -413,19 +416,21 @@ def clipped_channel_note(signals: MeasuredSignals) -> str | None:
     hi, lo = float(np.max(a[finite])), float(np.min(a[finite]))
     if hi == lo:
         return None  # constant: constant_signal_note says it
-    at_extreme = finite & ((a == hi) | (a == lo))
-    edges = np.diff(np.concatenate([[0], at_extreme.astype(np.int8), [0]]))
-    starts, stops = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
-    lengths = stops - starts
-    held = lengths >= max(3, round(1e-3 * signals.fs_hz))
-    if not held.any():
+    shortest = max(3, round(1e-3 * signals.fs_hz))
+    held = []  # (length, start, value) of every run at either extreme of 1 ms or more
+    for value in (hi, lo):
+        edges = np.diff(np.concatenate([[0], (a == value).astype(np.int8), [0]]))
+        starts, stops = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
+        held += [(int(b - s), int(s), value) for s, b in zip(starts, stops, strict=True)
+                 if b - s >= shortest]
+    if not held:
         return None
-    longest = int(np.argmax(lengths))
+    length, start, value = max(held)
     return (f"the acceleration holds its extreme values ({lo:.4g} / {hi:.4g} m/s^2) in "
-            f"{int(held.sum())} run(s) of 1 ms or more, the longest {lengths[longest]} samples "
-            f"({1e3 * lengths[longest] / signals.fs_hz:.3g} ms) from t = "
-            f"{starts[longest] / signals.fs_hz:.4f} s: the channel clips at its range "
-            "or is stuck; the estimate and the dwell references there are not measurements")
+            f"{len(held)} run(s) of 1 ms or more, the longest {length} samples "
+            f"({1e3 * length / signals.fs_hz:.3g} ms) at {value:.4g} m/s^2 from t = "
+            f"{start / signals.fs_hz:.4f} s: the channel clips at its range or is stuck; the "
+            "estimate and the dwell references there are not measurements")
 
 
 def beyond_limit_note(signals: MeasuredSignals, settings: PipelineSettings,

@@ -228,7 +228,7 @@ def test_a_clipped_or_stuck_channel_is_named(dropbear_file, tmp_path, capsys, fa
     else:
         assert len(notes) == 1 and "clips at its range or is stuck" in notes[0]
     if fault == "stuck":
-        assert "the longest 1000 samples (200 ms) from t = 3.0000 s" in notes[0]
+        assert "the longest 1000 samples (200 ms) at 49.03 m/s^2 from t = 3.0000 s" in notes[0]
 
 
 def test_a_corrupt_value_is_skipped_and_named(dropbear_file, tmp_path, capsys):
@@ -336,3 +336,14 @@ def test_a_stop_at_the_start_of_the_record_is_named_as_unscored():
                              true_position_m=0.1 + 0.05 * np.minimum(t, 0.5))
     assert initial_stop_note(moving) is None
     assert initial_stop_note(MeasuredSignals(np.zeros(3), fs, "x.csv", "a")) is None
+
+
+def test_a_square_wave_holds_each_extreme_in_runs_of_its_own():
+    # the high and the low extreme are separate runs (they used to be counted as one)
+    from highrate.estimate_job import clipped_channel_note
+    from highrate.signals import MeasuredSignals
+
+    fs = 5000.0
+    square = np.where((np.arange(20000) // 500) % 2 == 0, 1.0, -1.0)
+    note = clipped_channel_note(MeasuredSignals(square, fs, "sq.csv", "a"))
+    assert note is not None and "in 40 run(s)" in note and "the longest 500 samples" in note
