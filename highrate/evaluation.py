@@ -80,28 +80,40 @@ def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
     return list(zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1), strict=True))
 
 
+def _mad_sigma(x: np.ndarray) -> float:
+    """Standard deviation from the median absolute deviation (exact for a Gaussian)."""
+    return float(1.4826 * np.median(np.abs(x - np.median(x))))
+
+
+#: The 10th percentile of |z| for a standard Gaussian z.
+_ABS_Z_P10 = 0.1257
+
+
 def _stationary_speed_sigma(speed: np.ndarray, clip: float = 3.0,
                             max_iterations: int = 100) -> float:
     """Robust standard deviation of the speed over the samples where the roller stands still.
 
-    Start from the MAD of the whole signal, then keep only the samples within ``clip`` times
-    the current value and recompute, until the value no longer changes (to 1e-6). With moves,
-    each pass drops the fastest motion and the value falls towards that of the stationary
-    samples, a fixed point. For Gaussian noise a clip at 3 sigma lowers the MAD by 0.2 %
-    (median of |z| given |z| < 3: 0.6733 against 0.6745), so no correction is applied; what
-    remains is the slowest creep, which no statistic can tell from noise: on a synthetic random
-    record (`tests/highrate/test_evaluation.py`) the value is 1.5-1.7 times the noise, against
-    50 times for the whole-record MAD.
+    Start from the smaller of the whole signal's MAD and its 10th percentile of |speed| /
+    0.1257 (a Gaussian's), then keep only the samples within ``clip`` standard deviations of
+    zero and recompute the MAD, until it no longer changes (to 1e-6). The MAD alone breaks down
+    once half the samples move; the percentile holds while a tenth of them stand (a synthetic
+    record moving 70-81 % of the time lost every dwell without it). Each pass drops the fastest
+    motion and the value falls towards that of the stationary samples, a fixed point. For
+    Gaussian noise a clip at 3 sigma lowers the MAD by 0.3 % (median of |z| given |z| < 3:
+    0.6724 against 0.6745), so no correction is applied; what remains is the slowest creep,
+    which no statistic can tell from noise: on a synthetic random record
+    (`tests/highrate/test_evaluation.py`) the value is 1.5-1.7 times the noise, against 50 times
+    for the whole-record MAD.
     """
-    def mad_sigma(x: np.ndarray) -> float:
-        return float(1.4826 * np.median(np.abs(x - np.median(x))))
-
-    sigma = mad_sigma(speed)
+    sigma = _mad_sigma(speed)
+    low = float(np.quantile(np.abs(speed), 0.1)) / _ABS_Z_P10
+    if 0.0 < low < sigma:
+        sigma = low
     for _ in range(max_iterations):
         kept = speed[np.abs(speed) <= clip * sigma]
         if kept.size < max(16, speed.size // 100):  # too few to say: keep the last value
             break
-        new = mad_sigma(kept)
+        new = _mad_sigma(kept)
         if abs(new - sigma) <= 1e-6 * sigma:
             return new
         sigma = new
@@ -142,11 +154,12 @@ def detect_dwells_reference(
        ``speed_fraction`` of the fastest move in the record (scale-free, so volts or metres both
        work; a move slowed to 3 % of its travel speed has practically arrived) and
        ``noise_factor`` robust standard deviations of the speed *while stationary* (noise never
-       reads as motion). That standard deviation comes from the samples within 3 of it,
-       iterated to a fixed point (`_stationary_speed_sigma`): over the whole record it would
-       count the moves as noise, 19x the stationary value on a random-dwell trial, where the
-       roller moves 40 % of the time, and the limit would then depend on how much motion the
-       record holds.
+       reads as motion), and at least two quanta of a quantised transducer across the
+       difference. That standard deviation comes from the speeds within 3 of it, iterated to
+       a fixed point (`_stationary_speed_sigma`): over the whole record it would
+       count the moves as noise, 18-24 times the stationary value on the random-dwell trials,
+       where the roller moves about half of the time, and the limit would then depend on how
+       much motion the record holds.
        Two stationary runs less than one smoothing window apart are one dwell: the speed is a
        difference over that window, so an excursion shorter than it is a wobble of the cart
        (rocking), not a resolved move.
@@ -198,9 +211,15 @@ def detect_dwells_reference(
     abs_speed = np.abs(speed)
     noise = _stationary_speed_sigma(speed)
     # Speeds below rounding of the position's own magnitude are no motion (a noise-free,
-    # constant transducer signal would otherwise split into "dwells" on rounding noise).
+    # constant transducer signal would otherwise split into "dwells" on rounding noise), nor
+    # below two quanta of a quantised transducer across the difference (its noise can be all
+    # zero steps, so its standard deviation 0, and one flip then reads as a move).
     rounding = 1e-9 * float(np.max(np.abs(p))) * fs_hz
-    tolerance = max(speed_fraction * np.max(abs_speed), noise_factor * noise, rounding)
+    steps = np.abs(np.diff(p))
+    steps = steps[steps > 0]
+    quantum = float(np.min(steps)) if steps.size else 0.0
+    quantised = 2.0 * quantum * fs_hz / (2 * lag)
+    tolerance = max(speed_fraction * np.max(abs_speed), noise_factor * noise, rounding, quantised)
     light = _moving_average(p, max(1, round(edge_smoothing_s * fs_hz)))
     dwells: list[Dwell] = []
     previous_stop = 0
@@ -210,7 +229,7 @@ def detect_dwells_reference(
             continue
         run = light[start:stop]
         centre = np.median(run)
-        band = 4.0 * 1.4826 * np.median(np.abs(run - centre))
+        band = 4.0 * _mad_sigma(run)
         first = int(start)
         while first > previous_stop and abs(light[first - 1] - centre) <= band:
             first -= 1
@@ -239,7 +258,11 @@ def dwell_reference_frequency_hz(
     Without ``band_hz`` the first mode is found as the largest local peak of the *displacement*
     spectrum ``|A(f)| / f^2`` above ``min_search_hz``: in acceleration, mode 2 (about 6 f1) is
     weighted by (6)^2 = 36 relative to mode 1 and can be the largest peak; in displacement mode 1
-    dominates a cantilever's response.
+    dominates a cantilever's response. The weighting tilts the main lobe, so that peak lies a
+    few bins below the acceleration spectrum's (2-3 bins on a 0.3-0.5 s dwell): the bin then
+    climbs to the acceleration spectrum's own local maximum before the parabola refines it.
+    (The parabola through a bin 2-3 bins off its peak put a clean 0.31 s ringing at 26.3 Hz
+    262 ppm low; refined at the peak, 8 ppm.)
     """
     a = np.asarray(acceleration, dtype=float)
     n = a.size
@@ -267,6 +290,8 @@ def dwell_reference_frequency_hz(
         if candidates.size == 0:
             raise ValueError(f"no spectral peak above {min_search_hz} Hz in the segment")
         k = int(candidates[np.argmax(weighted[candidates])])
+        while 0 < k < spectrum.size - 1 and max(spectrum[k - 1], spectrum[k + 1]) > spectrum[k]:
+            k += 1 if spectrum[k + 1] > spectrum[k - 1] else -1
     else:
         lo, hi = band_hz
         if not 0 <= lo < hi <= fs_hz / 2:

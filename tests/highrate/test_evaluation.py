@@ -122,6 +122,37 @@ def test_random_dwells_hold_no_creep_and_do_not_depend_on_the_crop() -> None:
         assert np.max(np.abs(np.array(later) - np.array(same))) <= 2
 
 
+@pytest.mark.parametrize("ramp_s", [0.8, 1.5])
+def test_dwells_are_found_when_the_roller_moves_most_of_the_time(ramp_s: float) -> None:
+    # ten 0.35 s stops between cosine ramps: the roller moves 70 / 81 % of the time, past the
+    # whole-record MAD's 50 % breakdown (every dwell was lost from about 70 %)
+    rng = np.random.default_rng(5)
+    levels = [1.2, 2.0, 1.4, 2.5, 1.8, 3.0, 1.3, 2.2, 1.6, 2.8]
+    n_ramp, n_stop = int(ramp_s * FS), int(0.35 * FS)
+    pieces, ends = [np.full(int(0.5 * FS), levels[0])], []
+    for before, after in zip(levels[:-1], levels[1:], strict=True):
+        k = np.arange(1, n_ramp + 1)
+        pieces += [before + (after - before) * (1 - np.cos(np.pi * k / n_ramp)) / 2,
+                   np.full(n_stop, after)]
+        ends.append(sum(x.size for x in pieces))
+    p = np.concatenate(pieces) + 0.002 * rng.standard_normal(ends[-1])
+    dwells = detect_dwells_reference(p, FS)
+    assert [round(d.level, 1) for d in dwells] == levels[1:]
+    for dwell, end in zip(dwells, ends, strict=True):
+        # each ends where its stop ends, to one smoothing window (a slow ramp starts below 3 %)
+        assert abs(dwell.stop - end) < 0.05 * FS
+
+
+def test_a_still_quantised_transducer_has_no_dwells() -> None:
+    # 0.08 LSB of noise on a 14-bit +-10 V channel: all steps are 0 or one quantum, the speed's
+    # standard deviation can be 0, and single flips read as moves (3-5 "dwells") without the
+    # two-quanta floor
+    q = 20.0 / 2**14
+    p = np.round((1.5 + 0.08 * q * np.random.default_rng(6).standard_normal(50000)) / q) * q
+    assert detect_dwells_reference(p, FS) == []
+    assert len(detect_dwells_reference(p, FS, include_initial=True)) == 1
+
+
 def test_a_rocking_swing_shorter_than_the_smoothing_does_not_split_a_dwell() -> None:
     # one 12 Hz swing of 12 mV, as DROPBEAR's cart rocks after some stops: its speed passes
     # the limit for less than the 50 ms window, twice (unjoined: dwells ending at 2.48 and 3.0)
@@ -230,6 +261,19 @@ def test_accuracy_position_error_and_missing_estimates() -> None:
     assert summary.never_settled == 1 and math.isinf(summary.dwells[1].median_error)
 
 
+@pytest.mark.parametrize("f_hz", [26.3, 30.8, 41.9])
+def test_short_dwell_reference_is_the_acceleration_peak(f_hz: float) -> None:
+    # a clean 0.31 s ringing (the shortest dwell scored): the displacement spectrum that picks
+    # mode 1 peaks 2-3 bins below the acceleration spectrum; refined from there, the reference
+    # was up to 262 ppm low, refined at the acceleration peak it is within 2e-5 of f_d
+    n = round(0.31 * FS)
+    t = np.arange(n) / FS
+    zeta, w = 0.003, 2 * np.pi * f_hz
+    wd = w * np.sqrt(1 - zeta**2)
+    a = np.exp(-zeta * w * t) * np.cos(wd * t + 0.7)
+    assert dwell_reference_frequency_hz(a, FS) == pytest.approx(wd / (2 * np.pi), rel=2e-5)
+
+
 def test_reference_frequencies_per_dwell() -> None:
     a = np.concatenate([_ringing(28.0, 3000), _ringing(37.5, 3000)])
     dwells = [Dwell(0, 0, 3000, FS, 0.0), Dwell(1, 3000, 6000, FS, 0.0)]
@@ -279,6 +323,9 @@ def test_shipped_random_trial_dwells_do_not_depend_on_where_the_record_starts(
         cut = round(start_s * fs)
         later = [(d.start + cut, d.stop + cut) for d in detect_dwells_reference(p[cut:], fs)]
         assert later == [w for w in whole if w[0] > cut + 0.1 * fs]
+    # 0.5-2.75 s: the roller moves 78 % of that time, and the one stop is still found
+    a, b = round(0.5 * fs), round(2.75 * fs)
+    assert [(d.start + a, d.stop + a) for d in detect_dwells_reference(p[a:b], fs)] == whole[:1]
 
 
 def test_a_still_noise_free_transducer_has_no_dwells():

@@ -40,7 +40,7 @@ def test_one_percent_missing_keeps_the_figures_and_the_moves(shipped_recording):
     # the moves are the same moves (a closed-up gap in a flagged run split it in two)
     onsets = [int(np.sum(r.motion[1:] & ~r.motion[:-1])) for r in (full, gaps)]
     assert abs(onsets[1] - onsets[0]) <= 2, onsets
-    # measured (complete -> 1 % missing): median 0.175 -> 0.199 %, p90 0.610 -> 0.615 %,
+    # measured (complete -> 1 % missing): median 0.203 -> 0.216 %, p90 1.956 -> 1.969 %,
     # outputs 2.4e-4 apart (median; 1.0e-2 when the gaps were closed up)
     assert abs(gaps_acc.median_error - full_acc.median_error) < 3e-4
     assert abs(gaps_acc.p90_error - full_acc.p90_error) < 1e-3

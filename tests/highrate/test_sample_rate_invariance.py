@@ -69,10 +69,10 @@ def test_resampled_recording_gives_the_same_accuracy(at_5k, fs_hz):
     figures = accuracy(resampled.frequency_hz, same_dwells, references,
                        position_m=resampled.position.position_m,
                        true_position_m=signals.true_position_m)
-    # Measured (5 kS/s -> 2.5 / 12.5 kS/s): median 0.199 -> 0.201 / 0.198 %, p90 1.944 -> 1.778 /
-    # 1.950 %, settle 17 -> 33 / 17 ms, position 1.23 -> 1.12 / 1.24 mm. At 2.5 kS/s the
+    # Measured (5 kS/s -> 2.5 / 12.5 kS/s): median 0.203 -> 0.205 / 0.202 %, p90 1.956 -> 1.790 /
+    # 1.962 %, settle 17 -> 32 / 17 ms, position 1.24 -> 1.12 / 1.25 mm. At 2.5 kS/s the
     # move-end detector sees only 685-1250 Hz of the rolling noise, some moves end sooner, and
-    # a few dwells of the eight move (docs 5g: the 67 mm dwell 0.92 -> 0.60 %, and with eight
+    # a few dwells of the eight move (docs 5g: the 67 mm dwell 0.93 -> 0.60 %, and with eight
     # dwells p90 takes 0.7 of the 7th, so -0.17 points); the outputs themselves agree to 4e-5
     # (below).
     loose = fs_hz < series.fs_hz
