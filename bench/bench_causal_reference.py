@@ -19,6 +19,7 @@ import math
 from pathlib import Path
 
 import numpy as np
+from data_dir import shared_data_dir  # bench/data_dir.py (the script's own folder)
 
 from highrate.estimate_job import EstimateRequest, run_estimate_job
 from highrate.evaluation import (
@@ -32,8 +33,7 @@ from highrate.readers import read_time_series
 from highrate.rigs import resolve_rig
 from highrate.signals import signals_from_series
 
-ROOT = Path(__file__).resolve().parents[1]
-DEFAULT_DATA = ROOT.parent / "shared" / "data" / "dropbear-ds8"
+DEFAULT_DATA = shared_data_dir()  # HIGHRATE_SHARED_DATA, else ../shared/data/dropbear-ds8
 
 
 def oracle_estimate(acceleration, dwells, fs_hz, step_s, window_s=None, first_s=0.02):

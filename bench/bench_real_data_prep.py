@@ -18,12 +18,13 @@ import csv
 from pathlib import Path
 
 import numpy as np
+from data_dir import shared_data_dir  # bench/data_dir.py (the script's own folder)
 
 from highrate.evaluation import accuracy, detect_dwells_reference, reference_frequencies_hz
 from highrate.readers import STANDARD_GRAVITY_M_S2, acceleration_from_volts, read_time_series
 
 ROOT = Path(__file__).resolve().parents[1]
-DEFAULT_DATA = ROOT.parent / "shared/data/dropbear-ds8"
+DEFAULT_DATA = shared_data_dir()  # HIGHRATE_SHARED_DATA, else ../shared/data/dropbear-ds8
 DEFAULT_OUT = ROOT / "highrate/rigs/ds8_dwell_measurements.csv"
 TRIALS = ("steps10_test0", "steps10_test1", "randdwell_set0_test0", "randdwell_set0_test1")
 # The rig's first-mode range (home 26.2 Hz, top plateau 42.0 Hz): the band centre is its

@@ -24,6 +24,7 @@ import dataclasses
 from pathlib import Path
 
 import numpy as np
+from data_dir import shared_data_dir  # bench/data_dir.py (the script's own folder)
 from scipy.optimize import least_squares
 from scipy.signal import butter, sosfiltfilt
 
@@ -34,8 +35,7 @@ from highrate.readers import read_time_series
 from highrate.settings_layers import resolve_settings
 from highrate.signals import signals_from_series
 
-ROOT = Path(__file__).resolve().parents[1]
-DEFAULT_DATA = ROOT.parent / "shared" / "data" / "dropbear-ds8"
+DEFAULT_DATA = shared_data_dir()  # HIGHRATE_SHARED_DATA, else ../shared/data/dropbear-ds8
 
 # (start shift, end shift) in seconds: later start / earlier start / earlier end / both
 SHIFTS_S = ((0.0, 0.0), (0.02, 0.0), (-0.02, 0.0), (0.05, 0.0), (0.0, -0.05), (0.05, -0.05))
