@@ -259,9 +259,9 @@ def dwell_reference_frequency_hz(
     spectrum ``|A(f)| / f^2`` above ``min_search_hz``: in acceleration, mode 2 (about 6 f1) is
     weighted by (6)^2 = 36 relative to mode 1 and can be the largest peak; in displacement mode 1
     dominates a cantilever's response. The weighting tilts the main lobe, so that peak lies a
-    few bins below the acceleration spectrum's (2-3 bins on a 0.3-0.5 s dwell): the bin then
+    few bins below the acceleration spectrum's (2-4 bins on a 0.3-0.5 s dwell): the bin then
     climbs to the acceleration spectrum's own local maximum before the parabola refines it.
-    (The parabola through a bin 2-3 bins off its peak put a clean 0.31 s ringing at 26.3 Hz
+    (The parabola through a bin 2-4 bins off its peak put a clean 0.31 s ringing at 26.3 Hz
     262 ppm low; refined at the peak, 8 ppm.)
     """
     a = np.asarray(acceleration, dtype=float)
