@@ -257,7 +257,8 @@ def run_estimate_job(request: EstimateRequest) -> EstimateSummary:
         signals, result,
         setup.position_map.frequency_range_hz if setup.position_map is not None else None)
     notes += [n for n in (unflagged_moves_note(result, dwells, settings),
-                          initial_stop_note(signals)) if n]
+                          initial_stop_note(signals),
+                          position_offset_note(signals, result, dwells)) if n]
     if acc is None and signals.true_position_m is not None:
         notes.append("no dwell with a reference (the roller standing still for 0.3 s after a "
                      "move, with a spectral peak): no accuracy figures")
@@ -367,6 +368,43 @@ def unflagged_moves_note(result: PipelineResult, dwells: list[Dwell] | None,
             "jolt the beam less than DROPBEAR's roller, lower [conditioning] motion_threshold "
             f"(now {c.motion_threshold:g}), or set [estimator] dwell_average = false "
             '(docs/pipeline.md, "A new rig, end to end")')
+
+
+#: A steady position error larger than this (and than 3 times its own spread) is the note's.
+POSITION_BIAS_NOTE_M = 0.005
+
+
+def position_offset_note(signals: MeasuredSignals, result: PipelineResult,
+                         dwells: list[Dwell] | None) -> str | None:
+    """A note when the estimated position sits on one side of the measured one in every dwell.
+
+    The estimate's position error has no preferred sign (DS8: medians 0.5-1.2 mm, both signs).
+    A steady offset of several millimetres, in every dwell, is a position channel whose
+    calibration (or the map under it) is off: a PinLoc offset of 0.3 V reads as 17 mm, and
+    nothing else in the run says so.
+    """
+    if not dwells or result.position is None or signals.true_position_m is None:
+        return None
+    signed = []
+    for d in dwells:
+        lo = min(d.start + round(0.1 * d.fs_hz), d.stop - 1)
+        diff = result.position.position_m[lo:d.stop] - signals.true_position_m[lo:d.stop]
+        diff = diff[np.isfinite(diff)]
+        if diff.size:
+            signed.append(float(np.median(diff)))
+    if len(signed) < 3:
+        return None
+    errors = np.array(signed)
+    bias = float(np.median(errors))
+    same_side = np.all(np.sign(errors) == np.sign(bias))
+    spread = float(np.std(errors))
+    if not same_side or abs(bias) <= max(POSITION_BIAS_NOTE_M, 3.0 * spread):
+        return None
+    return (f"the estimated position lies on the same side of the position channel's in all "
+            f"{errors.size} dwells, by {1e3 * bias:+.1f} mm (median over dwells; spread "
+            f"{1e3 * spread:.1f} mm): a steady offset points at the position channel's "
+            "calibration ([instrumentation] position_m_per_v, position_offset_m; highrate "
+            "calibrate) or at the map, not at the estimate")
 
 
 def initial_stop_note(signals: MeasuredSignals) -> str | None:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import gzip
 import json
 import math
+import re
 
 import h5py
 import numpy as np
@@ -347,3 +348,27 @@ def test_a_square_wave_holds_each_extreme_in_runs_of_its_own():
     square = np.where((np.arange(20000) // 500) % 2 == 0, 1.0, -1.0)
     note = clipped_channel_note(MeasuredSignals(square, fs, "sq.csv", "a"))
     assert note is not None and "in 40 run(s)" in note and "the longest 500 samples" in note
+
+
+@pytest.mark.parametrize("shift_v", [0.0, 0.3])
+def test_a_steady_position_offset_is_named(dropbear_file, tmp_path, capsys, shift_v):
+    # PinLoc read 0.3 V high (17 mm with the rig's 56.26 mm/V): the frequency figures do not
+    # change, the position error does, on the same side in every dwell; the run says where to
+    # look. Unshifted, the errors change sign between dwells and no note is given.
+    from highrate.readers import read_time_series
+
+    ts = read_time_series(dropbear_file)
+    rows = [f"{t!r},{a!r},{p + shift_v!r}" for t, a, p in zip(
+        ts.time_s.tolist(), ts.channel("Low G Accel").tolist(), ts.channel("PinLoc").tolist(),
+        strict=True)]
+    path = tmp_path / "pin.csv"
+    path.write_text("time,Low G Accel [V],PinLoc [V]\n" + "\n".join(rows) + "\n")
+    assert main(["estimate", str(path), "--rig", "dropbear-ds8", "--json"]) == 0
+    info = json.loads(capsys.readouterr().out)
+    notes = [n for n in info["notes"] if "same side of the position channel" in n]
+    if shift_v == 0.0:
+        assert notes == [] and info["accuracy"]["dwells"] >= 3
+    else:
+        assert len(notes) == 1
+        bias_mm = float(re.search(r"by ([-+][\d.]+) mm", notes[0]).group(1))
+        assert -19.0 < bias_mm < -15.0  # 0.3 V x 56.26 mm/V = 16.9 mm, plus the estimate's own
