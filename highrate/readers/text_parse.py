@@ -228,6 +228,8 @@ def parse_numbers(
         number = first_line + i
         if not line.strip():
             hint = " (write nan for a missing value)" if missing_as_nan else ""
+            if i == 0 and not missing_as_nan:  # DROPBEAR: its 9 header lines come first
+                hint = " (the data should start there, right after the header)"
             raise UserError(f"{where}: line {number} is empty{hint}")
         fields = line.split() if sep is None else line.split(sep)
         if len(fields) != ncol:

@@ -193,6 +193,15 @@ def test_dropbear_short_header_with_rows_ending_in_a_tab(tmp_path: Path) -> None
     assert ts.channel("PinLoc").size == 50 and ts.t0_s == 0.0
 
 
+def test_dropbear_blank_line_after_the_header_is_named_as_such(tmp_path: Path) -> None:
+    lines = _dropbear_text().splitlines()
+    path = tmp_path / "blank10.txt"
+    path.write_text("\n".join(lines[:9] + [""] + lines[9:]) + "\n")
+    with pytest.raises(UserError, match=r"blank10\.txt: line 10 is empty \(the data should "
+                                        r"start there, right after the header\)"):
+        read_time_series(path)
+
+
 def test_dropbear_header_with_a_line_added_on_top_says_where_the_rate_is(tmp_path: Path) -> None:
     path = tmp_path / "extra.txt"
     path.write_text("exported by a logger\n" + _dropbear_text())
