@@ -28,6 +28,8 @@ __all__ = [
     "dwell_reference_frequency_hz",
     "reference_frequencies_hz",
     "accuracy",
+    "runs_of_true",
+    "SCORE_SKIP_S",
 ]
 
 
@@ -61,6 +63,10 @@ class Dwell:
         return (self.stop - self.start) / self.fs_hz
 
 
+#: Errors are scored from this long after each dwell start (the estimator needs some time after
+#: the jolt of a move); the run notes look at the same instant.
+SCORE_SKIP_S = 0.1
+
 #: Lowest frequency the FFT reference looks at by default (below: drift and leakage from DC).
 MIN_SEARCH_HZ = 5.0
 
@@ -74,7 +80,7 @@ def _moving_average(x: np.ndarray, width: int) -> np.ndarray:
     return (c[width:] - c[:-width]) / width
 
 
-def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
+def runs_of_true(mask: np.ndarray) -> list[tuple[int, int]]:
     """(start, stop) of the runs of True in a boolean array."""
     edges = np.diff(np.concatenate([[0], mask.astype(np.int8), [0]]))
     return list(zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1), strict=True))
@@ -223,7 +229,7 @@ def detect_dwells_reference(
     light = _moving_average(p, max(1, round(edge_smoothing_s * fs_hz)))
     dwells: list[Dwell] = []
     previous_stop = 0
-    for start, stop in _merge_close_runs(_runs(abs_speed < tolerance), width):
+    for start, stop in _merge_close_runs(runs_of_true(abs_speed < tolerance), width):
         if start == 0 and not include_initial:
             previous_stop = int(stop)
             continue
@@ -426,7 +432,7 @@ def accuracy(
     *,
     position_m: np.ndarray | None = None,
     true_position_m: np.ndarray | None = None,
-    skip_s: float = 0.1,
+    skip_s: float = SCORE_SKIP_S,
     settle_tolerance: float = 0.01,
 ) -> AccuracySummary:
     """Accuracy of a per-sample frequency (and position) estimate against dwell references.

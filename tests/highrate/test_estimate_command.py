@@ -323,7 +323,7 @@ def test_shipped_recordings_are_byte_identical_to_the_dataset(name, shipped_reco
 def test_a_stop_at_the_start_of_the_record_is_named_as_unscored():
     # "accuracy over 4 dwells" for a record with 5 stops: the first, standing since the record
     # began, has no move before it; the note says so (and nothing when the record starts moving)
-    from highrate.estimate_job import initial_stop_note
+    from highrate.run_notes import initial_stop_note
     from highrate.signals import MeasuredSignals
 
     fs = 1000.0
@@ -341,7 +341,7 @@ def test_a_stop_at_the_start_of_the_record_is_named_as_unscored():
 
 def test_a_square_wave_holds_each_extreme_in_runs_of_its_own():
     # the high and the low extreme are separate runs (they used to be counted as one)
-    from highrate.estimate_job import clipped_channel_note
+    from highrate.run_notes import clipped_channel_note
     from highrate.signals import MeasuredSignals
 
     fs = 5000.0
