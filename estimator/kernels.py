@@ -93,7 +93,12 @@ T_Y2 = 28       # running mean square of the weighted target
 T_Y2_PEAK = 29  # its running peak (decaying over `PEAK_MEMORY_S`)
 T_EW = 30       # weight the running mean squares have gathered (1 - (1 - alpha)^n)
 T_ET2 = 31      # running mean square of the change test's own prediction error
-N_FLOATS = 32
+T_G2 = 32       # sum_j w_j^2 sigma_jk^2: G_kk / T_G2 is the effective number of equations
+T_U = 33        # running mean of the score u = sigma_k e (prediction error times regressor)
+T_UQ = 34       # slow running mean of T_U^2
+T_UU = 35       # slow running mean of u^2
+T_QW = 36       # weight the slow running means have gathered
+N_FLOATS = 37
 FLOAT_STATE = slice(T_ZHAT0, N_FLOATS)
 #: The target's running peak forgets over this time (s): a signal 40 dB below it is silence.
 PEAK_MEMORY_S = 10.0
@@ -391,6 +396,7 @@ def _forget_and_add(sigma, y, ints, floats, vecs, g, p):
     cv = vecs[V_CV]
     k = ints[I_FREQ] if ints[I_FREQ] >= 0 else 0
     floats[T_AGE] = lam * (floats[T_AGE] + g[k, k])
+    floats[T_G2] = lam * lam * floats[T_G2] + sigma[k] * sigma[k]
     for i in range(p):
         cv[i] = lam * cv[i] + sigma[i] * y
         for j in range(p):
@@ -542,6 +548,29 @@ def _frequency_parameter_variance(g, p, k, mats, vecs):
 
 
 @njit(**KERNEL, inline="always")
+def _score_correlation(floats):
+    """Samples per independent equation, as the frequency parameter sees them.
+
+    The fit's error is G^-1 sum_j w_j sigma_j e_j, so its variance is set by the long-run
+    variance S_u of the score u = sigma_k e (the sum of its autocovariances over all lags),
+    that is by the residual's spectrum near the regressors' own frequency, not by the
+    residual's total power: residuals away from the first mode (the band's edges, leaking
+    higher modes) add to e^2 but little to the fit's scatter (the long-run variance of Newey
+    and West 1987, here from an exponential window). A running mean U of u over alpha^-1
+    samples (a period of the lowest first mode) has E[U^2] = S_u alpha / (2 - alpha), so
+    S_u / E[u^2] follows from slow running means of U^2 and u^2 over the longest memory. The
+    window is shorter than the fit's, so a residual away from the mode counts for somewhat
+    more than its share of the scatter: the figure errs on the safe side. Until the running
+    means have gathered half their weight, the band-limited bound F_KAPPA (a residual spread
+    evenly over the band) stands in.
+    """
+    if floats[T_QW] < 0.5 or not floats[T_UU] > 0.0:
+        return floats[F_KAPPA]
+    alpha = floats[F_ALPHA_RES]
+    return (2.0 - alpha) / alpha * floats[T_UQ] / floats[T_UU]
+
+
+@njit(**KERNEL, inline="always")
 def _fit_statistics(theta, ints, floats, vecs, mats, res, p):
     """The fit's statistics after a sample: res[P+1:P+4] = variance of the frequency
     parameter, relative residual and mean data age (samples); NaN where undefined.
@@ -549,11 +578,12 @@ def _fit_statistics(theta, ints, floats, vecs, mats, res, p):
     The variance's residual is the recent one-step prediction error e_n = y_n -
     theta_(n-1)^T sigma_n of the weighted equations (out of sample, so a change of the system
     shows in it at once, and old, down-weighted data in the history do not), as a running mean
-    square s^2 over about a period of the lowest first mode (`T_E2`). The residuals of
-    band-limited signals are correlated over about ``kappa`` samples (F_KAPPA, fs / (2 x the
-    band's width)), so the variance of theta_k is ``kappa s^2 [G^-1]_kk`` (least squares with
-    N / kappa independent equations, G the history's Gram matrix); infinite until the running
-    mean square has gathered half its weight (the first half period).
+    square s^2 over about a period of the lowest first mode (`T_E2`). The variance of theta_k
+    is ``rho s^2 [G^-1]_kk G2_kk / G_kk``: least squares with G the history's Gram matrix, G2
+    the same sum with the weights squared (a forgetting history's effective number of
+    equations is G_kk / G2_kk, about twice its memory; 1 for a stack of equal weights) and
+    ``rho`` samples per independent equation (`_score_correlation`); infinite until the
+    running mean square has gathered half its weight (the first half period).
 
     The relative residual is the history's own, ``SSE / sum_j y_j^2`` with
     ``SSE = sum_j y_j^2 - 2 theta^T c + theta^T G theta``: how much of the data behind the
@@ -582,20 +612,23 @@ def _fit_statistics(theta, ints, floats, vecs, mats, res, p):
     if k >= 0:
         if floats[T_EW] >= 0.5:  # the residual's mean square has seen half its time constant
             e2 = floats[T_E2] / floats[T_EW]  # bias-corrected from its start at zero
-            var = floats[F_KAPPA] * e2 * _frequency_parameter_variance(g, p, k, mats, vecs)
+            var = _score_correlation(floats) * e2 * _frequency_parameter_variance(
+                g, p, k, mats, vecs)
         else:
             var = np.inf
         forgetting = ints[I_METHOD] == METHOD_RLS or ints[I_STACK] == STACK_EXPONENTIAL
         if forgetting and g[k, k] > 0.0:
             age = floats[T_AGE] / g[k, k]
+            var *= floats[T_G2] / g[k, k]
     res[p + OUT_VAR] = var
     res[p + OUT_REL] = rel
     res[p + OUT_AGE] = age
 
 
 @njit(**KERNEL, inline="always")
-def _prediction_error(sigma, y, sw, theta, floats, p):
-    """Update the running mean squares of the weighted prediction error and target."""
+def _prediction_error(sigma, y, sw, theta, ints, floats, p):
+    """Update the running mean squares of the weighted prediction error and target, and the
+    running means behind the score's long-run variance (`_score_correlation`)."""
     e = y
     for i in range(p):
         e -= theta[i] * sigma[i]
@@ -603,6 +636,14 @@ def _prediction_error(sigma, y, sw, theta, floats, p):
     yw = y * sw
     alpha = floats[F_ALPHA_RES]
     floats[T_E2] += alpha * (e * e - floats[T_E2])
+    k = ints[I_FREQ]
+    if k >= 0:
+        u = sigma[k] * sw * e
+        floats[T_U] += alpha * (u - floats[T_U])
+        slow = 1.0 / floats[F_L_MAX]
+        floats[T_UQ] += slow * (floats[T_U] * floats[T_U] - floats[T_UQ])
+        floats[T_UU] += slow * (u * u - floats[T_UU])
+        floats[T_QW] += slow * (1.0 - floats[T_QW])
     floats[T_Y2] += alpha * (yw * yw - floats[T_Y2])
     floats[T_EW] += alpha * (1.0 - floats[T_EW])
     peak = floats[T_Y2_PEAK] * floats[F_PEAK_DECAY]
@@ -784,7 +825,7 @@ def estimator_step(an, vn, xn, moving, wn, ints, floats, vecs, mats, hy, res):
     if not finite:
         ints[S_SKIPPED] += 1
     else:
-        _prediction_error(sigma, y, sw, theta, floats, p)
+        _prediction_error(sigma, y, sw, theta, ints, floats, p)
         if method == METHOD_RLS:
             if sw != 1.0:  # the weighted equation: sqrt(w) (sigma, y)
                 for i in range(p):

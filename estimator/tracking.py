@@ -4,7 +4,8 @@ Per sample, causal (`tracking_step`, compiled), after the estimator:
 
 * frequency: f = sqrt(theta_k k0 / m0) / (2 pi), the trapezoidal rule's warping removed;
 * its uncertainty (1 sigma), from two parts in quadrature: the fit's statistics
-  (sigma_f / f = sigma_theta / (2 theta), `estimator.kernels._fit_statistics`), and the lag: the
+  (sigma_f / f = sigma_theta / (2 theta), `estimator.kernels._fit_statistics` and
+  `_score_correlation`), and the lag: the
   estimate describes the signal as it was a lag L ago (the mean age of the data behind the fit
   plus the band-pass's group delay), so while the roller moves (a move flagged within the last
   L) the present frequency differs by about the change over L, |f(t) - f(t - L)|; in a dwell

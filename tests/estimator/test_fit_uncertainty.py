@@ -1,0 +1,93 @@
+"""The fit's frequency-parameter variance against the scatter of many independent runs.
+
+A single-DOF oscillator in stationary random vibration gives exact states and an equation
+error that is the force itself (plus, in one case, a tone the model does not explain); the
+variance the estimator reports for theta_k must match the spread of theta_k over independent
+seeds, with the forgetting history and with RLS.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from estimator import Estimator, EstimatorSettings
+from reduction.model import ReducedModel
+
+FS = 2000.0
+F0 = 30.0
+W0 = 2 * math.pi * F0
+ZETA = 0.01
+NOMINAL = ReducedModel(k_n_m=W0**2, m_kg=1.0, c_ns_m=2 * ZETA * W0)
+SAMPLES = 4000
+SEEDS = 160
+
+
+def _random_vibration(seed: int, correlation: float, tone: float = 0.0
+                      ) -> tuple[np.ndarray, ...]:
+    """Exact (a, v, x) of x'' + 2 zeta w0 x' + w0^2 x = f, f an AR(1) force of unit variance
+    whose successive samples correlate by `correlation` (0: white), integrated exactly per
+    sample with the force held (zero-order hold); `tone` adds a sinusoid of that amplitude at
+    3 f0 to the measured acceleration (outside the model, away from the mode)."""
+    rng = np.random.default_rng(seed)
+    white = rng.standard_normal(SAMPLES + 2000)
+    force = np.empty_like(white)
+    acc = 0.0
+    scale = math.sqrt(1.0 - correlation**2)
+    for n, w in enumerate(white):
+        acc = correlation * acc + scale * w
+        force[n] = acc
+    a_mat = np.array([[0.0, 1.0], [-W0**2, -2 * ZETA * W0]])
+    from scipy.linalg import expm
+
+    dt = 1.0 / FS
+    big = np.zeros((3, 3))
+    big[:2, :2] = a_mat * dt
+    big[1, 2] = dt
+    phi = expm(big)
+    step, gain = phi[:2, :2], phi[:2, 2]
+    z = np.zeros(2)
+    xs = np.empty(force.size)
+    vs = np.empty(force.size)
+    for n, f in enumerate(force):
+        xs[n], vs[n] = z
+        z = step @ z + gain * f
+    acc_out = -W0**2 * xs - 2 * ZETA * W0 * vs + force
+    t = np.arange(force.size) / FS
+    acc_out += tone * np.sin(3 * W0 * t + rng.uniform(0, 2 * math.pi))
+    keep = slice(2000, None)  # the response has reached its stationary level
+    return acc_out[keep], vs[keep], xs[keep]
+
+
+def _spread_and_reported(method: str, correlation: float, tone: float
+                         ) -> tuple[float, float]:
+    """(standard deviation of theta_k over the seeds, median reported sigma), at the end.
+
+    The estimator is told the error's correlation (its long-run factor (1 + r) / (1 - r)), as
+    the conditioner tells it the band's, so that its change test sees no move in the force.
+    """
+    settings = EstimatorSettings().resolved(F0)
+    kappa = (1 + correlation) / (1 - correlation)
+    finals, sigmas = [], []
+    for seed in range(SEEDS):
+        est = Estimator(settings, NOMINAL, 1.0 / FS, method=method, residual_correlation=kappa)
+        a, v, x = _random_vibration(seed, correlation, tone)
+        out = est.run(a, v, x)
+        finals.append(out.theta[-1, 0])
+        sigmas.append(math.sqrt(out.frequency_variance[-1]))
+    return float(np.std(finals, ddof=1)), float(np.median(sigmas))
+
+
+@pytest.mark.parametrize("method", ["cl", "rls"])
+@pytest.mark.parametrize(("correlation", "tone"), [(0.0, 0.0), (0.8, 0.0), (0.0, 3.0)])
+def test_reported_sigma_matches_the_scatter_over_seeds(method, correlation, tone):
+    # 160 seeds give the spread to about 6 % (1 sigma); the band allows 4 of those either way,
+    # and for the tone, which the score's one-period window counts for more than the fit's
+    # long one does, up to 1.6 on the safe side. A variance that counts the history's weights
+    # once instead of squared (sigma 1.5 times too large here), that misses the error's
+    # correlation (3 times too small at 0.8) or that counts the tone's power as noise at the
+    # mode (1.9 times too large) falls outside it.
+    spread, reported = _spread_and_reported(method, correlation, tone)
+    assert 0.77 < reported / spread < (1.6 if tone else 1.3), (spread, reported)
