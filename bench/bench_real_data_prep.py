@@ -21,7 +21,8 @@ import numpy as np
 from data_dir import shared_data_dir  # bench/data_dir.py (the script's own folder)
 
 from highrate.evaluation import accuracy, detect_dwells_reference, reference_frequencies_hz
-from highrate.io.readers import STANDARD_GRAVITY_M_S2, acceleration_from_volts, read_time_series
+from highrate.io.readers import acceleration_from_volts, read_time_series
+from highrate.io.units import G_N
 
 ROOT = Path(__file__).resolve().parents[1]
 DEFAULT_DATA = shared_data_dir()  # HIGHRATE_SHARED_DATA, else ../shared/data/dropbear-ds8
@@ -102,7 +103,7 @@ def chain(data_dir: Path) -> None:
             ts = read_time_series(data_dir / f"{trial}.txt")
             dwells = detect_dwells_reference(ts.channel("PinLoc"), ts.fs_hz)
             refs = reference_frequencies_hz(ts.channel("Low G Accel"), dwells)
-            acc = acceleration_from_volts(ts.channel("Low G Accel"), 2.0 / STANDARD_GRAVITY_M_S2)
+            acc = acceleration_from_volts(ts.channel("Low G Accel"), 2.0 / G_N)
             out = condition(acc, ts.fs_hz, ConditioningSettings(), center_hz=f_c)
             result = estimate(out.acceleration, out.velocity, out.displacement,
                               1.0 / ts.fs_hz, settings, nominal, method=method)  # fmt: skip

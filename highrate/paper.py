@@ -20,9 +20,8 @@ from scipy.linalg import expm
 
 from estimator import EstimatorSettings, estimate, settings_from_layers
 from estimator.core import EstimationResult
+from highrate.io.units import G_N
 from reduction.model import ReducedModel
-
-G_N = 9.80665  # standard gravity, m/s^2
 
 
 @dataclass(frozen=True)

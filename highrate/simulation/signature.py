@@ -28,7 +28,7 @@ import numpy as np
 import scipy.signal as ss
 
 from highrate.evaluation import SCORE_SKIP_S, dwell_reference_frequency_hz, runs_of_true
-from highrate.io.readers import STANDARD_GRAVITY_M_S2
+from highrate.io.units import G_N
 
 MOVING_SPEED_M_S = 0.02
 MIN_DWELL_S = 0.3
@@ -139,7 +139,7 @@ def recording_signature(acceleration_m_s2: np.ndarray, position_m: np.ndarray,
         band_ratio_moving=ratio_moving,
         band_ratio_dwell=ratio_dwell,
         damping_ratio=np.array([_decay_damping(a, fs_hz, s, e) for s, e in dwells]),
-        move_peak_g=peaks / STANDARD_GRAVITY_M_S2,
+        move_peak_g=peaks / G_N,
         dwell_rms_m_s2=np.array([np.std(a[s:e]) for s, e in dwells]),
         high_band_rms_moving_m_s2=(float(np.sqrt(high[moving].mean()))
                                    if high is not None and moving.any() else nan),

@@ -13,13 +13,13 @@ import pytest
 
 from highrate.errors import UserError
 from highrate.io.readers import (
-    STANDARD_GRAVITY_M_S2,
     TimeSeries,
     acceleration_from_volts,
     detect_format,
     position_from_volts,
     read_time_series,
 )
+from highrate.io.units import G_N
 
 HEADER = (
     "C:\\Users\\PXIe\\Desktop\\trial data\\test0.txt\n"
@@ -158,8 +158,8 @@ def test_dropbear_missing_rate_line_is_named(tmp_path: Path) -> None:
 @pytest.mark.parametrize("dropped", [[8], [7, 8]])
 def test_dropbear_header_without_its_junk_lines_keeps_every_sample(tmp_path: Path,
                                                                      dropped: list[int]) -> None:
-    # lines 8-9 carry junk; a writer that leaves them out must not cost the first data rows
-    # (they were read as header: 49 or 48 samples of 50, without a word)
+    # lines 8-9 carry junk; in a file written without them, the rows there are data and are
+    # read as data (skipping the format's nine header lines would silently keep 49 or 48 of 50)
     lines = _dropbear_text().splitlines()
     kept = [line for i, line in enumerate(lines) if i not in dropped]
     path = tmp_path / "short.txt"
@@ -374,7 +374,7 @@ def test_hdf5_nan_is_a_missing_sample_inf_is_refused(tmp_path: Path) -> None:
 
 def test_volts_to_si() -> None:
     # 2 V/g: 2 V is one standard gravity.
-    sens = 2.0 / STANDARD_GRAVITY_M_S2
+    sens = 2.0 / G_N
     assert acceleration_from_volts(np.array([2.0]), sens)[0] == pytest.approx(9.80665)
     np.testing.assert_allclose(
         position_from_volts(np.array([0.0, 1.0]), 0.0234, 0.055), [0.055, 0.0784]
@@ -472,8 +472,7 @@ def _read_cases(folder: Path, cases: dict[str, bytes]) -> dict[str, TimeSeries]:
 
 
 def test_a_cr_header_over_lf_data_and_trailing_unicode_space(tmp_path) -> None:
-    # Found by a differential fuzz of the byte-level reader against the text-level one: a
-    # bare CR in the header (a CR-only file with an LF at its end, or a CR header written
+    # A bare CR in the header (a CR-only file with an LF at its end, or a CR header written
     # over LF data) reads with universal newlines, and trailing white space counts as
     # str.rstrip counts it (U+00A0, U+0085, U+2028, 0x1c), not only ASCII space.
     cases = {

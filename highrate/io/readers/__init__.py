@@ -28,7 +28,6 @@ from highrate.io.readers.raw import memory_limit_bytes
 from highrate.io.readers.series import TimeSeries
 from highrate.io.readers.source import RecordingSource
 from highrate.io.readers.volts import (
-    STANDARD_GRAVITY_M_S2,
     acceleration_from_volts,
     position_from_volts,
 )
@@ -45,6 +44,5 @@ __all__ = [
     "acceleration_from_volts",
     "position_from_volts",
     "memory_limit_bytes",
-    "STANDARD_GRAVITY_M_S2",
     "MAX_SAMPLE_RATE_HZ",
 ]

@@ -10,8 +10,6 @@ import numpy as np
 
 from highrate.errors import UserError
 
-STANDARD_GRAVITY_M_S2 = 9.80665
-
 
 def acceleration_from_volts(volts: np.ndarray, accelerometer_v_per_m_s2: float) -> np.ndarray:
     """Acceleration in m/s^2 from accelerometer volts; sensitivity in V per m/s^2.
