@@ -199,17 +199,32 @@ class PositionAxis:
         return self.offset_m + self.scale * np.asarray(reading)
 
 
-def initial_axis(rig: Rig, unit: str) -> PositionAxis:
-    """Starting position axis: identity for metres, the rig's instrumentation for volts."""
-    if unit == "m":
+def initial_axis(rig: Rig, measurements: Measurements,
+                 fitted: Sequence[str] = ()) -> PositionAxis:
+    """Starting position axis: identity for metres, the rig's instrumentation for volts.
+
+    For volts on a rig without ``[instrumentation] position_m_per_v``, when both
+    ``position_scale`` and ``position_offset`` are fitted, the start maps the readings' span
+    onto the roller's travel (``[pin] range_m``, else the beam's middle 60 %): the fit then
+    finds the axis from the frequencies alone.
+    """
+    if measurements.unit == "m":
         return PositionAxis(1.0, 0.0)
     inst = rig.instrumentation
-    if inst.position_m_per_v is None:
-        raise MapError(
-            f"{rig.source}: readings are in volts but the rig has no "
-            "'instrumentation.position_m_per_v' to start from"
-        )
-    return PositionAxis(inst.position_m_per_v, inst.position_offset_m)
+    if inst.position_m_per_v is not None:
+        return PositionAxis(inst.position_m_per_v, inst.position_offset_m)
+    if {"position_scale", "position_offset"} <= set(fitted):
+        lo_v, hi_v = float(np.min(measurements.reading)), float(np.max(measurements.reading))
+        travel = rig.pin.range_m or (0.2 * rig.beam.length_m, 0.8 * rig.beam.length_m)
+        if hi_v > lo_v:
+            scale = (travel[1] - travel[0]) / (hi_v - lo_v)
+            return PositionAxis(scale, travel[0] - scale * lo_v)
+    raise MapError(
+        f"{rig.source}: the readings are in volts but the rig has no "
+        "[instrumentation] position_m_per_v to turn them into positions: add it (and "
+        "position_offset_m) to the rig file, or fit the axis too "
+        "(--fit ...,position_scale,position_offset)"
+    )
 
 
 def _get(rig: Rig, axis: PositionAxis, name: str) -> float:
@@ -440,7 +455,7 @@ def calibrate(
         raise MapError(
             f"{len(names)} parameters cannot be fitted to {measurements.frequency_hz.size} points"
         )
-    axis0 = initial_axis(rig, measurements.unit)
+    axis0 = initial_axis(rig, measurements, names)
     params = [PARAMETERS[n] for n in names]
     bounds = dict(bounds or {})
     lo, hi, x0 = [], [], []
