@@ -103,10 +103,10 @@ def plot_estimate(path: str | Path, result: EstimateResult, title: str = "",
     ax = axes[0, 0]
     ax.fill_between(*traces.frequency_band.points(fs), color="C0", alpha=0.18, lw=0,
                     label="2-sigma band")
-    ax.plot(*traces.frequency_raw.points(fs), color="C1", lw=0.5, alpha=0.7,
-            label="estimator, sample by sample")
     t_f, f = traces.frequency.points(fs)
-    ax.plot(t_f, f, color="C0", lw=0.9, label="online estimate")
+    ax.plot(t_f, f, color="C0", lw=1.4, label="online estimate")
+    ax.plot(*traces.frequency_raw.points(fs), color="C1", lw=0.7, alpha=0.9, zorder=2.5,
+            label="estimator, sample by sample")
     if result.dwells and result.references_hz is not None:
         split = result.split_references or (False,) * len(result.dwells)
         labelled: set[bool] = set()

@@ -115,7 +115,8 @@ def run_demo(out_dir: str | Path, echo: Callable[[str], None] | None = print) ->
 #: Why the two methods agree, and why the default is still the paper's estimator.
 WHY_BOTH = ("cl (the paper's MRAS + concurrent learning, the default) and rls (the baseline) "
             "fit the same forgetting memory on the same chain, so their figures agree; cl's gain "
-            "makes it follow that fit without lag (the rig's [estimator] comments)")
+            "makes it follow that fit without lag (docs/validation.md, \"Concurrent learning "
+            "against RLS\")")
 
 
 def _accuracy_line(stem: str, summary: dict) -> str:
