@@ -35,6 +35,7 @@ def test_there_are_runnable_pages():
     assert {"getting-started.md", "howto/new-rig.md", "howto/live.md"} <= names
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("page", PAGES, ids=[p.relative_to(DOCS).as_posix() for p in PAGES])
 def test_page_examples_run(page, tmp_path):
     code = "\n".join(BLOCK.findall(page.read_text(encoding="utf-8")))

@@ -143,6 +143,7 @@ def test_in_process_batch_equals_single_runs_and_reports_the_broken_file(
     assert f"failed: {broken}" in stdout and "skipped" in stdout
 
 
+@pytest.mark.slow
 def test_joblib_batch_runs_in_worker_processes_and_equals_single_runs(
         shipped_folder, broken, single_runs, tmp_path, capsys):
     out = tmp_path / "out"
@@ -282,6 +283,7 @@ def _interruptible() -> None:
     signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
+@pytest.mark.slow
 def test_an_interrupt_keeps_finished_results_and_leaves_no_partial_file(shipped_recording,
                                                                          tmp_path):
     data = tmp_path / "data"
@@ -373,6 +375,7 @@ def dask_cluster(tmp_path_factory):
         log.close()
 
 
+@pytest.mark.slow
 def test_dask_batch_runs_on_the_cluster_workers_and_equals_single_runs(
         dask_cluster, shipped_folder, single_runs, tmp_path):
     address, worker_pids = dask_cluster

@@ -88,7 +88,8 @@ def test_gaps_in_the_channels_and_a_comma_in_the_name(tmp_path, capsys):
 
 def test_recordings_of_one_stem_get_distinct_trial_names_and_a_file_given_twice_is_refused(
         tmp_path, capsys):
-    # sim.csv and sim.h5 were both trial "sim"; `calibrate --trials` could not tell them apart
+    # a trial is named by its stem, by its file name where stems clash (sim.csv, sim.h5), by
+    # its path where file names clash, so that `calibrate --trials` tells them apart
     from highrate.evaluation.dwell_table import trial_names
 
     assert trial_names(["a/sim.csv", "a/sim.h5", "b/run.txt"]) == ["sim.csv", "sim.h5", "run"]

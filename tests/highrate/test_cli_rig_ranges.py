@@ -30,8 +30,8 @@ def _commands(rig: str, recording, tmp_path) -> dict[str, list[str]]:
     }
 
 
-# The values that crashed the model with a traceback (overflow, a singular matrix, a division
-# by zero) before the ranges.
+# Values the model cannot compute with (they overflow, make a matrix singular or divide by
+# zero): the rig file's ranges refuse each one with a message naming the allowed range.
 CRASHING = [
     ("thickness_m = 0.005", "thickness_m = 1e308", "'beam.thickness_m' must be between 1e-05 "
      "and 10 m, got 1e+308"),

@@ -8,6 +8,9 @@ import pytest
 
 from highrate.cli import main
 
+#: Every test here reads one full `highrate demo` run (map, four estimates, plots, summary).
+pytestmark = pytest.mark.slow
+
 
 @pytest.fixture(scope="module")
 def demo(tmp_path_factory):
@@ -26,7 +29,7 @@ def test_demo_writes_map_plots_results_and_summary(demo):
     assert {"dropbear-ds8-map.h5", "dropbear-ds8-map.png", "summary.json", "summary.txt"} <= names
     assert {"steps10_test0-default.png", "randdwell_set0_test0-default.h5"} <= names
     assert len(summary["runs"]) == 4 and "CC BY-SA 4.0" in summary["attribution"]
-    assert summary["wall_s"] < 60.0  # the budget (compile time included on a cold cache)
+    assert summary["wall_s"] < 60.0  # the demo's budget (compile time included on a cold cache)
 
 
 def _figures(demo, recording, method):
@@ -41,7 +44,7 @@ def test_steps_trial_meets_every_target(demo):
     assert acc["median_position_error_mm"] < 1.0
 
 
-def test_random_dwell_trial_regression_guard(demo):
+def test_random_dwell_trial_stays_near_its_measured_figures(demo):
     # measured 0.203 % / 1.96 % / 17 ms / 1 dwell never settled / 1.24 mm over 8 dwells
     # (docs/validation.md). With 8 dwells the p90 is 0.3 of the way from the 7th to the worst:
     # the near-home dwell at 7.93 s (4.4 %), whose whole-dwell FFT splits into two peaks 5 Hz

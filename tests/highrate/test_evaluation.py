@@ -124,7 +124,8 @@ def test_random_dwells_hold_no_creep_and_do_not_depend_on_the_crop() -> None:
 @pytest.mark.parametrize("ramp_s", [0.8, 1.5])
 def test_dwells_are_found_when_the_roller_moves_most_of_the_time(ramp_s: float) -> None:
     # ten 0.35 s stops between cosine ramps: the roller moves 70 / 81 % of the time, past the
-    # whole-record MAD's 50 % breakdown (every dwell was lost from about 70 %)
+    # whole-record MAD's 50 % breakdown (the MAD alone loses every dwell from about 70 %; the
+    # 10th percentile of |speed| still finds them)
     rng = np.random.default_rng(5)
     levels = [1.2, 2.0, 1.4, 2.5, 1.8, 3.0, 1.3, 2.2, 1.6, 2.8]
     n_ramp, n_stop = int(ramp_s * FS), int(0.35 * FS)
@@ -264,7 +265,7 @@ def test_accuracy_position_error_and_missing_estimates() -> None:
 def test_short_dwell_reference_is_the_acceleration_peak(f_hz: float) -> None:
     # a clean 0.31 s ringing (the shortest dwell scored): the displacement spectrum that picks
     # mode 1 peaks 2-3 bins below the acceleration spectrum; refined from there, the reference
-    # was up to 262 ppm low, refined at the acceleration peak it is within 2e-5 of f_d
+    # would be up to 262 ppm low, so it is refined at the acceleration peak, within 2e-5 of f_d
     n = round(0.31 * FS)
     t = np.arange(n) / FS
     zeta, w = 0.003, 2 * np.pi * f_hz

@@ -1,7 +1,7 @@
 """Differential test: `read_time_series` reads every case of `reader_cases` to exactly the arrays
-(every bit), rate, start time and units in ``reader_oracle.json`` (what the whole-file readers
-read), or fails with exactly the line there; so do the shipped recordings; and so does every case
-read in pieces of a few bytes."""
+(every bit), rate, start time and units in ``reader_oracle.json`` (the reference: an independent
+reading of each file whole, its bytes read first and then parsed), or fails with exactly the line
+there; so do the shipped recordings; and so does every case read in pieces of a few bytes."""
 
 from __future__ import annotations
 
@@ -51,7 +51,7 @@ def test_every_case_reads_alike_in_small_pieces(tmp_path: Path, monkeypatch, rea
     # files read a few bytes at a time, parsed in pieces of a few bytes, CR-ended lines cut
     # after a few bytes: the same arrays and the same messages, but for one difference
     # reading in blocks makes: a time column off its grid in an earlier block is named before
-    # a bad line in a later one (the whole-file reader parses every line first)
+    # a bad line in a later one (the reference reads the file whole and parses every line first)
     monkeypatch.setattr(byte_stream, "READ_CHUNK", read_chunk)
     monkeypatch.setattr(text_parse, "_CHECK_CHUNK", check_chunk)
     monkeypatch.setattr(line_stream, "CR_CUT_BYTES", cr_cut)

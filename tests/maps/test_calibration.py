@@ -321,8 +321,8 @@ def test_a_parameter_at_its_bound_is_held_there_and_the_others_keep_their_errors
 def test_a_parameter_the_data_do_not_constrain_is_reported_undetermined(steel_rig):
     # a clamp spring fitted to data that want it stiffer than rigid, with a bound far out: it
     # wanders off to 1e10-1e15 N m/rad, where f no longer depends on it, without reaching the
-    # bound. Its standard error was then a silent huge number that inflated the offset's; it is
-    # now flagged, and held for the offset's error
+    # bound. Its standard error would be a huge number that inflates the offset's: it is
+    # flagged undetermined, has no standard error, and is held for the offset's error
     data = _data_that_want_a_negative_tip_mass(steel_rig)
     result = calibrate(steel_rig, data, ["clamp_stiffness", "position_offset"],
                        {"clamp_stiffness": (1.0, 1e16)})

@@ -22,7 +22,7 @@ def tipped(steel_rig):
     [
         (None, 60, np.linspace(0.02, 0.98, 37)),  # rigid pin
         (3e3, 60, np.linspace(0.05, 1.0, 20)),  # spring pin
-        (None, 200, np.linspace(0.02, 0.75, 15)),  # the case: 200 elements
+        (None, 200, np.linspace(0.02, 0.75, 15)),  # a fine mesh: 200 elements
     ],
 )
 def test_sweep_equals_independent_full_solves(tipped, pin_stiffness, elements, positions):
