@@ -25,6 +25,7 @@ True
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Mapping, Sequence
 from functools import cached_property
 from pathlib import Path
@@ -41,6 +42,7 @@ if TYPE_CHECKING:
     from highrate.runtime.result import EstimateResult
     from highrate.runtime.settings import RunSettings
     from highrate.runtime.setup import ModelSetup
+    from highrate.runtime.tracker import TrackerBlock
     from highrate.simulation import SimulatedRecording
     from maps import PositionMap
     from reduction import ReducedModel
@@ -49,13 +51,26 @@ if TYPE_CHECKING:
 class Rig:
     """A test rig: its finite-element model, reduced models, position map and settings.
 
-    Made by `load_rig`. The default position map and the run set-up are built once per object,
-    on first use.
+    Made by `load_rig`, or from a rig changed in code
+    (``Rig(rig.spec.with_changes(...))``). The default position map and the run set-up are
+    built once per object, on first use.
+
+    Parameters
+    ----------
+    spec : fem.Rig
+        The rig file's content.
 
     Attributes
     ----------
     spec : fem.Rig
         The rig file's content (geometry, material, tip, pin, sensor, instrumentation).
+    name : str
+        The rig's name (its file's ``name``).
+    source : str
+        Where the rig came from: a file path, or ``builtin:NAME``.
+    setup : highrate.runtime.setup.ModelSetup
+        The rig as a run knows it (nominal model, default map, modal ranges, calibration,
+        limits); built on first use.
 
     Examples
     --------
@@ -84,9 +99,33 @@ class Rig:
 
     def modes(self, pin_position_m: float | None = None, count: int = 3,
               elements: int | None = None) -> np.ndarray:
-        """Natural frequencies (Hz) with a rigid (or the rig's spring) pin at `pin_position_m`
-        from the clamp, or without a pin (None); `elements` changes the rig's mesh size.
+        """The beam's lowest natural frequencies, with the pin at a position or without one.
 
+        Parameters
+        ----------
+        pin_position_m : float or None, optional
+            The pin's distance from the clamp (m), in (0, L]; the pin is rigid or the rig's
+            ``[pin] stiffness_n_m`` spring. None (the default): no pin.
+        count : int, optional
+            How many modes, the lowest first (default 3); at least 1 and fewer than the
+            model's degrees of freedom.
+        elements : int or None, optional
+            Number of beam elements, 2 to 1000; None (the default): the rig's
+            ``[mesh] elements``.
+
+        Returns
+        -------
+        numpy.ndarray
+            The `count` natural frequencies (Hz), ascending, shape ``(count,)``.
+
+        Raises
+        ------
+        HighrateError
+            `fem.RigError`: a pin outside the beam (or a rigid pin inside the first element
+            next to a rigid clamp), a `count` or an `elements` out of range.
+
+        Examples
+        --------
         >>> [round(float(f), 1) for f in load_rig("dropbear-ds8").modes(0.1, count=2)]
         [30.2, 192.7]
         """
@@ -97,8 +136,31 @@ class Rig:
 
     def reduce(self, pin_position_m: float, sensor_position_m: float | None = None
                ) -> ReducedModel:
-        """The SEREP single-DOF model (k, m, c) at the sensor with the pin at `pin_position_m`.
+        """The SEREP single-DOF model (k, m, c) at the sensor, with the pin at a position.
 
+        Parameters
+        ----------
+        pin_position_m : float
+            The pin's distance from the clamp (m), in (0, L].
+        sensor_position_m : float or None, optional
+            The accelerometer's distance from the clamp (m), on the beam [0, L]; it may fall
+            inside an element. None (the default): the rig's ``[sensor] position_m``.
+
+        Returns
+        -------
+        reduction.ReducedModel
+            ``k_n_m`` (N/m), ``m_kg`` (kg), ``c_ns_m`` (N s/m: the rig's ``[damping]
+            stiffness_proportional_s`` times k), ``frequency_hz`` (Hz), and the sensor and pin
+            positions it was reduced at.
+
+        Raises
+        ------
+        HighrateError
+            `fem.RigError`: a pin or a sensor off the beam; `reduction.ReductionError`: the
+            first mode has (almost) no deflection at the sensor (the pin on the sensor).
+
+        Examples
+        --------
         >>> model = load_rig("dropbear-ds8").reduce(pin_position_m=0.1)
         >>> round(model.frequency_hz, 2), round(model.m_kg, 4)
         (30.19, 0.6223)
@@ -112,10 +174,34 @@ class Rig:
                      progress: Callable[[int, int], None] | None = None) -> PositionMap:
         """The frequency <-> pin-position lookup: f1, k, m, c at `count` pin positions.
 
-        Without arguments, the rig's default map (its ``[pin] range_m`` or the range where f1
-        rises, 201 positions), built once per rig and kept in the per-user cache; with them, a
-        new sweep over [`start_m`, `stop_m`] (``progress(done, total)`` as it goes).
+        Without `start_m`, `stop_m` and `count`, the rig's default map (its ``[pin] range_m``,
+        else from 5 % of L to just before f1 peaks; 201 positions), built once per `Rig` and
+        kept in the per-user cache; with any of them, a new sweep.
 
+        Parameters
+        ----------
+        start_m, stop_m : float or None, optional
+            The ends of the pin's range (m from the clamp), 0 < `start_m` < `stop_m` <= L; an
+            end left None is the default map's.
+        count : int or None, optional
+            Number of evenly spaced pin positions, 2 to 20000; None: 201.
+        progress : callable or None, optional
+            ``progress(done, total)``, called as a new sweep goes (not for the default map).
+
+        Returns
+        -------
+        maps.PositionMap
+            Arrays ``pin_position_m`` (m), ``frequency_hz`` (Hz), ``k_n_m``, ``m_kg``,
+            ``c_ns_m``; ``position_at(f)``, ``frequency_at(x)``, ``frequency_range_hz``.
+
+        Raises
+        ------
+        HighrateError
+            `maps.MapError`: a range off the beam or reversed, a `count` out of range, or a
+            range over which f1 is not strictly monotone (the message says where it turns).
+
+        Examples
+        --------
         >>> pmap = load_rig("dropbear-ds8").position_map()
         >>> [round(f, 2) for f in pmap.frequency_range_hz]
         [25.33, 46.31]
@@ -147,9 +233,32 @@ class Rig:
 
     def settings(self, method: str | None = None,
                  config: Mapping[str, Any] | None = None) -> RunSettings:
-        """The run's settings: the rig's own, changed key by key by `config` (a mapping like a
-        ``--config`` file: ``{"estimator": {...}, "conditioning": {...}}``).
+        """The run's settings: the rig's own, changed key by key by `config`.
 
+        Parameters
+        ----------
+        method : str or None, optional
+            The estimator method (`estimator.METHODS`: ``"cl"``, ``"rls"`` (the baseline),
+            ...); None (the default): ``"cl"``.
+        config : mapping or None, optional
+            Settings over the rig's ``[estimator]`` and ``[conditioning]`` tables, key by key,
+            as in a ``--config`` file: ``{"estimator": {...}, "conditioning": {...}}``. None
+            (the default): the rig's own.
+
+        Returns
+        -------
+        highrate.runtime.settings.RunSettings
+            ``.method``, ``.estimator`` (every knob, the memories derived for the rig) and
+            ``.conditioning``.
+
+        Raises
+        ------
+        HighrateError
+            `estimator.SettingsError`: an unknown method, preset, key or value (naming the key);
+            a section of `config` that is not a table.
+
+        Examples
+        --------
         >>> load_rig("dropbear-ds8").settings(method="rls").method
         'rls'
         """
@@ -162,10 +271,23 @@ class Rig:
 def load_rig(spec: str | Path) -> Rig:
     """A rig from a built-in name (``"dropbear"``, ``"dropbear-ds8"``) or a rig TOML file.
 
+    Parameters
+    ----------
+    spec : str or Path
+        A path to a rig TOML file, or a built-in rig's name. A value that ends in ``.toml``,
+        holds a ``/`` or names an existing file is read as a file.
+
+    Returns
+    -------
+    Rig
+        The rig; its ``[estimator]``, ``[conditioning]`` and ``[nominal]`` tables are checked
+        too.
+
     Raises
     ------
     HighrateError
-        A missing file or a bad value, naming the file and the key.
+        A missing file, an unknown built-in name (the message lists the built-in ones) or a
+        bad value, naming the file and the key (`fem.RigError`, `estimator.SettingsError`).
 
     Examples
     --------
@@ -188,20 +310,31 @@ def read_recording(path: str | Path, rig: Rig | str | Path | None = None, *,
 
     Parameters
     ----------
-    path
-        The file.
-    rig
-        Whose ``[instrumentation]`` turns volts into m/s^2 and metres (needed for DROPBEAR
-        files, whose channels are in volts).
-    channel, position_channel
-        The acceleration and the true-position channels (defaults as ``highrate estimate``).
-    fs_hz
-        Sample rate, for files that do not carry one.
+    path : str or Path
+        The file (format detected; DROPBEAR and CSV text may be gzip-compressed).
+    rig : Rig, str, Path or None, optional
+        Whose ``[instrumentation]`` turns volts into m/s^2 and metres (`load_rig`, or its
+        name or file); needed for DROPBEAR files, whose channels are in volts. None (the
+        default): channels in volts are refused.
+    channel, position_channel : str or None, optional
+        The acceleration and the true-position channels; None (the default): the first of
+        ``"acceleration"``, ``"Low G Accel"`` and of ``"pin_position"``, ``"PinLoc"`` the file
+        has (as ``highrate estimate``; no true position without one).
+    fs_hz : float or None, optional
+        Sample rate (Hz), for a CSV file without a time column; for other files, when given, it
+        must agree with the file's.
 
     Returns
     -------
     MeasuredSignals
         ``.acceleration_m_s2``, ``.fs_hz``, ``.true_position_m`` (None without one), ``.notes``.
+
+    Raises
+    ------
+    HighrateError
+        A file that cannot be read or holds a bad value, a missing channel, volts without the
+        rig's sensitivity, a sample rate missing or at odds with the file (`UserError`, naming
+        the file).
 
     Examples
     --------
@@ -229,15 +362,17 @@ def estimate(acceleration_m_s2: np.ndarray, fs_hz: float, rig: Rig | str | Path,
 
     Parameters
     ----------
-    acceleration_m_s2
-        The accelerometer's samples (m/s^2; NaN marks a missing sample).
-    fs_hz
-        Sample rate.
-    rig
+    acceleration_m_s2 : array_like
+        The accelerometer's samples (m/s^2): a 1-D array of at least one real number, each
+        finite or NaN (NaN marks a missing sample).
+    fs_hz : float
+        Sample rate (Hz), finite and > 0.
+    rig : Rig, str or Path
         The rig (`load_rig`, or its name or file).
-    true_position_m
-        The roller's measured position, for the accuracy figures (optional).
-    method, config
+    true_position_m : array_like or None, optional
+        The roller's measured position (m), one per acceleration sample (NaN: not known), for
+        the accuracy figures; None (the default): no accuracy figures.
+    method, config : optional
         The estimator method (default ``"cl"``) and settings that change the rig's, as
         `Rig.settings`.
 
@@ -246,6 +381,13 @@ def estimate(acceleration_m_s2: np.ndarray, fs_hz: float, rig: Rig | str | Path,
     EstimateResult
         Per-sample ``frequency_hz``, ``position_m``, their 1-sigma ``*_std_*``, the flags, the
         accuracy figures when a true position is given; ``.save(path)``, ``.plot(path)``.
+
+    Raises
+    ------
+    HighrateError
+        An acceleration that is not a 1-D array of numbers, is empty or holds an infinite
+        value, a `fs_hz` that is not a finite number > 0, a `true_position_m` of another
+        length (`UserError`, naming the argument); a bad rig, method or `config`.
 
     Examples
     --------
@@ -259,10 +401,19 @@ def estimate(acceleration_m_s2: np.ndarray, fs_hz: float, rig: Rig | str | Path,
     from highrate.io.recording import MeasuredSignals
     from highrate.runtime.estimate import estimate_signals
 
+    acceleration = _samples(acceleration_m_s2, "acceleration_m_s2")
+    rate = _sample_rate(fs_hz)
+    truth = None
+    if true_position_m is not None:
+        truth = _samples(true_position_m, "true_position_m")
+        if truth.size != acceleration.size:
+            from highrate.errors import UserError
+
+            raise UserError(f"true_position_m: {truth.size} samples, but acceleration_m_s2 has "
+                            f"{acceleration.size}; give one position per acceleration sample")
     rig = _rig(rig)
-    signals = MeasuredSignals(np.asarray(acceleration_m_s2, dtype=float), float(fs_hz),
-                              "<memory>", "acceleration", true_position_m=None
-                              if true_position_m is None else np.asarray(true_position_m, float))
+    signals = MeasuredSignals(acceleration, rate, "<memory>", "acceleration",
+                              true_position_m=truth)
     return estimate_signals(signals, rig.setup, rig.settings(method, config))
 
 
@@ -276,10 +427,53 @@ def estimate_file(data: str | Path, rig: Rig | str | Path | None = None, *,
     """``highrate estimate DATA ...`` as a function: read, estimate and write in blocks.
 
     Memory stays flat with the recording's length. The per-sample outputs are in the result
-    file `out` (its attributes read it back on access); without `out` only the figures remain.
-    Arguments as the command's options (`config` is a settings TOML file);
-    ``progress(samples done, samples in all or None)`` is called as the blocks go.
+    file `out` (the result's attributes read it back on access); without `out` only the
+    figures remain. The arguments are the command's options.
 
+    Parameters
+    ----------
+    data : str or Path
+        The recording (DROPBEAR text, CSV or HDF5, as `read_recording`).
+    rig : Rig, str, Path or None, optional
+        The rig (`load_rig`, or its name or file). A `Rig` runs as it is, even changed in
+        code. None (the default): the model comes from `map` or from the ``[nominal]`` of
+        `config`.
+    map : str or Path or None, optional
+        A position-map file (``highrate map``); it stands for the rig's model and map.
+    out : str or Path or None, optional
+        The result file (HDF5) to write; an existing one is replaced (a note says so).
+        None (the default): no file, no per-sample outputs.
+    plot : str or Path or None, optional
+        A figure of the run to write; its extension is a format matplotlib writes (``.png``,
+        ``.pdf``, ...).
+    method : str or None, optional
+        The estimator method (default ``"cl"``), as `Rig.settings`.
+    config : str or Path or None, optional
+        A settings TOML file (``[estimator]``, ``[conditioning]``, ``[nominal]``) over the
+        rig's settings.
+    channel, position_channel : str or None, optional
+        The acceleration and the true-position channels, as `read_recording`.
+    fs_hz : float or None, optional
+        Sample rate (Hz), as `read_recording`.
+    progress : callable or None, optional
+        ``progress(samples done, samples in all or None while not known)``, called after each
+        block.
+
+    Returns
+    -------
+    EstimateResult
+        The figures, notes and settings; the per-sample outputs are read from ``.file``
+        (`out`) on access.
+
+    Raises
+    ------
+    HighrateError
+        A recording, rig, map or settings file that does not read, a missing channel, an
+        output that cannot be written or would replace an input, no model (naming the file,
+        the option or the key).
+
+    Examples
+    --------
     >>> _ = simulate("dropbear-ds8", schedule="steps", duration_s=2.0, fs_hz=5000.0,
     ...              out="sim.h5")
     >>> res = estimate_file("sim.h5", "dropbear-ds8", out="r.h5")
@@ -324,16 +518,113 @@ def _text(value: str | Path | None) -> str | None:
     return None if value is None else str(value)
 
 
+def _sample_rate(fs_hz: Any) -> float:
+    """`fs_hz` as a float, or a `UserError` naming it: a finite number of Hz > 0."""
+    from highrate.errors import UserError
+
+    rate = None
+    if not isinstance(fs_hz, bool | str | bytes | complex | np.complexfloating):
+        try:
+            rate = float(fs_hz)
+        except (TypeError, ValueError):
+            pass
+    if rate is None:
+        raise UserError(f"fs_hz: expected a sample rate in Hz (a number), got {_shown(fs_hz)}")
+    if not (math.isfinite(rate) and rate > 0.0):
+        raise UserError(f"fs_hz: the sample rate must be a finite number of Hz > 0, got {rate:g}")
+    return rate
+
+
+#: What an array of a dtype kind other than numbers holds, for the message.
+_KINDS = {"b": "booleans", "c": "complex numbers", "U": "strings", "S": "bytes", "M": "dates",
+          "m": "time differences", "V": "records"}
+
+
+def _samples(values: Any, name: str, *, at_least_one: bool = True) -> np.ndarray:
+    """`values` as a 1-D float64 array of samples, each finite or NaN (a missing sample), or a
+    `UserError` naming the argument `name` and what is wrong."""
+    from highrate.errors import UserError
+
+    try:
+        array = np.asarray(values)
+    except ValueError as exc:  # a ragged sequence
+        raise UserError(f"{name}: expected a 1-D array of samples, got a {type(values).__name__} "
+                        f"that is not one ({exc})") from None
+    if array.ndim != 1:
+        raise UserError(f"{name}: expected a 1-D array of samples, got shape {array.shape}")
+    if array.dtype.kind == "O":  # a list with None for missing samples, Decimals, ...
+        try:
+            array = array.astype(float)
+        except (TypeError, ValueError) as exc:
+            raise UserError(f"{name}: expected numbers, got an item that is not one "
+                            f"({exc})") from None
+    elif array.dtype.kind not in "fiu":
+        kind = _KINDS.get(array.dtype.kind, str(array.dtype))
+        raise UserError(f"{name}: expected real numbers, got an array of {kind}")
+    with np.errstate(over="ignore"):  # a long double beyond float64: infinite, refused below
+        array = np.asarray(array, dtype=float)
+    if at_least_one and array.size == 0:
+        raise UserError(f"{name}: expected at least one sample, got none")
+    infinite = np.isinf(array)
+    if infinite.any():
+        index = int(np.flatnonzero(infinite)[0])
+        raise UserError(f"{name}: sample {index} is infinite ({array[index]}); mark a missing "
+                        "sample with NaN")
+    return array
+
+
+def _shown(value: Any) -> str:
+    """A value for a message: its type and a short repr."""
+    text = repr(value)
+    return f"{type(value).__name__} {text if len(text) <= 40 else text[:37] + '...'}"
+
+
 def simulate(rig: Rig | str | Path, schedule: str | Path = "random",
              duration_s: float | None = None, fs_hz: float = 25_600.0, seed: int = 0,
              out: str | Path | None = None) -> SimulatedRecording:
-    """A synthetic recording of the rig (``highrate simulate``): ``.acceleration_m_s2``,
-    ``.pin_position_m``, ``.fs_hz``; `schedule` ``"random"``, ``"steps"`` or a waypoint CSV.
+    """A synthetic recording of the rig, as ``highrate simulate`` makes it.
 
-    With `out`, also written there as an HDF5 time-series recording (acceleration and the true
-    ``pin_position`` channel, the rig and the schedule as attributes), which every command
-    reads.
+    The accelerometer at the rig's sensor (modes of the FE model, roller forcing, ground
+    motion, sensor noise and ADC) while the roller follows `schedule` over the rig's travel
+    (its ``[pin] range_m``, else the default map's range). With `out`, also written there as an
+    HDF5 time-series recording (acceleration and the true ``pin_position`` channel, the rig and
+    the schedule as attributes), which every command reads.
 
+    Parameters
+    ----------
+    rig : Rig, str or Path
+        The rig (`load_rig`, or its name or file).
+    schedule : str or Path, optional
+        ``"random"`` (the default: stops uniform over the travel, each held 0-0.5 s),
+        ``"steps"`` (five equal steps up and five down, a 1 s dwell after each), or a CSV file
+        of waypoints ``time_s,position_m``.
+    duration_s : float or None, optional
+        Length of the recording (s), > 0; None (the default): 12 s for ``"random"``, else the
+        schedule's own length.
+    fs_hz : float, optional
+        Sample rate (Hz), > 0; default 25600.
+    seed : int, optional
+        Seed of every random choice (schedule, forcing, noise), a whole number >= 0; the same
+        seed gives the same arrays. Default 0.
+    out : str or Path or None, optional
+        An HDF5 file to write the recording to (replaced when it exists). None (the default):
+        kept in memory only.
+
+    Returns
+    -------
+    SimulatedRecording
+        ``.acceleration_m_s2`` (m/s^2), ``.pin_position_m`` (m), ``.fs_hz``, ``.samples``,
+        ``.mode1_frequency_hz``, ``.schedule`` and the levels it was made with.
+
+    Raises
+    ------
+    HighrateError
+        A bad seed, duration or sample rate, fewer than 2 or more than 10 million samples, a
+        sample rate too low for the rig's mode 1, a schedule that is no name and no CSV file
+        (`UserError`), or one that leaves the beam (`fem.RigError`).
+
+    Examples
+    --------
     >>> sim = simulate("dropbear-ds8", schedule="steps", duration_s=2.0, fs_hz=5000.0)
     >>> sim.samples, sim.fs_hz, round(float(sim.pin_position_m[0]), 3)
     (10000, 5000.0, 0.05)
@@ -360,12 +651,52 @@ def batch(data: Sequence[str | Path], out: str | Path, rig: Rig | str | Path | N
           jobs: int | None = None, scheduler: str | None = None,
           on_start: Callable[[int], None] | None = None,
           on_row: Callable[[BatchRow], None] | None = None) -> BatchResult:
-    """``highrate batch`` as a function: one result file per recording in `out`, and the
-    summary (``summary.csv``, ``summary.json``); `jobs` processes, or a Dask `scheduler`.
+    """``highrate batch`` as a function: estimate over many recordings, in parallel.
 
-    ``on_start(recordings)`` is called once the recordings are found and checked,
-    ``on_row(row)`` as each one finishes (for a progress display).
+    One result file per recording in `out` (``STEM.h5``), and the summary (``summary.csv``,
+    ``summary.json``). A recording that fails does not stop the batch: its row says
+    ``"failed"`` and why.
 
+    Parameters
+    ----------
+    data : sequence of str or Path
+        Recordings, folders (searched with their sub-folders; hidden names skipped) and glob
+        patterns.
+    out : str or Path
+        The output folder (created when missing).
+    rig : Rig, str, Path or None, optional
+        The rig (its name or file; a `Rig` must read as its source: the workers load it from
+        there). None (the default): the model comes from `map` or the `config`'s
+        ``[nominal]``.
+    map, config, method, channel, position_channel, fs_hz : optional
+        As `estimate_file`, the same for every recording.
+    jobs : int or None, optional
+        Processes on this machine, >= 1; None (the default): one per core this process may
+        use (at most one per recording). Excludes `scheduler`.
+    scheduler : str or None, optional
+        The address of a Dask scheduler to run on instead.
+    on_start : callable or None, optional
+        ``on_start(recordings)``, called once the recordings are found and checked.
+    on_row : callable or None, optional
+        ``on_row(row)``, called as each recording finishes (for a progress display).
+
+    Returns
+    -------
+    BatchResult
+        ``.rows`` (one `BatchRow` per recording, in the order named: status, error, result
+        file, figures), ``.pooled`` figures, ``.skipped`` files, ``.settings``, ``.wall_s``,
+        ``.interrupted``.
+
+    Raises
+    ------
+    HighrateError
+        Bad options (`jobs` below 1, or with `scheduler`), a `data` entry that names nothing,
+        no recording, two recordings of one stem, a result that would replace a recording, a
+        model or settings that do not load, an `out` that cannot be written (`UserError`), a
+        `Rig` changed in code.
+
+    Examples
+    --------
     >>> _ = simulate("dropbear-ds8", schedule="steps", duration_s=2.0, fs_hz=5000.0,
     ...              out="sim.h5")
     >>> result = batch(["sim.h5"], out="results", rig="dropbear-ds8", jobs=1)
@@ -386,17 +717,36 @@ def batch(data: Sequence[str | Path], out: str | Path, rig: Rig | str | Path | N
 
 
 class Tracker(_Tracker):
-    """The online chain for a rig at a sample rate: ``.step(a)`` per sample, ``.process(block)``
-    per block (the same numbers for any blocking), ``.state_dict()`` / ``.load_state()``.
+    """The online chain for a rig at a sample rate, with its state, for live use.
+
+    ``.step(a)`` per sample, ``.process(block)`` per block (the same numbers for any
+    blocking, and as `estimate`), ``.state_dict()`` / ``.load_state(state)`` to stop and go on.
 
     Parameters
     ----------
-    rig
+    rig : Rig, str or Path
         The rig (`load_rig`, or its name or file).
-    fs_hz
-        Sample rate of the acceleration.
-    method, config
+    fs_hz : float
+        Sample rate of the acceleration (Hz), finite and > 0.
+    method, config : optional
         As `estimate`.
+
+    Attributes
+    ----------
+    rig : Rig
+        The rig.
+    setup, settings
+        The rig as the run knows it, and the settings it runs with.
+    fs_hz : float
+        The sample rate (Hz).
+    parameters : dict
+        Every number the chain runs with (what a result file records).
+
+    Raises
+    ------
+    HighrateError
+        A `fs_hz` that is not a finite number > 0 (`UserError`, naming it); a bad rig, method
+        or `config`.
 
     Examples
     --------
@@ -408,14 +758,95 @@ class Tracker(_Tracker):
 
     def __init__(self, rig: Rig | str | Path, fs_hz: float, *, method: str | None = None,
                  config: Mapping[str, Any] | None = None) -> None:
+        rate = _sample_rate(fs_hz)
         rig = _rig(rig)
-        super().__init__(rig.setup, rig.settings(method, config), fs_hz)
+        super().__init__(rig.setup, rig.settings(method, config), rate)
         self.rig = rig
+
+    def process(self, acceleration: np.ndarray) -> TrackerBlock:
+        """Run a block of raw acceleration; the state carries over to the next call.
+
+        Parameters
+        ----------
+        acceleration : array_like
+            The block's samples (m/s^2): a 1-D array of real numbers, each finite or NaN (a
+            missing sample, bridged by the chain); it may be empty.
+
+        Returns
+        -------
+        TrackerBlock
+            Arrays of the block's length: ``frequency_hz``, ``position_m``, their 1-sigma
+            ``frequency_std_hz``, ``position_std_m``, the flags (``converged``, ``motion``,
+            ...), ``theta``, ``svmin``.
+
+        Raises
+        ------
+        HighrateError
+            An `acceleration` that is not a 1-D array of numbers or holds an infinite value
+            (`UserError`, naming the sample).
+
+        Examples
+        --------
+        >>> tracker = Tracker("dropbear-ds8", fs_hz=5000.0)
+        >>> tracker.process(np.zeros(100)).position_m.shape
+        (100,)
+        """
+        return super().process(_samples(acceleration, "acceleration", at_least_one=False))
+
+    def condition(self, acceleration: np.ndarray) -> np.ndarray:
+        """The conditioner's part of `process`: it may run a block ahead of `estimate`.
+
+        `estimate` takes the conditioned blocks in their order, possibly on another thread.
+
+        Parameters
+        ----------
+        acceleration : array_like
+            As `process`.
+
+        Returns
+        -------
+        numpy.ndarray
+            The block's conditioned samples, N x 6, for `estimate`, in their order.
+
+        Raises
+        ------
+        HighrateError
+            As `process`.
+
+        Examples
+        --------
+        >>> tracker = Tracker("dropbear-ds8", fs_hz=5000.0)
+        >>> tracker.estimate(tracker.condition(np.zeros(100))).position_m.shape
+        (100,)
+        """
+        return super().condition(_samples(acceleration, "acceleration", at_least_one=False))
 
 
 def read_result(path: str | Path) -> dict[str, Any]:
     """A result file of ``highrate estimate`` (any schema version) as arrays and attributes.
 
+    Parameters
+    ----------
+    path : str or Path
+        The result file (HDF5), from ``highrate estimate --out``, `estimate_file`,
+        ``EstimateResult.save`` or `batch`.
+
+    Returns
+    -------
+    dict
+        ``"schema_version"`` (1 or 2), ``"datasets"`` (name -> array: ``frequency_hz``,
+        ``pin_position_m``, ``pin_position_std_m``, ...), ``"attributes"``, and one mapping per
+        group of attributes: ``"settings"``, ``"run_parameters"``, ``"nominal_model"``,
+        ``"accuracy"``, ``"tracking"``, ``"oracles"`` (as ``"trailing.rmse_m"`` and the like).
+
+    Raises
+    ------
+    HighrateError
+        Not a readable HDF5 file, not a highrate result file, or one of a newer schema
+        (`UserError`, naming the file).
+
+    Examples
+    --------
     >>> sim = simulate("dropbear-ds8", schedule="steps", duration_s=2.0, fs_hz=5000.0)
     >>> estimate(sim.acceleration_m_s2, fs_hz=sim.fs_hz, rig="dropbear-ds8").save("r.h5")
     PosixPath('r.h5')

@@ -10,10 +10,12 @@ size gives the same numbers, to the bit, as one call on the whole recording.
 from __future__ import annotations
 
 import math
+import numbers
 from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
+from numba.core.errors import TypingError
 
 from estimator import Estimator
 from estimator.chain import C_MOTION, C_THETA, Chain, ChainSample
@@ -29,6 +31,7 @@ from estimator.tracking import (
     R_X,
     TrackingTables,
 )
+from highrate.errors import HighrateError, UserError
 from highrate.runtime.settings import RunSettings
 from highrate.runtime.setup import ModelSetup
 
@@ -148,7 +151,19 @@ class Tracker:
         return out
 
     def process(self, acceleration: np.ndarray) -> TrackerBlock:
-        """Run a block of raw acceleration (m/s^2); the state carries over to the next call."""
+        """Run a block of raw acceleration (m/s^2); the state carries over to the next call.
+
+        Parameters
+        ----------
+        acceleration : numpy.ndarray
+            The block's samples (m/s^2), flattened; NaN or an infinite value is a missing
+            sample. No checks here (`highrate.Tracker.process` checks its input).
+
+        Returns
+        -------
+        TrackerBlock
+            The outputs, arrays of the block's length.
+        """
         return TrackerBlock.from_columns(self.chain.process(acceleration),
                                          self.estimator.settings.n_parameters)
 
@@ -170,17 +185,99 @@ class Tracker:
             self.estimator.settings.n_parameters)
 
     def step(self, acceleration: float) -> ChainSample:
-        """One raw acceleration sample (m/s^2) in; frequency, position, their uncertainties,
-        the convergence and move flags out (real-time use, one compiled call)."""
+        """One raw acceleration sample in; frequency, position and their uncertainties out.
+
+        For real-time use: one compiled call, with the convergence and move flags.
+
+        Parameters
+        ----------
+        acceleration : float
+            The sample (m/s^2), a real number; NaN (or an infinite value) is a missing sample,
+            which the chain bridges.
+
+        Returns
+        -------
+        ChainSample
+            A named tuple: ``frequency_hz``, ``frequency_std_hz``, ``position_m``,
+            ``position_std_m`` (1 sigma; NaN position without a map), ``converged`` (the
+            frequency known to 1 %), ``motion`` (the roller is moving). The same numbers as
+            `process` on a block of one.
+
+        Raises
+        ------
+        HighrateError
+            An `acceleration` that is not one number (an array, a string: `UserError`).
+        ValueError
+            A tracker of measured states (no conditioner): use `process_measured`.
+
+        Examples
+        --------
+        >>> import highrate
+        >>> highrate.Tracker("dropbear-ds8", fs_hz=5000.0).step(0.0).converged
+        False
+        """
         if self.conditioner is None:
             raise ValueError("step needs the conditioner: use process_measured with measured "
                              "states")
-        return self.chain.step(acceleration)
+        try:
+            return self.chain.step(acceleration)
+        except TypingError:  # no compiled step for this type: not a number
+            if isinstance(acceleration, numbers.Real):
+                raise
+            shape = getattr(acceleration, "shape", None)
+            got = (f"an array of shape {shape} (a block of samples goes to process)"
+                   if shape is not None else f"{type(acceleration).__name__} "
+                   f"{acceleration!r:.40}")
+            raise UserError(f"acceleration: expected one sample, a number (m/s^2), got "
+                            f"{got}") from None
 
     def state_dict(self) -> dict[str, np.ndarray]:
-        """A copy of the whole chain's state (`estimator.chain.Chain.state_dict`)."""
+        """A copy of the whole chain's state, to go on from later (`load_state`).
+
+        Returns
+        -------
+        dict of str to numpy.ndarray
+            One flat dict of arrays (``conditioner.*``, ``estimator.*``, ``output.*``), ready
+            for ``numpy.savez(path, **state)`` or HDF5 (`estimator.chain.Chain.state_dict`).
+        """
         return self.chain.state_dict()
 
     def load_state(self, state: Mapping[str, np.ndarray]) -> None:
-        """Restore a state saved by `state_dict` of a tracker built the same way."""
-        self.chain.load_state(state)
+        """Restore a state saved by `state_dict` of a tracker built the same way.
+
+        The same rig, settings and sample rate: the tracker goes on as if never stopped.
+
+        Parameters
+        ----------
+        state : mapping of str to array_like
+            What `state_dict` gave (or its copy read back from an npz or HDF5 file).
+
+        Raises
+        ------
+        HighrateError
+            `UserError` naming what is wrong: not a mapping, a key missing, a state of a tracker
+            with other stages, another map, calibration, sample rate or settings, or arrays of
+            another size. The tracker is then unchanged.
+
+        Examples
+        --------
+        >>> import highrate, numpy as np
+        >>> tracker = highrate.Tracker("dropbear-ds8", fs_hz=5000.0)
+        >>> _ = tracker.process(np.zeros(100))
+        >>> again = highrate.Tracker("dropbear-ds8", fs_hz=5000.0)
+        >>> again.load_state(tracker.state_dict())
+        >>> again.load_state({})  # doctest: +ELLIPSIS
+        Traceback (most recent call last):
+        highrate.errors.UserError: state: missing 'output.state' (not a state saved by ...)
+        """
+        if not (hasattr(state, "items") and hasattr(state, "__getitem__")):
+            raise UserError(f"state: expected the mapping of arrays state_dict gives, got "
+                            f"{type(state).__name__}")
+        try:
+            self.chain.load_state(state)
+        except HighrateError:
+            raise
+        except ValueError as exc:
+            detail = str(exc).removeprefix("chain state: ").replace("Chain.state_dict",
+                                                                     "Tracker.state_dict")
+            raise UserError(f"state: {detail}") from exc

@@ -1,0 +1,194 @@
+"""Bad input at the front door (`highrate.estimate`, `highrate.Tracker`) is a `HighrateError`
+naming the argument and what is wrong, never a bare numpy or ValueError traceback; good input
+runs as before."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+import highrate
+from highrate.errors import UserError
+from highrate.rigs import resolve_rig
+from highrate.runtime.settings import resolve_settings
+from highrate.runtime.setup import setup_from_rig
+from highrate.runtime.tracker import Tracker as RuntimeTracker
+
+FS = 5000.0
+
+
+@pytest.fixture(scope="module")
+def rig():
+    return highrate.load_rig("dropbear-ds8")
+
+
+@pytest.fixture(scope="module")
+def tracker(rig):
+    return highrate.Tracker(rig, fs_hz=FS)
+
+
+def _error(excinfo: pytest.ExceptionInfo) -> highrate.HighrateError:
+    error = excinfo.value
+    assert isinstance(error, UserError) and isinstance(error, highrate.HighrateError)
+    assert "\n" not in str(error)  # one line, as the command line prints it
+    return error
+
+
+def test_a_2d_acceleration_names_the_argument_and_its_shape(rig):
+    with pytest.raises(highrate.HighrateError) as excinfo:
+        highrate.estimate(np.zeros((10, 2)), fs_hz=FS, rig=rig)
+    assert str(_error(excinfo)) == \
+        "acceleration_m_s2: expected a 1-D array of samples, got shape (10, 2)"
+
+
+@pytest.mark.parametrize(("acceleration", "what"), [
+    (np.zeros((10, 1)), r"expected a 1-D array of samples, got shape \(10, 1\)"),
+    (3.0, r"expected a 1-D array of samples, got shape \(\)"),
+    (np.zeros(0), "expected at least one sample, got none"),
+    ([], "expected at least one sample, got none"),
+    (np.array([0.0, 1.0, np.inf, 2.0]), r"sample 2 is infinite \(inf\); mark a missing sample "
+                                        "with NaN"),
+    (np.array([-np.inf]), r"sample 0 is infinite \(-inf\)"),
+    (np.array([1e308], dtype=np.longdouble) * 10, "sample 0 is infinite"),
+    (["1.0", "2.0"], "expected real numbers, got an array of strings"),
+    (np.zeros(4, dtype=complex), "expected real numbers, got an array of complex numbers"),
+    (np.zeros(4, dtype=bool), "expected real numbers, got an array of booleans"),
+    ([1.0, {}], "expected numbers, got an item that is not one"),
+    ([[1.0, 2.0], [3.0]], "expected a 1-D array of samples, got a list that is not one"),
+])
+def test_bad_acceleration_is_refused_naming_it(rig, acceleration, what):
+    with pytest.raises(highrate.HighrateError, match=f"^acceleration_m_s2: {what}") as excinfo:
+        highrate.estimate(acceleration, fs_hz=FS, rig=rig)
+    _error(excinfo)
+
+
+@pytest.mark.parametrize(("fs_hz", "what"), [
+    (0, "the sample rate must be a finite number of Hz > 0, got 0"),
+    (-5000.0, "the sample rate must be a finite number of Hz > 0, got -5000"),
+    (math.nan, "the sample rate must be a finite number of Hz > 0, got nan"),
+    (math.inf, "the sample rate must be a finite number of Hz > 0, got inf"),
+    ("5000", r"expected a sample rate in Hz \(a number\), got str '5000'"),
+    (None, r"expected a sample rate in Hz \(a number\), got NoneType None"),
+    (True, r"expected a sample rate in Hz \(a number\), got bool True"),
+    (5000 + 0j, r"expected a sample rate in Hz \(a number\), got complex"),
+])
+def test_a_bad_sample_rate_is_refused_naming_fs_hz(rig, fs_hz, what):
+    with pytest.raises(highrate.HighrateError, match=f"^fs_hz: {what}") as excinfo:
+        highrate.estimate(np.zeros(10), fs_hz=fs_hz, rig=rig)
+    _error(excinfo)
+    with pytest.raises(highrate.HighrateError, match=f"^fs_hz: {what}") as excinfo:
+        highrate.Tracker(rig, fs_hz=fs_hz)
+    _error(excinfo)
+
+
+@pytest.mark.parametrize(("truth", "what"), [
+    (np.zeros(3), "3 samples, but acceleration_m_s2 has 10; give one position per acceleration "
+                  "sample"),
+    (np.zeros((10, 1)), r"expected a 1-D array of samples, got shape \(10, 1\)"),
+    (np.full(10, np.inf), r"sample 0 is infinite"),
+])
+def test_a_bad_true_position_is_refused_naming_it(rig, truth, what):
+    with pytest.raises(highrate.HighrateError, match=f"^true_position_m: {what}") as excinfo:
+        highrate.estimate(np.zeros(10), fs_hz=FS, rig=rig, true_position_m=truth)
+    _error(excinfo)
+
+
+def test_good_input_runs_as_before(rig):
+    sim = highrate.simulate(rig, schedule="steps", duration_s=2.0, fs_hz=FS, seed=3)
+    a = sim.acceleration_m_s2.copy()
+    a[[100, 5000]] = np.nan  # missing samples
+    plain = highrate.estimate(a, fs_hz=FS, rig=rig, true_position_m=sim.pin_position_m)
+    # a list with None for the missing samples, float32 samples, a numpy sample rate
+    as_list = [None if np.isnan(x) else float(x) for x in a]
+    listed = highrate.estimate(as_list, fs_hz=np.float64(FS), rig=rig,
+                               true_position_m=list(sim.pin_position_m))
+    np.testing.assert_array_equal(listed.position_m, plain.position_m)
+    assert listed.tracking_accuracy == plain.tracking_accuracy
+    whole = highrate.Tracker(rig, fs_hz=FS).process(a)
+    np.testing.assert_array_equal(whole.position_m, plain.position_m)
+    assert highrate.estimate(np.zeros(10, dtype=int), fs_hz=int(FS), rig=rig).samples == 10
+    # a NaN true position is an unknown one, not an error
+    truth = sim.pin_position_m.copy()
+    truth[:10] = np.nan
+    highrate.estimate(a, fs_hz=FS, rig=rig, true_position_m=truth)
+
+
+@pytest.mark.parametrize(("block", "what"), [
+    (np.zeros((3, 2)), r"expected a 1-D array of samples, got shape \(3, 2\)"),
+    (np.array([np.nan, -np.inf]), r"sample 1 is infinite \(-inf\)"),
+    (np.array(["a"]), "expected real numbers, got an array of strings"),
+])
+def test_tracker_process_and_condition_refuse_a_bad_block_naming_it(tracker, block, what):
+    before = tracker.state_dict()
+    for method in (tracker.process, tracker.condition):
+        with pytest.raises(highrate.HighrateError, match=f"^acceleration: {what}") as excinfo:
+            method(block)
+        _error(excinfo)
+    for key, value in tracker.state_dict().items():  # nothing ran
+        np.testing.assert_array_equal(value, before[key], err_msg=key)
+
+
+def test_tracker_process_takes_an_empty_block(tracker):
+    assert tracker.process(np.zeros(0)).position_m.shape == (0,)
+    assert tracker.process([]).position_m.shape == (0,)
+
+
+@pytest.mark.parametrize(("sample", "what"), [
+    ("1.0", "got str '1.0'"),
+    (None, "got NoneType None"),
+    (np.zeros(3), r"got an array of shape \(3,\) \(a block of samples goes to process\)"),
+    (np.array(1.0), r"got an array of shape \(\)"),
+])
+def test_tracker_step_refuses_what_is_not_one_number(tracker, sample, what):
+    with pytest.raises(highrate.HighrateError,
+                       match=rf"^acceleration: expected one sample, a number \(m/s\^2\), {what}"
+                       ) as excinfo:
+        tracker.step(sample)
+    _error(excinfo)
+    assert excinfo.value.__cause__ is None  # not numba's typing error
+    assert tracker.step(0.0).converged in (True, False)  # the tracker still runs
+
+
+def test_load_state_names_what_is_missing_and_chains_the_chain_error(rig):
+    tracker = highrate.Tracker(rig, fs_hz=FS)
+    tracker.process(np.zeros(50))
+    before = tracker.state_dict()
+    with pytest.raises(highrate.HighrateError) as excinfo:
+        tracker.load_state({})
+    error = _error(excinfo)
+    assert str(error) == "state: missing 'output.state' (not a state saved by Tracker.state_dict)"
+    assert type(error.__cause__) is ValueError
+    assert "output.state" in str(error.__cause__)
+    partial = dict(before)
+    del partial["estimator.theta"]
+    with pytest.raises(highrate.HighrateError, match="^state: estimator state: missing array "
+                                                     "'theta'") as excinfo:
+        tracker.load_state(partial)
+    assert isinstance(_error(excinfo).__cause__, ValueError)
+    other_rate = highrate.Tracker(rig, fs_hz=2 * FS).state_dict()
+    with pytest.raises(highrate.HighrateError, match="^state: saved with another map, "
+                                                     "calibration, sample rate"):
+        tracker.load_state(other_rate)
+    with pytest.raises(highrate.HighrateError, match="^state: expected the mapping of arrays "
+                                                     "state_dict gives, got NoneType"):
+        tracker.load_state(None)
+    for key, value in tracker.state_dict().items():  # left as it was
+        np.testing.assert_array_equal(value, before[key], err_msg=key)
+    again = highrate.Tracker(rig, fs_hz=FS)
+    again.load_state(before)  # a good state still loads
+    np.testing.assert_array_equal(again.process(np.ones(20)).frequency_raw_hz,
+                                  tracker.process(np.ones(20)).frequency_raw_hz)
+
+
+def test_the_runtime_tracker_the_commands_run_is_unchanged():
+    # `highrate stream` feeds the runtime tracker: an infinite value stays a missing sample there
+    setup = setup_from_rig(resolve_rig("dropbear-ds8"))
+    runtime = RuntimeTracker(setup, resolve_settings(setup), FS)
+    block = np.array([0.0, np.inf, 0.0, np.nan])
+    out = runtime.process(block)
+    reference = RuntimeTracker(setup, resolve_settings(setup), FS).process(
+        np.array([0.0, np.nan, 0.0, np.nan]))
+    np.testing.assert_array_equal(out.frequency_raw_hz, reference.frequency_raw_hz)
+    assert runtime.step(math.inf) is not None
