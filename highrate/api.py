@@ -25,6 +25,7 @@ True
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable, Mapping, Sequence
 from functools import cached_property
@@ -34,6 +35,10 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from highrate.runtime.tracker import Tracker as _Tracker
+
+#: The rig whose ``[instrumentation]`` reads a DROPBEAR text file when no rig is given: the
+#: DROPBEAR Dataset-8 channels (accelerometer conditioned to 2 V/g, PinLoc in volts).
+DROPBEAR_TEXT_RIG = "dropbear-ds8"
 
 if TYPE_CHECKING:
     import fem
@@ -314,8 +319,9 @@ def read_recording(path: str | Path, rig: Rig | str | Path | None = None, *,
         The file (format detected; DROPBEAR and CSV text may be gzip-compressed).
     rig : Rig, str, Path or None, optional
         Whose ``[instrumentation]`` turns volts into m/s^2 and metres (`load_rig`, or its
-        name or file); needed for DROPBEAR files, whose channels are in volts. None (the
-        default): channels in volts are refused.
+        name or file). None (the default): a DROPBEAR text file (its channels are in volts)
+        takes the built-in ``dropbear-ds8`` rig's (2 V/g and the calibrated PinLoc axis, with a
+        note saying so); channels in volts in other files are refused.
     channel, position_channel : str or None, optional
         The acceleration and the true-position channels; None (the default): the first of
         ``"acceleration"``, ``"Low G Accel"`` and of ``"pin_position"``, ``"PinLoc"`` the file
@@ -346,13 +352,21 @@ def read_recording(path: str | Path, rig: Rig | str | Path | None = None, *,
     (5000.0, 70000, True)
     """
     from fem.rig import InstrumentationSpec
-    from highrate.io.readers import read_time_series
+    from highrate.io.readers import detect_format, read_time_series
     from highrate.io.recording import signals_from_series
 
-    instrumentation = _rig(rig).spec.instrumentation if rig is not None else \
-        InstrumentationSpec()
-    return signals_from_series(read_time_series(path, fs_hz=fs_hz), instrumentation, channel,
-                               position_channel)
+    notes: tuple[str, ...] = ()
+    if rig is not None:
+        instrumentation = _rig(rig).spec.instrumentation
+    elif detect_format(path) == "dropbear":
+        instrumentation = _rig(DROPBEAR_TEXT_RIG).spec.instrumentation
+        notes = (f"{path}: volts converted with the built-in {DROPBEAR_TEXT_RIG!r} rig's "
+                 "[instrumentation] (pass rig= for another rig's)",)
+    else:
+        instrumentation = InstrumentationSpec()
+    signals = signals_from_series(read_time_series(path, fs_hz=fs_hz), instrumentation, channel,
+                                  position_channel)
+    return dataclasses.replace(signals, notes=signals.notes + notes) if notes else signals
 
 
 def estimate(acceleration_m_s2: np.ndarray, fs_hz: float, rig: Rig | str | Path, *,

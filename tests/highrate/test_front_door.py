@@ -115,3 +115,15 @@ def test_a_rig_changed_in_code_runs_as_changed_or_is_refused(tmp_path):
     assert streamed.samples == shipped.samples == sim.samples
     with pytest.raises(HighrateError, match="changed in code"):
         highrate.batch([tmp_path / "sim.h5"], out=tmp_path / "b", rig=heavy, jobs=1)
+
+
+def test_a_dropbear_file_reads_without_a_rig_as_with_the_dataset_rig():
+    from importlib import resources
+
+    data = resources.files("highrate") / "data" / "dropbear-ds8" / "steps10_test0.txt.gz"
+    with resources.as_file(data) as path:
+        bare = highrate.read_recording(path)
+        with_rig = highrate.read_recording(path, "dropbear-ds8")
+    np.testing.assert_array_equal(bare.acceleration_m_s2, with_rig.acceleration_m_s2)
+    np.testing.assert_array_equal(bare.true_position_m, with_rig.true_position_m)
+    assert any("built-in 'dropbear-ds8'" in note for note in bare.notes)
