@@ -93,7 +93,7 @@ T_Y2 = 28       # running mean square of the weighted target
 T_Y2_PEAK = 29  # its running peak (decaying over `PEAK_MEMORY_S`)
 T_EW = 30       # weight the running mean squares have gathered (1 - (1 - alpha)^n)
 T_ET2 = 31      # running mean square of the change test's own prediction error
-T_G2 = 32       # sum_j w_j^2 sigma_jk^2: G_kk / T_G2 is the effective number of equations
+T_G2 = 32       # sum_j w_j^2 sigma_jk^2, the history's sum with its weights squared
 T_U = 33        # running mean of the score u = sigma_k e (prediction error times regressor)
 T_UQ = 34       # slow running mean of T_U^2
 T_UU = 35       # slow running mean of u^2
@@ -579,11 +579,12 @@ def _fit_statistics(theta, ints, floats, vecs, mats, res, p):
     theta_(n-1)^T sigma_n of the weighted equations (out of sample, so a change of the system
     shows in it at once, and old, down-weighted data in the history do not), as a running mean
     square s^2 over about a period of the lowest first mode (`T_E2`). The variance of theta_k
-    is ``rho s^2 [G^-1]_kk G2_kk / G_kk``: least squares with G the history's Gram matrix, G2
-    the same sum with the weights squared (a forgetting history's effective number of
-    equations is G_kk / G2_kk, about twice its memory; 1 for a stack of equal weights) and
-    ``rho`` samples per independent equation (`_score_correlation`); infinite until the
-    running mean square has gathered half its weight (the first half period).
+    is ``rho s^2 [G^-1]_kk G2_kk / G_kk``: weighted least squares, s^2 G^-1 G2 G^-1, with G
+    the history's Gram matrix and G2 the same sum with the weights squared (G2_kk / G_kk is
+    1 / (1 + lambda) for a steady signal: a memory of L samples holds about 2 L equations'
+    worth, not L; 1 for a stack of equal weights) and ``rho`` samples per independent
+    equation (`_score_correlation`); infinite until the running mean square has gathered half
+    its weight (the first half period).
 
     The relative residual is the history's own, ``SSE / sum_j y_j^2`` with
     ``SSE = sum_j y_j^2 - 2 theta^T c + theta^T G theta``: how much of the data behind the
