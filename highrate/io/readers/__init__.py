@@ -20,10 +20,14 @@ One module per job: `formats` (detection, `open_time_series`, `read_time_series`
 """
 
 from highrate.io.readers.checks import MAX_SAMPLE_RATE_HZ
-from highrate.io.readers.csv_text import read_csv
-from highrate.io.readers.dropbear import read_dropbear
-from highrate.io.readers.formats import detect_format, open_time_series, read_time_series
-from highrate.io.readers.hdf5 import read_hdf5
+from highrate.io.readers.formats import (
+    detect_format,
+    open_time_series,
+    read_csv,
+    read_dropbear,
+    read_hdf5,
+    read_time_series,
+)
 from highrate.io.readers.raw import memory_limit_bytes
 from highrate.io.readers.series import TimeSeries
 from highrate.io.readers.source import RecordingSource

@@ -5,7 +5,6 @@ from __future__ import annotations
 import csv
 import io
 import re
-from pathlib import Path
 from typing import BinaryIO
 
 import numpy as np
@@ -15,7 +14,6 @@ from highrate.io.readers import line_stream
 from highrate.io.readers.byte_stream import decoded_chunks
 from highrate.io.readers.checks import check_time_finite, positive_rate
 from highrate.io.readers.line_stream import LineStream, LineTooLong
-from highrate.io.readers.series import TimeSeries
 from highrate.io.readers.text_body import line_too_long
 from highrate.io.readers.text_parse import TIME_NAMES, head_lines, header_has_bare_cr
 from highrate.io.readers.text_source import TextLayout, TextPass
@@ -26,24 +24,6 @@ _UNIT_IN_NAME = re.compile(r"^(.*?)\s*[\[(]([^\])]*)[\])]\s*$")
 #: Rows of a CSV file's time column its rate is taken from: the first 65536 (enough for a slope
 #: to about 1e-9 of the step; held while the rate is not yet known, 2 MB for four columns).
 RATE_ROWS = 1 << 16
-
-
-def read_csv(path: str | Path, fs_hz: float | None = None) -> TimeSeries:
-    """Read a CSV file with one header row, plain or gzip-compressed.
-
-    A column named ``time``/``time_s``/``t`` (any case, optionally ``time [s]``) gives the
-    sample times; it must be uniform, and the rate is taken from it (from its first
-    `RATE_ROWS` rows). Without a time column ``fs_hz`` is required. A unit may follow a column
-    name in brackets: ``acceleration [m/s^2]``.
-
-    A missing sample, an empty cell or ``nan``, reads as NaN (the conditioner and the estimator
-    skip it); other text that is not a number, an infinite value, and a missing or non-finite
-    time are errors naming the line.
-    """
-    from highrate.io.readers.formats import open_as
-
-    with open_as(path, "csv", fs_hz) as source:
-        return source.read()
 
 
 def csv_pass(handle: BinaryIO, where: str, fs_hz: float | None) -> TextPass:

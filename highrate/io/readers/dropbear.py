@@ -4,34 +4,18 @@ from __future__ import annotations
 
 import math
 import re
-from pathlib import Path
 from typing import BinaryIO
 
 from highrate.errors import UserError
 from highrate.io.readers.byte_stream import decoded_chunks
 from highrate.io.readers.checks import check_caller_rate, positive_rate
 from highrate.io.readers.line_stream import LineStream, LineTooLong
-from highrate.io.readers.series import TimeSeries
 from highrate.io.readers.text_body import line_too_long
 from highrate.io.readers.text_parse import head_lines, header_has_bare_cr
 from highrate.io.readers.text_source import TextLayout, TextPass
 
 DROPBEAR_HEADER_LINES = 9
 DROPBEAR_RATE = re.compile(r"^\s*Sampling Frequency\s*-\s*(\S+)\s*$")
-
-
-def read_dropbear(path: str | Path, fs_hz: float | None = None) -> TimeSeries:
-    """Read a DROPBEAR text file (tab-separated, 9 header lines), plain or gzip-compressed.
-
-    Header line 4 gives the rate (``Sampling Frequency - 5000``), line 6 the column names
-    (tab-separated), line 7 the units; lines 1-3, 5, 8 and 9 carry nothing reliable and are
-    ignored. A ``Time`` column, when present, is checked against the rate and then dropped
-    from the channels (it is implied by ``fs_hz``; its first value becomes ``t0_s``).
-    """
-    from highrate.io.readers.formats import open_as
-
-    with open_as(path, "dropbear", fs_hz) as source:
-        return source.read()
 
 
 def dropbear_pass(handle: BinaryIO, where: str, fs_hz: float | None) -> TextPass:

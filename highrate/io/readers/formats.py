@@ -180,3 +180,44 @@ def _hdf5_source(recording: Hdf5Recording, where: str) -> RecordingSource:
         raise UserError(f"{where}: the recording has no samples")
     return RecordingSource(where, recording.fs_hz, tuple(recording.units), recording.units, 0.0,
                            recording.samples, recording)
+
+
+def read_dropbear(path: str | Path, fs_hz: float | None = None) -> TimeSeries:
+    """Read a DROPBEAR text file (tab-separated, 9 header lines), plain or gzip-compressed.
+
+    Header line 4 gives the rate (``Sampling Frequency - 5000``), line 6 the column names
+    (tab-separated), line 7 the units; lines 1-3, 5, 8 and 9 carry nothing reliable and are
+    ignored. A ``Time`` column, when present, is checked against the rate and then dropped
+    from the channels (it is implied by ``fs_hz``; its first value becomes ``t0_s``).
+    """
+    with open_as(path, "dropbear", fs_hz) as source:
+        return source.read()
+
+
+def read_csv(path: str | Path, fs_hz: float | None = None) -> TimeSeries:
+    """Read a CSV file with one header row, plain or gzip-compressed.
+
+    A column named ``time``/``time_s``/``t`` (any case, optionally ``time [s]``) gives the
+    sample times; it must be uniform, and the rate is taken from it (from its first
+    `RATE_ROWS` rows). Without a time column ``fs_hz`` is required. A unit may follow a column
+    name in brackets: ``acceleration [m/s^2]``.
+
+    A missing sample, an empty cell or ``nan``, reads as NaN (the conditioner and the estimator
+    skip it); other text that is not a number, an infinite value, and a missing or non-finite
+    time are errors naming the line.
+    """
+    with open_as(path, "csv", fs_hz) as source:
+        return source.read()
+
+
+def read_hdf5(path: str | Path, fs_hz: float | None = None) -> TimeSeries:
+    """Read the HDF5 time-series layout: ``/channels/NAME/data``, attributes ``fs``, ``unit_str``.
+
+    All channels must share one rate and one length; ``fs_hz`` stands in for a missing ``fs``
+    attribute and must agree with those present. NaN in a channel is a missing sample and is
+    kept (the conditioner and the estimator skip it); an infinite value is an error. A channel's
+    data must be a 1-D dataset of integers or floats, stored in the file itself (see
+    `hdf5_safe`); ``fs`` a number (or a one-element array).
+    """
+    with open_as(path, "hdf5", fs_hz) as source:
+        return source.read()

@@ -11,7 +11,6 @@ import numpy as np
 from highrate.errors import UserError
 from highrate.io.readers.checks import check_caller_rate, positive_rate
 from highrate.io.readers.hdf5_safe import Missing, Unreachable, open_path, shown, storage_problem
-from highrate.io.readers.series import TimeSeries
 
 #: What h5py raises when it cannot do what is asked of a file (a dangling soft link, an external
 #: link to a missing file, a filter it does not have, a type it cannot convert, a damaged
@@ -24,21 +23,6 @@ def _h5_message(exc: BaseException) -> str:
     text = exc.args[0] if isinstance(exc, KeyError) and exc.args else exc
     lines = str(text).strip().splitlines()
     return lines[0].strip() if lines else type(exc).__name__
-
-
-def read_hdf5(path: str | Path, fs_hz: float | None = None) -> TimeSeries:
-    """Read the HDF5 time-series layout: ``/channels/NAME/data``, attributes ``fs``, ``unit_str``.
-
-    All channels must share one rate and one length; ``fs_hz`` stands in for a missing ``fs``
-    attribute and must agree with those present. NaN in a channel is a missing sample and is
-    kept (the conditioner and the estimator skip it); an infinite value is an error. A channel's
-    data must be a 1-D dataset of integers or floats, stored in the file itself (see
-    `hdf5_safe`); ``fs`` a number (or a one-element array).
-    """
-    from highrate.io.readers.formats import open_as
-
-    with open_as(path, "hdf5", fs_hz) as source:
-        return source.read()
 
 
 class Hdf5Recording:
