@@ -110,4 +110,28 @@ def settings_from_layers(layers: Sequence[tuple[Mapping[str, Any], str | None]]
             merged.setdefault("mras", {})
             merged["mras"] = {**merged["mras"], "learning_rate": [rates.get(n, 1.0)
                                                                   for n in names]}
-    return EstimatorSettings.from_mapping(merged, " + ".join(sources) or None)
+    settings = EstimatorSettings.from_mapping(merged, " + ".join(sources) or None)
+    _refuse_keys_of_other_kinds(settings.history.kind, layers)
+    return settings
+
+
+#: ``[estimator.history]`` keys that only a kind of history reads.
+KIND_KEYS = {"size": ("fifo", "svmax", "svmax-reset"), "novelty": ("fifo", "svmax", "svmax-reset"),
+             "reset_threshold": ("svmax-reset",), "reset_samples": ("svmax-reset",)}
+
+
+def _refuse_keys_of_other_kinds(kind: str,
+                                layers: Sequence[tuple[Mapping[str, Any], str | None]]) -> None:
+    """A user's ``[estimator.history]`` key that the history's kind does not read is an error
+    (it would be ignored without a word)."""
+    for table, source in layers:
+        history = table.get("history")
+        if not isinstance(history, Mapping):
+            continue
+        for key, kinds in KIND_KEYS.items():
+            if key in history and kind not in kinds:
+                where = f" ({source})" if source else ""
+                raise SettingsError(
+                    f"settings{where}: [estimator.history] {key} applies to kind = "
+                    f"{' or '.join(repr(k) for k in kinds)}, not to kind = {kind!r}: remove it "
+                    "or set the kind")
