@@ -49,7 +49,6 @@ autodoc_typehints = "none"  # numpydoc gives the types from the docstrings
 numpydoc_show_class_members = False
 numpydoc_class_members_toctree = False
 numpydoc_validation_checks: set[str] = set()
-numpydoc_attributes_as_param_list = True  # attributes listed like parameters, not cross-referenced
 
 html_theme = "alabaster"
 html_title = f"highrate {release}"

@@ -736,6 +736,10 @@ class Tracker(_Tracker):
     ``.step(a)`` per sample, ``.process(block)`` per block (the same numbers for any
     blocking, and as `estimate`), ``.state_dict()`` / ``.load_state(state)`` to stop and go on.
 
+    Its ``.rig``, ``.setup`` and ``.settings`` are the rig, the rig as the run knows it and
+    the settings it runs with; ``.fs_hz`` the sample rate (Hz); ``.parameters`` every number
+    the chain runs with (what a result file records).
+
     Parameters
     ----------
     rig : Rig, str or Path
@@ -744,17 +748,6 @@ class Tracker(_Tracker):
         Sample rate of the acceleration (Hz), finite and > 0.
     method, config : optional
         As `estimate`.
-
-    Attributes
-    ----------
-    rig : Rig
-        The rig.
-    setup, settings
-        The rig as the run knows it, and the settings it runs with.
-    fs_hz : float
-        The sample rate (Hz).
-    parameters : dict
-        Every number the chain runs with (what a result file records).
 
     Raises
     ------
