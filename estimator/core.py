@@ -259,8 +259,9 @@ class Estimator:
             view[...] = 0
         self._views["theta"][:] = s.initial_theta
         self._views["covariance"][:] = np.eye(self._p) * RLS_INITIAL_COVARIANCE
-        # the memory starts as after a move: it grows from the move memory
-        self._floats[K.T_MEM] = self._floats[K.F_L_MOVE]
+        # the memory starts as after a move: it grows from the restart memory
+        self._floats[K.T_MEM] = min(K.MOVE_END_FACTOR * self._floats[K.F_L_MOVE],
+                                    self._floats[K.F_L_MAX])
         self._floats[K.T_LAM] = 1.0 - 1.0 / self._floats[K.T_MEM]
 
     def state_dict(self) -> dict[str, np.ndarray]:
@@ -463,16 +464,18 @@ def _configure(ints: np.ndarray, floats: np.ndarray, vecs: np.ndarray,
         floats[K.F_L_MAX] = floats[K.F_L_MOVE] = 2.0  # not used: no forgetting history
     floats[K.F_GROW] = MEMORY_GROWTH
     floats[K.F_KAPPA] = residual_correlation
-    # the residual's running mean square over twice the move memory (a period of the lowest
-    # first mode, as derived)
-    floats[K.F_ALPHA_RES] = 1.0 - math.exp(-1.0 / (2.0 * floats[K.F_L_MOVE]))
+    # the memory a fit restarts from at a move's end (half a period of the lowest first mode,
+    # as derived) sets the time scales of the fit's statistics and of the change test
+    restart = min(K.MOVE_END_FACTOR * floats[K.F_L_MOVE], floats[K.F_L_MAX])
+    # the residual's running mean square over twice the restart memory (a period)
+    floats[K.F_ALPHA_RES] = 1.0 - math.exp(-1.0 / (2.0 * restart))
     floats[K.F_PEAK_DECAY] = math.exp(-dt / K.PEAK_MEMORY_S)
-    # the change test: a short history over four move memories (two periods of the lowest
+    # the change test: a short history over four restart memories (two periods of the lowest
     # first mode as derived), a disagreement held for two (one period), at 3 sigma
-    floats[K.F_LAM_TEST] = 1.0 - 1.0 / (CHANGE_TEST_MEMORIES * floats[K.F_L_MOVE])
+    floats[K.F_LAM_TEST] = 1.0 - 1.0 / (CHANGE_TEST_MEMORIES * restart)
     floats[K.F_CHANGE] = h.move_change if h.move_change is not None else 0.0
     floats[K.F_CHANGE_GATE] = CHANGE_TEST_GATE
-    ints[K.I_CHANGE_HOLD] = max(1, round(CHANGE_TEST_HOLD * floats[K.F_L_MOVE]))
+    ints[K.I_CHANGE_HOLD] = max(1, round(CHANGE_TEST_HOLD * restart))
     # The covariance may refill by forgetting, but never beyond its initial size (no wind-up
     # during quiet stretches without excitation).
     floats[K.F_RLS_PMAX] = RLS_INITIAL_COVARIANCE * p

@@ -99,6 +99,9 @@ T_UQ = 34       # slow running mean of T_U^2
 T_UU = 35       # slow running mean of u^2
 T_QW = 36       # weight the slow running means have gathered
 N_FLOATS = 37
+#: The memory a fit restarts from at a move's end, in memories while moving: the roller's last
+#: stretch and its stop are in it, and a fit over twice the moving memory starts the dwell.
+MOVE_END_FACTOR = 2.0
 FLOAT_STATE = slice(T_ZHAT0, N_FLOATS)
 #: The target's running peak forgets over this time (s): a signal 40 dB below it is silence.
 PEAK_MEMORY_S = 10.0
@@ -784,10 +787,11 @@ def estimator_step(an, vn, xn, moving, wn, ints, floats, vecs, mats, hy, res):
 
     Memory of the forgetting history and of RLS (floats[T_MEM], samples): while ``moving``
     (the conditioner's move flag) it is F_L_MOVE, so that the fit follows the roller; once the
-    flag drops it grows by F_GROW samples per sample up to F_L_MAX. With F_GROW = 1/2 the
-    memory is half the time since the roller stopped: the fit averages the second half of the
-    dwell and forgets the move's transient as fast as the dwell ages (tail averaging, Polyak
-    & Juditsky 1992). The forgetting factor is lambda = 1 - 1 / T_MEM.
+    flag drops (or the change test finds a move) it restarts from `MOVE_END_FACTOR` times that
+    and grows by F_GROW samples per sample up to F_L_MAX. With F_GROW = 1/2 the memory is half
+    the time since the roller stopped: the fit averages the second half of the dwell and
+    forgets the move's transient as fast as the dwell ages (tail averaging, Polyak & Juditsky
+    1992). The forgetting factor is lambda = 1 - 1 / T_MEM.
 
     Sample weights (``wn``): the history and RLS see the equation multiplied by sqrt(wn)
     (sigma and y alike), so its least-squares weight is wn; the observer and the gradient term
@@ -817,10 +821,13 @@ def estimator_step(an, vn, xn, moving, wn, ints, floats, vecs, mats, hy, res):
         else:
             _change_test(sigma, y, sw, theta, ints, floats, vecs, mats, p)
             ints[S_CHANGE_RUN] = 0
-    if moving or changed:
+    restart = MOVE_END_FACTOR * floats[F_L_MOVE]
+    if moving:
         floats[T_MEM] = floats[F_L_MOVE]
+    elif changed:
+        floats[T_MEM] = restart
     else:
-        mem = floats[T_MEM] + floats[F_GROW]
+        mem = max(floats[T_MEM], restart) + floats[F_GROW]
         floats[T_MEM] = mem if mem < floats[F_L_MAX] else floats[F_L_MAX]
     floats[T_LAM] = 1.0 - 1.0 / floats[T_MEM]
     if not finite:

@@ -39,10 +39,10 @@ def reference_estimate(a: np.ndarray, v: np.ndarray, x: np.ndarray, dt: float,
     m = settings.mras
     cl = m.cl_gain if spec.concurrent_learning else 0.0
     stack = None
-    # the forgetting history's memory: from the move memory, growing by MEMORY_GROWTH samples
-    # per sample up to the longest (no move flags here)
+    # the forgetting history's memory: from the restart memory (twice the move memory),
+    # growing by MEMORY_GROWTH samples per sample up to the longest (no move flags here)
     longest = max(h.memory_s / dt, 2.0)
-    memory = min(max(h.move_memory_s / dt, 2.0), longest)
+    memory = min(2.0 * min(max(h.move_memory_s / dt, 2.0), longest), longest)
     if cl > 0.0:
         stack = ReferenceStack(spec.stack or h.kind, p, h.size, h.novelty, h.reset_threshold,
                                h.reset_samples)

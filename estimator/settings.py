@@ -41,8 +41,11 @@ PAPER_LEARNING_RATE = {"stiffness": 100.0, "damping": 1.0e4}
 #: The forgetting history's memory grows by this many samples per sample once a move flag
 #: drops: the memory is then half the time since the roller stopped (tail averaging).
 MEMORY_GROWTH = 0.5
-#: Memory while the roller moves, in periods of the lowest first-mode frequency.
-MOVE_MEMORY_PERIODS = 0.5
+#: Memory while the roller moves, in periods of the lowest first-mode frequency: the
+#: frequency changes all the while, so the fit's lag (about its memory) costs more than its
+#: scatter, and the rolling roller drives the beam hard. At the move's end the memory restarts
+#: from twice this (`estimator.kernels.MOVE_END_FACTOR`), half a period.
+MOVE_MEMORY_PERIODS = 0.25
 #: Longest memory, in periods of the lowest first-mode frequency.
 MEMORY_PERIODS = 12.5
 #: The move change without a map: a 2.5 % change of the frequency.
@@ -62,7 +65,8 @@ class HistorySettings:
                                   "f1); longer averages more, but lags a drift.", unit="s",
                                   above=0.0, maximum=60.0)
     move_memory_s: float | None = knob(None, "Memory while a roller move is flagged (derived: "
-                                       "half a period of the lowest f1); longer is steadier "
+                                       "a quarter period of the lowest f1; at the move's end "
+                                       "the memory restarts from twice it); longer is steadier "
                                        "but lags the moving roller.", unit="s", above=0.0,
                                        maximum=60.0)
     move_change: float | None = knob(None, "Relative frequency change that counts as a move "
@@ -127,7 +131,7 @@ class EstimatorSettings:
     --------
     >>> s = EstimatorSettings(unknown=("stiffness",))
     >>> s.resolved(lowest_frequency_hz=25.0).history.move_memory_s
-    0.02
+    0.01
     """
 
     unknown: tuple[str, ...] = knob(("stiffness",), "Parameters estimated: stiffness, and "
@@ -173,8 +177,8 @@ class EstimatorSettings:
                  move_change: float = DEFAULT_MOVE_CHANGE) -> EstimatorSettings:
         """These settings with the unset values derived from the rig.
 
-        The memory while moving is half a period of the lowest first-mode frequency
-        (`MOVE_MEMORY_PERIODS`): the fit follows the roller within about a quarter period; the
+        The memory while moving is a quarter period of the lowest first-mode frequency
+        (`MOVE_MEMORY_PERIODS`): the fit follows the roller within about that; the
         longest memory is 12.5 periods (`MEMORY_PERIODS`), long against the beat of a
         component a few hertz from mode 1 and short against the ringing's decay time
         (1 / (zeta w), seconds). `move_change` (from the map, see

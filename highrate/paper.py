@@ -150,11 +150,19 @@ class PaperCase:
         return out
 
 
+def _history(kind: str, size: int, novelty: float) -> dict[str, object]:
+    """The ``[estimator.history]`` table of a paper case: a stack's size and novelty with it
+    (the exponential history reads neither)."""
+    if kind == "exponential":
+        return {"kind": kind}
+    return {"kind": kind, "size": size, "novelty": novelty}
+
+
 def case_4_1(novelty: float = 0.05, stack: str = "svmax", stack_size: int = 30) -> PaperCase:
     """Section 4.1: one unknown (stiffness), true k = 400 N/m against nominal 500 N/m."""
     settings = settings_from_layers([({
         "preset": "paper", "unknown": ["stiffness"], "initial_theta": [0.0],
-        "history": {"kind": stack, "size": stack_size, "novelty": novelty},
+        "history": _history(stack, stack_size, novelty),
         "mras": {"observer_gain": [500.0, 1.0]},
     }, "Section 4.1")])
     return PaperCase(
@@ -173,7 +181,7 @@ def case_4_2(novelty: float = 0.05, stack: str = "fifo", stack_size: int = 30) -
     at 550 ms; impulses of 100, 150, 150 g_n at 50, 300, 600 ms."""
     settings = settings_from_layers([({
         "preset": "paper", "initial_theta": [0.0, 0.0],
-        "history": {"kind": stack, "size": stack_size, "novelty": novelty},
+        "history": _history(stack, stack_size, novelty),
     }, "Section 4.2")])
     return PaperCase(
         name="4.2",

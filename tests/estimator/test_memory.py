@@ -28,12 +28,13 @@ def _states(n: int, seed: int = 0):
 
 def _memory_policy(moving: np.ndarray, move: float, longest: float) -> np.ndarray:
     """lambda_n of the forgetting history, written from its rule: the memory L is the move
-    memory while moving, else grows by half a sample per sample up to the longest; it starts
-    as after a move; lambda = 1 - 1 / L."""
-    memory = move
+    memory while moving; else it restarts from no less than twice the move memory and grows by
+    half a sample per sample up to the longest; it starts as after a move; lambda = 1 - 1 / L."""
+    restart = min(2.0 * move, longest)
+    memory = restart
     lam = np.empty(moving.size)
     for n in range(moving.size):
-        memory = move if moving[n] else min(memory + 0.5, longest)
+        memory = move if moving[n] else min(max(memory, restart) + 0.5, longest)
         lam[n] = 1.0 - 1.0 / memory
     return lam
 

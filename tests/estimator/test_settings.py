@@ -136,8 +136,9 @@ def test_the_reference_lists_every_knob_with_its_unit_and_range():
 
 
 def test_the_memory_sets_the_forgetting_of_the_history_and_of_rls():
-    # with no move flagged the memory grows from the move memory by half a sample per sample:
-    # after n samples it is move + n / 2 (capped), and lambda = 1 - 1 / memory
+    # with no move flagged the memory grows from the restart memory (twice the move memory) by
+    # half a sample per sample: after n samples it is 2 move + n / 2 (capped), and
+    # lambda = 1 - 1 / memory
     rng = np.random.default_rng(0)
     a, v, x = rng.standard_normal((3, 500))
     nominal = ReducedModel(k_n_m=900.0, m_kg=1.0, c_ns_m=0.5)
@@ -146,7 +147,7 @@ def test_the_memory_sets_the_forgetting_of_the_history_and_of_rls():
     for method in ("cl", "rls"):
         est = Estimator(s, nominal, dt, method)
         est.update(a[:50], v[:50], x[:50])
-        assert est.memory_samples == pytest.approx(0.004 / dt + 25)
+        assert est.memory_samples == pytest.approx(2 * 0.004 / dt + 25)
         est.update(a[50:], v[50:], x[50:])
         assert est.memory_samples == pytest.approx(0.02 / dt)  # the cap
 
