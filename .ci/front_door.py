@@ -16,7 +16,9 @@ f = float(pmap.frequency_at(0.1))
 assert abs(float(pmap.position_at(f).position_m) - 0.1) < 1e-9
 data = resources.files("highrate") / "data" / "dropbear-ds8" / "steps10_test0.txt.gz"
 with resources.as_file(data) as path:
-    rec = highrate.read_recording(path, rig)  # its channels are in volts: the rig converts
+    rec = highrate.read_recording(path)  # as the contract writes it: a DROPBEAR file's volts
+    with_rig = highrate.read_recording(path, rig)  # ... and with the rig's own instrumentation
+np.testing.assert_array_equal(rec.acceleration_m_s2, with_rig.acceleration_m_s2)
 res = highrate.estimate(rec.acceleration_m_s2, fs_hz=rec.fs_hz, rig=rig)
 assert res.frequency_hz.shape == res.position_m.shape == res.position_std_m.shape
 res.save("r.h5")
