@@ -356,16 +356,17 @@ def read_recording(path: str | Path, rig: Rig | str | Path | None = None, *,
     from highrate.io.recording import signals_from_series
 
     notes: tuple[str, ...] = ()
-    if rig is not None:
-        instrumentation = _rig(rig).spec.instrumentation
+    spec = _rig(rig).spec if rig is not None else None
+    series = read_time_series(path, fs_hz=fs_hz)  # a missing or unreadable file: UserError
+    if spec is not None:
+        instrumentation = spec.instrumentation
     elif detect_format(path) == "dropbear":
         instrumentation = _rig(DROPBEAR_TEXT_RIG).spec.instrumentation
         notes = (f"{path}: volts converted with the built-in {DROPBEAR_TEXT_RIG!r} rig's "
                  "[instrumentation] (pass rig= for another rig's)",)
     else:
         instrumentation = InstrumentationSpec()
-    signals = signals_from_series(read_time_series(path, fs_hz=fs_hz), instrumentation, channel,
-                                  position_channel)
+    signals = signals_from_series(series, instrumentation, channel, position_channel)
     return dataclasses.replace(signals, notes=signals.notes + notes) if notes else signals
 
 

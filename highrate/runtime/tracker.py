@@ -193,7 +193,9 @@ class Tracker:
         ----------
         acceleration : float
             The sample (m/s^2), a real number; NaN (or an infinite value) is a missing sample,
-            which the chain bridges.
+            which the chain bridges. A live feed cannot stop at a bad sample, so `step` takes
+            an infinite value as missing, where `process` and `highrate.estimate`, which see a
+            whole block or recording, refuse it.
 
         Returns
         -------

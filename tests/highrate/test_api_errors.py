@@ -1,6 +1,6 @@
 """Bad input at the front door (`highrate.estimate`, `highrate.Tracker`) is a `HighrateError`
 naming the argument and what is wrong, never a bare numpy or ValueError traceback; good input
-runs as before."""
+of every accepted kind gives the same numbers."""
 
 from __future__ import annotations
 
@@ -95,7 +95,7 @@ def test_a_bad_true_position_is_refused_naming_it(rig, truth, what):
     _error(excinfo)
 
 
-def test_good_input_runs_as_before(rig):
+def test_good_input_of_every_kind_gives_the_same_numbers(rig):
     sim = highrate.simulate(rig, schedule="steps", duration_s=2.0, fs_hz=FS, seed=3)
     a = sim.acceleration_m_s2.copy()
     a[[100, 5000]] = np.nan  # missing samples
@@ -180,6 +180,13 @@ def test_load_state_names_what_is_missing_and_chains_the_chain_error(rig):
     again.load_state(before)  # a good state still loads
     np.testing.assert_array_equal(again.process(np.ones(20)).frequency_raw_hz,
                                   tracker.process(np.ones(20)).frequency_raw_hz)
+
+
+def test_a_missing_file_is_one_error_naming_it(tmp_path):
+    with pytest.raises(highrate.HighrateError, match="no such file"):
+        highrate.read_recording(tmp_path / "absent.txt")
+    with pytest.raises(highrate.HighrateError):
+        highrate.read_recording(tmp_path)  # a folder
 
 
 def test_the_runtime_tracker_the_commands_run_is_unchanged():
