@@ -110,9 +110,7 @@ def settings_from_layers(layers: Sequence[tuple[Mapping[str, Any], str | None]]
             merged.setdefault("mras", {})
             merged["mras"] = {**merged["mras"], "learning_rate": [rates.get(n, 1.0)
                                                                   for n in names]}
-    settings = EstimatorSettings.from_mapping(merged, " + ".join(sources) or None)
-    _refuse_keys_of_other_kinds(settings.history.kind, layers)
-    return settings
+    return EstimatorSettings.from_mapping(merged, " + ".join(sources) or None)
 
 
 #: ``[estimator.history]`` keys that only a kind of history reads.
@@ -120,18 +118,33 @@ KIND_KEYS = {"size": ("fifo", "svmax", "svmax-reset"), "novelty": ("fifo", "svma
              "reset_threshold": ("svmax-reset",), "reset_samples": ("svmax-reset",)}
 
 
-def _refuse_keys_of_other_kinds(kind: str,
-                                layers: Sequence[tuple[Mapping[str, Any], str | None]]) -> None:
-    """A user's ``[estimator.history]`` key that the history's kind does not read is an error
-    (it would be ignored without a word)."""
+def refuse_keys_of_other_kinds(kind: str, layers: Sequence[tuple[Mapping[str, Any], str | None]],
+                               reader: str | None = None) -> None:
+    """Refuse a user's ``[estimator.history]`` key that the history that runs does not read.
+
+    Parameters
+    ----------
+    kind
+        The history kind that runs (the method's stack, else the settings' kind).
+    layers
+        The user's ``[estimator]`` tables with their sources, as for `settings_from_layers`.
+    reader
+        What runs instead of a history with that kind, when it is not one (``"method 'rls'"``).
+
+    Raises
+    ------
+    SettingsError
+        Naming the key, the file and the kinds that read it (the key would be ignored).
+    """
     for table, source in layers:
         history = table.get("history")
         if not isinstance(history, Mapping):
             continue
         for key, kinds in KIND_KEYS.items():
-            if key in history and kind not in kinds:
+            if key in history and (reader is not None or kind not in kinds):
                 where = f" ({source})" if source else ""
+                runs = reader or f"kind = {kind!r}"
                 raise SettingsError(
                     f"settings{where}: [estimator.history] {key} applies to kind = "
-                    f"{' or '.join(repr(k) for k in kinds)}, not to kind = {kind!r}: remove it "
-                    "or set the kind")
+                    f"{' or '.join(repr(k) for k in kinds)}, not to {runs}: remove it or set "
+                    "the kind (or the method)")

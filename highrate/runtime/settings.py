@@ -19,7 +19,7 @@ from estimator.conditioning import (
     ConditioningSettings,
     conditioning_parameters,
 )
-from estimator.presets import merge_tables
+from estimator.presets import merge_tables, refuse_keys_of_other_kinds
 from highrate.errors import UserError
 from highrate.runtime.setup import ModelSetup
 from highrate_common.settings_schema import check_table
@@ -111,5 +111,7 @@ def layered_settings(
     where = " + ".join(s for s in sources if s) or None
     cond = ConditioningSettings.from_mapping(conditioning, where)
     name = method or DEFAULT_METHOD
-    method_spec(name)  # unknown names fail here, naming the known ones
+    spec = method_spec(name)  # unknown names fail here, naming the known ones
+    refuse_keys_of_other_kinds(spec.stack or estimator.history.kind, estimator_layers,
+                               reader=f"method {name!r}" if spec.rls else None)
     return RunSettings(method=name, estimator=estimator, conditioning=cond)
