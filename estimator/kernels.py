@@ -562,8 +562,9 @@ def _score_correlation(floats):
     and West 1987, here from an exponential window). A running mean U of u over alpha^-1
     samples (a period of the lowest first mode) has E[U^2] = S_u alpha / (2 - alpha), so
     S_u / E[u^2] follows from slow running means of U^2 and u^2 over the longest memory. The
-    window is shorter than the fit's, so a residual away from the mode counts for somewhat
-    more than its share of the scatter: the figure errs on the safe side. Until the running
+    window is shorter than the fit's, so a residual away from the mode counts for more than
+    its share of the scatter (a tone at 3 f0: 1.6 times the scatter; a white or correlated
+    residual: within 6 %, `tests/estimator/test_fit_uncertainty.py`). Until the running
     means have gathered half their weight, the band-limited bound F_KAPPA (a residual spread
     evenly over the band) stands in.
     """
@@ -582,8 +583,9 @@ def _fit_statistics(theta, ints, floats, vecs, mats, res, p):
     theta_(n-1)^T sigma_n of the weighted equations (out of sample, so a change of the system
     shows in it at once, and old, down-weighted data in the history do not), as a running mean
     square s^2 over about a period of the lowest first mode (`T_E2`). The variance of theta_k
-    is ``rho s^2 [G^-1]_kk G2_kk / G_kk``: weighted least squares, s^2 G^-1 G2 G^-1, with G
-    the history's Gram matrix and G2 the same sum with the weights squared (G2_kk / G_kk is
+    is ``rho s^2 [G^-1]_kk G2_kk / G_kk``: weighted least squares, s^2 G^-1 G2 G^-1 (equal to
+    this for one parameter, and for several where G2 is proportional to G, a steady signal),
+    with G the history's Gram matrix and G2 the same sum with the weights squared (G2_kk / G_kk is
     1 / (1 + lambda) for a steady signal: a memory of L samples holds about 2 L equations'
     worth, not L; 1 for a stack of equal weights) and ``rho`` samples per independent
     equation (`_score_correlation`); infinite until the running mean square has gathered half
@@ -751,6 +753,9 @@ def _change_test(sigma, y, sw, theta, ints, floats, vecs, mats, p):
         ints[S_CHANGE_RUN] = 0
         return False
     rel = 0.5 * abs(th_t - theta[k]) / theta[k]
+    # the gate's variance is the band's bound with the short history's weights counted once:
+    # about 1.4 times the fit's own sigma, so its 3 sigma are about 4, and noise in a dwell
+    # does not restart the memory
     var_t = floats[F_KAPPA] * floats[T_ET2] / floats[T_EW] * _frequency_parameter_variance(
         gt, p, k, mats, vecs)
     std_rel = 0.5 * math.sqrt(max(var_t, 0.0)) / theta[k]
@@ -821,7 +826,7 @@ def estimator_step(an, vn, xn, moving, wn, ints, floats, vecs, mats, hy, res):
         else:
             _change_test(sigma, y, sw, theta, ints, floats, vecs, mats, p)
             ints[S_CHANGE_RUN] = 0
-    restart = MOVE_END_FACTOR * floats[F_L_MOVE]
+    restart = min(MOVE_END_FACTOR * floats[F_L_MOVE], floats[F_L_MAX])
     if moving:
         floats[T_MEM] = floats[F_L_MOVE]
     elif changed:

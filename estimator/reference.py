@@ -12,6 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from estimator.core import method_spec
+from estimator.kernels import MOVE_END_FACTOR
 from estimator.observer import pb_vector
 from estimator.regression import regression_for
 from estimator.settings import MEMORY_GROWTH, EstimatorSettings
@@ -39,10 +40,13 @@ def reference_estimate(a: np.ndarray, v: np.ndarray, x: np.ndarray, dt: float,
     m = settings.mras
     cl = m.cl_gain if spec.concurrent_learning else 0.0
     stack = None
-    # the forgetting history's memory: from the restart memory (twice the move memory),
-    # growing by MEMORY_GROWTH samples per sample up to the longest (no move flags here)
+    # the forgetting history's memory: from the restart memory (MOVE_END_FACTOR times the move
+    # memory), growing by MEMORY_GROWTH samples per sample up to the longest. Move flags and
+    # the change test are outside this reference (no flags here; `move_change` must be 0).
+    if h.move_change:
+        raise ValueError("the reference implementation has no change test: move_change must be 0")
     longest = max(h.memory_s / dt, 2.0)
-    memory = min(2.0 * min(max(h.move_memory_s / dt, 2.0), longest), longest)
+    memory = min(MOVE_END_FACTOR * min(max(h.move_memory_s / dt, 2.0), longest), longest)
     if cl > 0.0:
         stack = ReferenceStack(spec.stack or h.kind, p, h.size, h.novelty, h.reset_threshold,
                                h.reset_samples)

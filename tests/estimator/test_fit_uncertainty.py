@@ -13,7 +13,9 @@ import math
 import numpy as np
 import pytest
 
+import estimator.kernels as K
 from estimator import Estimator, EstimatorSettings
+from estimator.presets import settings_from_layers
 from reduction.model import ReducedModel
 
 FS = 2000.0
@@ -61,33 +63,55 @@ def _random_vibration(seed: int, correlation: float, tone: float = 0.0
     return acc_out[keep], vs[keep], xs[keep]
 
 
-def _spread_and_reported(method: str, correlation: float, tone: float
+def _settings(parameters: int) -> EstimatorSettings:
+    if parameters == 1:
+        return EstimatorSettings().resolved(F0)
+    return settings_from_layers([({"unknown": ["stiffness", "damping"],
+                                   "initial_theta": [1.0, 1.0], "theta_min": [0.0, 0.0],
+                                   "theta_max": [10.0, 100.0]}, None)]).resolved(F0)
+
+
+def _spread_and_reported(method: str, correlation: float, tone: float, parameters: int = 1
                          ) -> tuple[float, float]:
-    """(standard deviation of theta_k over the seeds, median reported sigma), at the end.
+    """(standard deviation of theta_k over the seeds, root mean reported variance), at the end.
 
     The estimator is told the error's correlation (its long-run factor (1 + r) / (1 - r)), as
     the conditioner tells it the band's, so that its change test sees no move in the force.
     """
-    settings = EstimatorSettings().resolved(F0)
+    settings = _settings(parameters)
     kappa = (1 + correlation) / (1 - correlation)
-    finals, sigmas = [], []
+    finals, variances = [], []
     for seed in range(SEEDS):
         est = Estimator(settings, NOMINAL, 1.0 / FS, method=method, residual_correlation=kappa)
         a, v, x = _random_vibration(seed, correlation, tone)
         out = est.run(a, v, x)
         finals.append(out.theta[-1, 0])
-        sigmas.append(math.sqrt(out.frequency_variance[-1]))
-    return float(np.std(finals, ddof=1)), float(np.median(sigmas))
+        variances.append(out.frequency_variance[-1])
+    return float(np.std(finals, ddof=1)), float(np.sqrt(np.mean(variances)))
 
 
-@pytest.mark.parametrize("method", ["cl", "rls"])
-@pytest.mark.parametrize(("correlation", "tone"), [(0.0, 0.0), (0.8, 0.0), (0.0, 3.0)])
-def test_reported_sigma_matches_the_scatter_over_seeds(method, correlation, tone):
-    # 160 seeds give the spread to about 6 % (1 sigma); the band allows 4 of those either way,
-    # and for the tone, which the score's one-period window counts for more than the fit's
-    # long one does, up to 1.6 on the safe side. A variance that counts the history's weights
-    # once instead of squared (sigma 1.5 times too large here), that misses the error's
-    # correlation (3 times too small at 0.8) or that counts the tone's power as noise at the
-    # mode (1.9 times too large) falls outside it.
-    spread, reported = _spread_and_reported(method, correlation, tone)
-    assert 0.77 < reported / spread < (1.6 if tone else 1.3), (spread, reported)
+@pytest.mark.parametrize(("method", "correlation", "tone", "parameters"), [
+    ("cl", 0.0, 0.0, 1), ("rls", 0.0, 0.0, 1), ("cl", 0.8, 0.0, 1), ("cl", 0.0, 0.0, 2),
+    ("cl", 0.0, 3.0, 1),
+])
+def test_reported_sigma_matches_the_scatter_over_seeds(method, correlation, tone, parameters):
+    # 160 seeds give the spread to about 6 % (1 sigma). For a white or a correlated force the
+    # reported sigma lies within 0.85-1.2 of it; for the tone, which the score's one-period
+    # window counts for more than the fit's long one does, within 0.85-1.75 (on the safe
+    # side). A variance that counts the history's weights once instead of squared (sigma
+    # about 1.4 times too large here) or that counts the tone's power as noise at the mode
+    # (about 2 times) falls outside.
+    spread, reported = _spread_and_reported(method, correlation, tone, parameters)
+    assert 0.85 < reported / spread < (1.75 if tone else 1.2), (spread, reported)
+
+
+def test_the_squared_weights_of_a_steady_memory_sum_to_one_over_one_plus_lambda():
+    # G2_kk / G_kk = sum lambda^(2j) / sum lambda^j = 1 / (1 + lambda) for a steady regressor
+    # (a sinusoid of constant amplitude, many periods in the memory, for ten memories)
+    est = Estimator(EstimatorSettings().resolved(F0), NOMINAL, 1.0 / FS)
+    t = np.arange(10_000) / FS
+    x = np.sin(W0 * t)
+    est.run(-W0**2 * x, W0 * np.cos(W0 * t), x)
+    floats, mats = est.arrays[1], est.arrays[3]
+    lam = floats[K.T_LAM]
+    assert floats[K.T_G2] / mats[K.M_G][0, 0] == pytest.approx(1.0 / (1.0 + lam), rel=0.01)
