@@ -41,6 +41,7 @@ from scipy.stats import f as f_distribution
 from scipy.stats import t as t_distribution
 
 from fem import Rig, RigError, assemble_beam
+from maps.build import default_range
 from maps.errors import MapError
 from maps.sweep import sweep_first_mode
 
@@ -205,8 +206,8 @@ def initial_axis(rig: Rig, measurements: Measurements,
 
     For volts on a rig without ``[instrumentation] position_m_per_v``, when both
     ``position_scale`` and ``position_offset`` are fitted, the start maps the readings' span
-    onto the roller's travel (``[pin] range_m``, else the beam's middle 60 %): the fit then
-    finds the axis from the frequencies alone.
+    onto the map's default range (``[pin] range_m``, else `maps.build.default_range`): the
+    fit then finds the axis from the frequencies alone.
     """
     if measurements.unit == "m":
         return PositionAxis(1.0, 0.0)
@@ -215,10 +216,12 @@ def initial_axis(rig: Rig, measurements: Measurements,
         return PositionAxis(inst.position_m_per_v, inst.position_offset_m)
     if {"position_scale", "position_offset"} <= set(fitted):
         lo_v, hi_v = float(np.min(measurements.reading)), float(np.max(measurements.reading))
-        travel = rig.pin.range_m or (0.2 * rig.beam.length_m, 0.8 * rig.beam.length_m)
-        if hi_v > lo_v:
-            scale = (travel[1] - travel[0]) / (hi_v - lo_v)
-            return PositionAxis(scale, travel[0] - scale * lo_v)
+        if not hi_v > lo_v:
+            raise MapError(f"{measurements.source}: every reading is {lo_v:g} V: an axis needs "
+                           "readings at two positions at least")
+        travel = default_range(rig)
+        scale = (travel[1] - travel[0]) / (hi_v - lo_v)
+        return PositionAxis(scale, travel[0] - scale * lo_v)
     raise MapError(
         f"{rig.source}: the readings are in volts but the rig has no "
         "[instrumentation] position_m_per_v to turn them into positions: add it (and "

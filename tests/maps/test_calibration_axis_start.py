@@ -40,3 +40,10 @@ def test_volts_without_an_axis_say_what_to_do(steel_rig):
         calibrate(rig, _volt_data(steel_rig, 0.1, 0.04), ["thickness"])
     with pytest.raises(MapError, match="position_m_per_v"):
         calibrate(rig, _volt_data(steel_rig, 0.1, 0.04), ["thickness", "position_scale"])
+
+
+def test_readings_all_alike_cannot_give_an_axis(steel_rig):
+    rig = dataclasses.replace(steel_rig, instrumentation=InstrumentationSpec())
+    same = Measurements(np.full(4, 2.0), np.array([20.0, 21.0, 22.0, 23.0]), "V", "meas.csv")
+    with pytest.raises(MapError, match="meas.csv: every reading is 2 V"):
+        calibrate(rig, same, ["position_scale", "position_offset"])
