@@ -6,7 +6,7 @@ Unicode spaces, VT/FF, shifted rows, gzip, UTF-16, byte-order marks) and a seede
 of small DROPBEAR and CSV files (tokens inserted, spans deleted, lines doubled), plus a few HDF5
 files. Every file is a few kB: the differential test reads them all in about a second.
 
-The oracle is an independent whole-file reading of each case (a file's bytes read whole, then
+The oracle is a frozen whole-file reading of each case (a file's bytes read whole, then
 parsed, by the readers of commit de5edac); the block readers must read every case alike. ``python -m
 tests.highrate.reader_cases`` writes it from whichever ``highrate`` is imported first: with that
 commit's tree first on ``PYTHONPATH`` (``git archive de5edac highrate highrate_common | tar -x``,

@@ -1,5 +1,5 @@
 """Differential test: `read_time_series` reads every case of `reader_cases` to exactly the arrays
-(every bit), rate, start time and units in ``reader_oracle.json`` (the reference: an independent
+(every bit), rate, start time and units in ``reader_oracle.json`` (the reference: a frozen
 reading of each file whole, its bytes read first and then parsed), or fails with exactly the line
 there; so do the shipped recordings; and so does every case read in pieces of a few bytes."""
 
