@@ -2,17 +2,32 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
 if TYPE_CHECKING:  # annotations only: importing these here would pull in matplotlib's users
     from matplotlib.figure import Figure
 
-    from highrate.runtime.result import EstimateResult
     from highrate.runtime.traces import PlotTraces
     from maps import PositionMap
+
+
+class PlottedRun(Protocol):
+    """What `plot_estimate` draws of a run (`highrate.runtime.result.EstimateResult` is one)."""
+
+    fs_hz: float
+    samples: int
+    has_position: bool
+    frequency_range_hz: tuple[float, float] | None
+    dwells: Sequence[Any]
+    references_hz: np.ndarray | None
+    split_references: tuple[bool, ...]
+    traces: PlotTraces | None
+    outputs: Any
+    true_position_m: np.ndarray | None
 
 
 def new_figure(**kwargs: Any) -> Figure:
@@ -83,7 +98,7 @@ def plot_position_map(position_map: PositionMap, path: str | Path, title: str = 
     return save_figure(fig, path)
 
 
-def plot_estimate(path: str | Path, result: EstimateResult, title: str = "",
+def plot_estimate(path: str | Path, result: PlottedRun, title: str = "",
                   atomic: bool = True, image_format: str | None = None) -> Path:
     """The estimated frequency against the dwell references, and the estimated position against
     the measured one, over time, each with its 2-sigma band.
@@ -158,7 +173,7 @@ def plot_estimate(path: str | Path, result: EstimateResult, title: str = "",
     return save_figure(fig, path, atomic=atomic, image_format=image_format)
 
 
-def _traces_of(result: EstimateResult) -> PlotTraces:
+def _traces_of(result: PlottedRun) -> PlotTraces:
     """The figure's traces from a result's per-sample outputs."""
     from highrate.io.recording import SignalBlock
     from highrate.runtime.traces import PlotTraces

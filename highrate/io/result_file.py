@@ -28,15 +28,48 @@ import math
 from collections.abc import Mapping
 from datetime import UTC, datetime
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any, Protocol
 
 import numpy as np
 
 from highrate.errors import UserError
 
-if TYPE_CHECKING:
-    from highrate.runtime.result import EstimateResult
-    from highrate.runtime.tracker import TrackerBlock
+
+class OutputBlock(Protocol):
+    """A block of the chain's per-sample outputs (`highrate.runtime.tracker.TrackerBlock` is
+    one): theta and the fields `SAMPLE_DATASETS` names."""
+
+    frequency_hz: np.ndarray
+    theta: np.ndarray
+
+
+class StoredRun(Protocol):
+    """What a result file stores of a run (`highrate.runtime.result.EstimateResult` is one)."""
+
+    source: str
+    channel: str
+    fs_hz: float
+    t0_s: float
+    samples: int
+    skipped: int
+    method: str
+    parameters: tuple[str, ...]
+    model: str
+    notes: tuple[str, ...]
+    provenance: dict[str, Any]
+    settings: Any
+    run_parameters: dict[str, Any]
+    nominal: Any
+    dwell_accuracy: Any
+    tracking_accuracy: Any
+    oracles: dict[str, Any]
+    outputs: OutputBlock | None
+    file: Path | None
+    true_position_m: np.ndarray | None
+    acceleration_m_s2: np.ndarray | None
+
+    @property
+    def us_per_sample(self) -> float: ...
 
 RESULT_SCHEMA_VERSION = 2
 #: The groups of attributes a result file has (each empty when the run had none).
@@ -139,7 +172,7 @@ class ResultWriter:
         """The samples written so far, as `highrate.evaluation.columns.Columns`."""
         return H5Columns(self.h5, self.fs_hz, self.samples)
 
-    def add(self, start: int, signal: Any, out: TrackerBlock) -> None:
+    def add(self, start: int, signal: Any, out: OutputBlock) -> None:
         """Append one block (a `highrate.runtime.pipeline.BlockSink`).
 
         Each dataset grows by the block and takes it in one low-level write (h5py's slicing
@@ -201,7 +234,7 @@ class H5Columns:
         return as_stored(name, self._h5[name][start:max(start, stop)])
 
 
-def output_columns(out: TrackerBlock, fs_hz: float, acceleration: np.ndarray | None = None,
+def output_columns(out: OutputBlock, fs_hz: float, acceleration: np.ndarray | None = None,
                    true_position: np.ndarray | None = None) -> Any:
     """In-memory outputs as `Columns` with the result file's names (and its precision)."""
     from highrate.evaluation.columns import ArrayColumns
@@ -214,7 +247,7 @@ def output_columns(out: TrackerBlock, fs_hz: float, acceleration: np.ndarray | N
     return ArrayColumns(arrays, fs_hz)
 
 
-def write_attributes(h5: Any, result: EstimateResult) -> None:
+def write_attributes(h5: Any, result: StoredRun) -> None:
     """The result's description: root attributes and the groups of the module notes."""
     from highrate import __version__
 
@@ -247,7 +280,7 @@ def write_attributes(h5: Any, result: EstimateResult) -> None:
         _write_group(h5, "oracles", {name: o.as_dict() for name, o in result.oracles.items()})
 
 
-def write_result(path: str | Path, result: EstimateResult, atomic: bool = True) -> Path:
+def write_result(path: str | Path, result: StoredRun, atomic: bool = True) -> Path:
     """Write an in-memory result as a result file.
 
     ``atomic`` (default): staged under a temporary name and renamed into place; False: `path`
