@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import json
+import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -25,6 +27,32 @@ def shipped_recording(name: str) -> Path:
     if not path.is_file():
         raise UserError(f"shipped recording {name} is missing from the installation")
     return Path(str(path))
+
+
+#: Seconds between the lines that say a long step is still running.
+HEARTBEAT_S = 10.0
+
+
+@contextmanager
+def still_running(say: Callable[[str], None], what: str,
+                  every_s: float = HEARTBEAT_S) -> Iterator[None]:
+    """Say "`what`: still running (N s)" every `every_s` seconds until the block ends, so a
+    first run that compiles the kernels is never silent (a warm run ends before the first
+    line)."""
+    done = threading.Event()
+    started = time.perf_counter()
+
+    def beat() -> None:
+        while not done.wait(every_s):
+            say(f"  {what}: still running ({time.perf_counter() - started:.0f} s)")
+
+    thread = threading.Thread(target=beat, name="demo-heartbeat", daemon=True)
+    thread.start()
+    try:
+        yield
+    finally:
+        done.set()
+        thread.join()
 
 
 def run_demo(out_dir: str | Path, echo: Callable[[str], None] | None = print) -> dict[str, Any]:
@@ -66,7 +94,8 @@ def run_demo(out_dir: str | Path, echo: Callable[[str], None] | None = print) ->
             label = method or "default"
             written = {"out": str(out / f"{stem}-{label}.h5") if method is None else None,
                        "plot": str(out / f"{stem}-{label}.png") if method is None else None}
-            result = estimate_file(data, rig, method=method, **written)
+            with still_running(say, f"{stem}, {label} method"):
+                result = estimate_file(data, rig, method=method, **written)
             summary = {**result.summary(), **written}
             runs.append(
                 {
