@@ -260,8 +260,7 @@ class Estimator:
         self._views["theta"][:] = s.initial_theta
         self._views["covariance"][:] = np.eye(self._p) * RLS_INITIAL_COVARIANCE
         # the memory starts as after a move: it grows from the restart memory
-        self._floats[K.T_MEM] = min(K.MOVE_END_FACTOR * self._floats[K.F_L_MOVE],
-                                    self._floats[K.F_L_MAX])
+        self._floats[K.T_MEM] = K.restart_memory(self._floats)
         self._floats[K.T_LAM] = 1.0 - 1.0 / self._floats[K.T_MEM]
 
     def state_dict(self) -> dict[str, np.ndarray]:
@@ -466,7 +465,7 @@ def _configure(ints: np.ndarray, floats: np.ndarray, vecs: np.ndarray,
     floats[K.F_KAPPA] = residual_correlation
     # the memory a fit restarts from at a move's end (half a period of the lowest first mode,
     # as derived) sets the time scales of the fit's statistics and of the change test
-    restart = min(K.MOVE_END_FACTOR * floats[K.F_L_MOVE], floats[K.F_L_MAX])
+    restart = K.restart_memory(floats)
     # the residual's running mean square over twice the restart memory (a period)
     floats[K.F_ALPHA_RES] = 1.0 - math.exp(-1.0 / (2.0 * restart))
     floats[K.F_PEAK_DECAY] = math.exp(-dt / K.PEAK_MEMORY_S)

@@ -551,6 +551,13 @@ def _frequency_parameter_variance(g, p, k, mats, vecs):
 
 
 @njit(**KERNEL, inline="always")
+def restart_memory(floats):
+    """The memory (samples) a forgetting fit restarts from at a move's end: `MOVE_END_FACTOR`
+    times the memory while moving, at most the longest."""
+    return min(MOVE_END_FACTOR * floats[F_L_MOVE], floats[F_L_MAX])
+
+
+@njit(**KERNEL, inline="always")
 def _score_correlation(floats):
     """Samples per independent equation, as the frequency parameter sees them.
 
@@ -826,7 +833,7 @@ def estimator_step(an, vn, xn, moving, wn, ints, floats, vecs, mats, hy, res):
         else:
             _change_test(sigma, y, sw, theta, ints, floats, vecs, mats, p)
             ints[S_CHANGE_RUN] = 0
-    restart = min(MOVE_END_FACTOR * floats[F_L_MOVE], floats[F_L_MAX])
+    restart = restart_memory(floats)
     if moving:
         floats[T_MEM] = floats[F_L_MOVE]
     elif changed:
