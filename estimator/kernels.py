@@ -98,7 +98,8 @@ T_U = 33        # running mean of the score u = sigma_k e (prediction error time
 T_UQ = 34       # slow running mean of T_U^2
 T_UU = 35       # slow running mean of u^2
 T_QW = 36       # weight the slow running means have gathered
-N_FLOATS = 37
+T_S2 = 37       # running mean square of the weighted frequency regressor sw sigma_k
+N_FLOATS = 38
 #: The memory a fit restarts from at a move's end, in memories while moving: the roller's last
 #: stretch and its stop are in it, and a fit over twice the moving memory starts the dwell.
 MOVE_END_FACTOR = 2.0
@@ -569,6 +570,9 @@ def _score_correlation(floats):
     and West 1987, here from an exponential window). A running mean U of u over alpha^-1
     samples (a period of the lowest first mode) has E[U^2] = S_u alpha / (2 - alpha), so
     S_u / E[u^2] follows from slow running means of U^2 and u^2 over the longest memory. The
+    ratio does not depend on the signal's level, so u enters divided by the running RMS of the
+    regressor and of the residual (over the period): otherwise, as a ringing decays, the slow
+    means would weigh its loud start (a move, a jolt) over what the fit sees now. The
     window is shorter than the fit's, so a residual away from the mode counts for more than
     its share of the scatter (a tone at 3 f0: 1.6 times the scatter; a white or correlated
     residual: within 6 %, `tests/estimator/test_fit_uncertainty.py`). Until the running
@@ -651,7 +655,10 @@ def _prediction_error(sigma, y, sw, theta, ints, floats, p):
     floats[T_E2] += alpha * (e * e - floats[T_E2])
     k = ints[I_FREQ]
     if k >= 0:
-        u = sigma[k] * sw * e
+        s = sigma[k] * sw
+        floats[T_S2] += alpha * (s * s - floats[T_S2])
+        level = floats[T_S2] * floats[T_E2]
+        u = s * e / np.sqrt(level) if level > 0.0 else 0.0
         floats[T_U] += alpha * (u - floats[T_U])
         slow = 1.0 / floats[F_L_MAX]
         floats[T_UQ] += slow * (floats[T_U] * floats[T_U] - floats[T_UQ])

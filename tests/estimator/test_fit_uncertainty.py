@@ -27,20 +27,22 @@ SAMPLES = 4000
 SEEDS = 160
 
 
-def _random_vibration(seed: int, correlation: float, tone: float = 0.0
+def _random_vibration(seed: int, correlation: float, tone: float = 0.0, loud_start: int = 0
                       ) -> tuple[np.ndarray, ...]:
     """Exact (a, v, x) of x'' + 2 zeta w0 x' + w0^2 x = f, f an AR(1) force of unit variance
     whose successive samples correlate by `correlation` (0: white), integrated exactly per
     sample with the force held (zero-order hold); `tone` adds a sinusoid of that amplitude at
-    3 f0 to the measured acceleration (outside the model, away from the mode)."""
+    3 f0 to the measured acceleration (outside the model, away from the mode). With
+    `loud_start` the recording begins with that many samples of a force 10 times as strong
+    and correlated by 0.8 (a loud event of another kind, such as a move, before a dwell)."""
     rng = np.random.default_rng(seed)
-    white = rng.standard_normal(SAMPLES + 2000)
+    white = rng.standard_normal(loud_start + SAMPLES + 2000)
     force = np.empty_like(white)
     acc = 0.0
-    scale = math.sqrt(1.0 - correlation**2)
     for n, w in enumerate(white):
-        acc = correlation * acc + scale * w
-        force[n] = acc
+        r = 0.8 if n < loud_start else correlation
+        acc = r * acc + math.sqrt(1.0 - r**2) * w
+        force[n] = 10.0 * acc if n < loud_start else acc
     a_mat = np.array([[0.0, 1.0], [-W0**2, -2 * ZETA * W0]])
     from scipy.linalg import expm
 
@@ -71,8 +73,8 @@ def _settings(parameters: int) -> EstimatorSettings:
                                    "theta_max": [10.0, 100.0]}, None)]).resolved(F0)
 
 
-def _spread_and_reported(method: str, correlation: float, tone: float, parameters: int = 1
-                         ) -> tuple[float, float]:
+def _spread_and_reported(method: str, correlation: float, tone: float, parameters: int = 1,
+                         loud_start: int = 0) -> tuple[float, float]:
     """(standard deviation of theta_k over the seeds, root mean reported variance), at the end.
 
     The estimator is told the error's correlation (its long-run factor (1 + r) / (1 - r)), as
@@ -83,7 +85,7 @@ def _spread_and_reported(method: str, correlation: float, tone: float, parameter
     finals, variances = [], []
     for seed in range(SEEDS):
         est = Estimator(settings, NOMINAL, 1.0 / FS, method=method, residual_correlation=kappa)
-        a, v, x = _random_vibration(seed, correlation, tone)
+        a, v, x = _random_vibration(seed, correlation, tone, loud_start)
         out = est.run(a, v, x)
         finals.append(out.theta[-1, 0])
         variances.append(out.frequency_variance[-1])
@@ -115,3 +117,13 @@ def test_the_squared_weights_of_a_steady_memory_sum_to_one_over_one_plus_lambda(
     floats, mats = est.arrays[1], est.arrays[3]
     lam = floats[K.T_LAM]
     assert floats[K.T_G2] / mats[K.M_G][0, 0] == pytest.approx(1.0 / (1.0 + lam), rel=0.01)
+
+
+def test_a_loud_start_of_another_kind_does_not_set_the_variance_of_the_quiet_end():
+    # The estimator sees 1000 samples of a force 10 times as strong and correlated (0.8),
+    # then 6000 samples of white force: at the end the fit has forgotten the loud start, and
+    # so must the score's running means. Weighed by level, the loud start would still hold
+    # most of their weight (its u^2 is 10^4 times larger), and its correlation would make
+    # sigma about 2.6 times the scatter.
+    spread, reported = _spread_and_reported("cl", 0.0, 0.0, loud_start=3000)
+    assert 0.85 < reported / spread < 1.2, (spread, reported)
