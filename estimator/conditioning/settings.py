@@ -9,12 +9,10 @@ file records.
 
 The rules, each in periods or multiples of a frequency the rig has:
 
-* band-pass: high-pass (order 2) at f1_min / 1.5 and low-pass (order 4) at 1.5 f1_max, but at
+* band-pass: high-pass (order 2) at f1_min / 1.5 and low-pass (order 4) at 1.1 f1_max, but at
   most f2_min / 2.5 when mode 2 is known: the roller's whole first-mode range passes with a
-  margin (f1_max at -0.2 dB for the low-pass alone), mode 2 is attenuated by (f2 / f_lp)^4 (at
-  least 36 dB), and the corners far from f1 and the low orders keep the group delay small (it
-  is the lag of the estimate behind a moving roller; at f1_max the low-pass delays by 0.37 of
-  its period, and the delay grows steeply as the corner comes closer to f1_max);
+  margin, mode 2 is attenuated by (f2 / f_lp)^4 (at least 36 dB), and the orders keep the
+  group delay small (it is the lag of the estimate behind a moving roller);
 * centre f_c = sqrt(f1_min f1_max), the geometric middle (the weights' oscillator, the tilt);
 * drift-control corner: the high-pass corner / 5 (its transient after a jolt dies within a
   period of f1_min, an offset cannot pile up in v and x);
@@ -185,7 +183,7 @@ def conditioning_parameters(settings: ConditioningSettings, modes: ModalRange, f
     >>> p = conditioning_parameters(ConditioningSettings(), ModalRange(25.0, 46.0, 150.0, 300.0),
     ...                             5000.0)
     >>> round(p.highpass_hz, 2), round(p.lowpass_hz, 1), round(p.motion_hf_hz)
-    (16.67, 60.0, 600)
+    (16.67, 50.6, 600)
     """
     if not (math.isfinite(fs_hz) and fs_hz > 0):
         raise SettingsError(f"conditioning: sample rate must be > 0 Hz, got {fs_hz!r}")
@@ -197,7 +195,7 @@ def conditioning_parameters(settings: ConditioningSettings, modes: ModalRange, f
         hp, lp = settings.band_hz
     else:
         hp = f1_min / 1.5
-        lp = 1.5 * f1_max
+        lp = 1.1 * f1_max
         if math.isfinite(modes.f2_min):
             lp = min(lp, modes.f2_min / 2.5)
         lp = max(lp, 1.05 * f1_max)  # mode 2 too close to keep out: f1 still passes

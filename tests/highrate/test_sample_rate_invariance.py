@@ -70,9 +70,7 @@ def test_resampled_recording_gives_the_same_accuracy(at_5k, fs_hz):
     loose = fs_hz < series.fs_hz
     assert figures.median_error == pytest.approx(summary.median_error,
                                                  abs=0.0005 if loose else 0.0002)
-    # the 90th percentile comes from the few dwells with the largest errors and moves by
-    # single samples there (0.08 % at 12.5 kS/s while the outputs agree to 6e-6, below)
-    assert figures.p90_error == pytest.approx(summary.p90_error, abs=0.0025 if loose else 0.001)
+    assert figures.p90_error == pytest.approx(summary.p90_error, abs=0.0025 if loose else 0.0005)
     # the settle time is a threshold crossing (the last exit from 1 %): a dwell that hovers
     # near 1 % moves it by tens of ms while the outputs agree to 1e-5 (below)
     assert figures.median_settle_s == pytest.approx(summary.median_settle_s, abs=0.025)

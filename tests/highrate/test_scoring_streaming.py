@@ -382,8 +382,7 @@ def test_ds8_figures_agree_with_the_whole_array_scoring(ds8_runs, name):
     for figure in ("median_error", "p90_error", "pooled_median_error", "pooled_p90_error"):
         assert ours[figure] == pytest.approx(theirs[figure], abs=1e-4), figure
     assert ours["never_settled"] == theirs["never_settled"]
-    assert ours["median_settle_s"] == pytest.approx(
-        theirs["median_settle_s"], abs=np.abs(starts).max() / fs + 1 / fs)
+    assert ours["median_settle_s"] == pytest.approx(theirs["median_settle_s"], abs=1e-3)
     assert ours["median_position_error_mm"] == pytest.approx(
         theirs["median_position_error_mm"], abs=0.01)
     ours, theirs = got.tracking_accuracy.as_dict(), want.tracking_accuracy.as_dict()
