@@ -11,8 +11,8 @@ The rules, each in periods or multiples of a frequency the rig has:
 
 * band-pass: high-pass (order 2) at f1_min / 1.5 and low-pass (order 4) at 1.1 f1_max, but at
   most f2_min / 2.5 when mode 2 is known: the roller's whole first-mode range passes with a
-  margin, mode 2 is attenuated by (f2 / f_lp)^4 (at least 36 dB), and the orders keep the
-  group delay small (it is the lag of the estimate behind a moving roller);
+  margin, mode 2 is attenuated by (f2 / f_lp)^4 (at least 39 times, 32 dB), and the orders
+  keep the group delay small (it is the lag of the estimate behind a moving roller);
 * centre f_c = sqrt(f1_min f1_max), the geometric middle (the weights' oscillator, the tilt);
 * drift-control corner: the high-pass corner / 5 (its transient after a jolt dies within a
   period of f1_min, an offset cannot pile up in v and x);
