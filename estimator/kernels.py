@@ -657,8 +657,11 @@ def _prediction_error(sigma, y, sw, theta, ints, floats, p):
     if k >= 0:
         s = sigma[k] * sw
         floats[T_S2] += alpha * (s * s - floats[T_S2])
-        level = floats[T_S2] * floats[T_E2]
-        u = s * e / np.sqrt(level) if level > 0.0 else 0.0
+        # the running RMS of the regressor and of the residual, bias-corrected from their start
+        # at zero by the weight they have gathered with this sample
+        gathered = floats[T_EW] + alpha * (1.0 - floats[T_EW])
+        level = math.sqrt(floats[T_S2]) * math.sqrt(floats[T_E2]) / gathered
+        u = s * e / level if level > 0.0 else 0.0
         floats[T_U] += alpha * (u - floats[T_U])
         slow = 1.0 / floats[F_L_MAX]
         floats[T_UQ] += slow * (floats[T_U] * floats[T_U] - floats[T_UQ])

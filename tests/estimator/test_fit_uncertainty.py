@@ -33,8 +33,9 @@ def _random_vibration(seed: int, correlation: float, tone: float = 0.0, loud_sta
     whose successive samples correlate by `correlation` (0: white), integrated exactly per
     sample with the force held (zero-order hold); `tone` adds a sinusoid of that amplitude at
     3 f0 to the measured acceleration (outside the model, away from the mode). With
-    `loud_start` the recording begins with that many samples of a force 10 times as strong
-    and correlated by 0.8 (a loud event of another kind, such as a move, before a dwell)."""
+    `loud_start` the force's first that many samples are 10 times as strong and correlated by
+    0.8 (a loud event of another kind, such as a move, before a dwell); the first 2000 samples
+    are dropped as the response's warm-up, so the estimator sees loud_start - 2000 of them."""
     rng = np.random.default_rng(seed)
     white = rng.standard_normal(loud_start + SAMPLES + 2000)
     force = np.empty_like(white)
@@ -127,3 +128,20 @@ def test_a_loud_start_of_another_kind_does_not_set_the_variance_of_the_quiet_end
     # sigma about 2.6 times the scatter.
     spread, reported = _spread_and_reported("cl", 0.0, 0.0, loud_start=3000)
     assert 0.85 < reported / spread < 1.2, (spread, reported)
+
+
+def test_the_variance_is_honest_from_its_first_memories_on():
+    # 1000 samples (a little over one longest memory): the score's running means have just
+    # gathered their weight, and the level the score is divided by must be bias-corrected
+    # from its start at zero as they are (uncorrected, the first samples' scores are about
+    # 1 / alpha and sigma comes out 0.6 of the scatter here)
+    settings = _settings(1)
+    finals, variances = [], []
+    for seed in range(SEEDS):
+        est = Estimator(settings, NOMINAL, 1.0 / FS, method="cl", residual_correlation=1.0)
+        a, v, x = _random_vibration(seed, 0.0)
+        out = est.run(a[:1000], v[:1000], x[:1000])
+        finals.append(out.theta[-1, 0])
+        variances.append(out.frequency_variance[-1])
+    ratio = math.sqrt(np.mean(variances)) / np.std(finals, ddof=1)
+    assert 0.8 < ratio < 1.2, ratio
