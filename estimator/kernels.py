@@ -653,14 +653,14 @@ def _prediction_error(sigma, y, sw, theta, ints, floats, p):
     yw = y * sw
     alpha = floats[F_ALPHA_RES]
     floats[T_E2] += alpha * (e * e - floats[T_E2])
+    floats[T_EW] += alpha * (1.0 - floats[T_EW])
     k = ints[I_FREQ]
     if k >= 0:
         s = sigma[k] * sw
         floats[T_S2] += alpha * (s * s - floats[T_S2])
         # the running RMS of the regressor and of the residual, bias-corrected from their start
-        # at zero by the weight they have gathered with this sample
-        gathered = floats[T_EW] + alpha * (1.0 - floats[T_EW])
-        level = math.sqrt(floats[T_S2]) * math.sqrt(floats[T_E2]) / gathered
+        # at zero by the weight they have gathered (T_EW)
+        level = math.sqrt(floats[T_S2]) * math.sqrt(floats[T_E2]) / floats[T_EW]
         u = s * e / level if level > 0.0 else 0.0
         floats[T_U] += alpha * (u - floats[T_U])
         slow = 1.0 / floats[F_L_MAX]
@@ -668,7 +668,6 @@ def _prediction_error(sigma, y, sw, theta, ints, floats, p):
         floats[T_UU] += slow * (u * u - floats[T_UU])
         floats[T_QW] += slow * (1.0 - floats[T_QW])
     floats[T_Y2] += alpha * (yw * yw - floats[T_Y2])
-    floats[T_EW] += alpha * (1.0 - floats[T_EW])
     peak = floats[T_Y2_PEAK] * floats[F_PEAK_DECAY]
     floats[T_Y2_PEAK] = floats[T_Y2] if floats[T_Y2] > peak else peak
 

@@ -75,8 +75,10 @@ def _settings(parameters: int) -> EstimatorSettings:
 
 
 def _spread_and_reported(method: str, correlation: float, tone: float, parameters: int = 1,
-                         loud_start: int = 0) -> tuple[float, float]:
-    """(standard deviation of theta_k over the seeds, root mean reported variance), at the end.
+                         loud_start: int = 0, samples: int | None = None
+                         ) -> tuple[float, float]:
+    """(standard deviation of theta_k over the seeds, root mean reported variance), at the end
+    of the recording or after its first `samples`.
 
     The estimator is told the error's correlation (its long-run factor (1 + r) / (1 - r)), as
     the conditioner tells it the band's, so that its change test sees no move in the force.
@@ -86,7 +88,8 @@ def _spread_and_reported(method: str, correlation: float, tone: float, parameter
     finals, variances = [], []
     for seed in range(SEEDS):
         est = Estimator(settings, NOMINAL, 1.0 / FS, method=method, residual_correlation=kappa)
-        a, v, x = _random_vibration(seed, correlation, tone, loud_start)
+        a, v, x = (signal[:samples] for signal in _random_vibration(seed, correlation, tone,
+                                                                    loud_start))
         out = est.run(a, v, x)
         finals.append(out.theta[-1, 0])
         variances.append(out.frequency_variance[-1])
@@ -135,13 +138,5 @@ def test_the_variance_is_honest_from_its_first_memories_on():
     # gathered their weight, and the level the score is divided by must be bias-corrected
     # from its start at zero as they are (uncorrected, the first samples' scores are about
     # 1 / alpha and sigma comes out 0.6 of the scatter here)
-    settings = _settings(1)
-    finals, variances = [], []
-    for seed in range(SEEDS):
-        est = Estimator(settings, NOMINAL, 1.0 / FS, method="cl", residual_correlation=1.0)
-        a, v, x = _random_vibration(seed, 0.0)
-        out = est.run(a[:1000], v[:1000], x[:1000])
-        finals.append(out.theta[-1, 0])
-        variances.append(out.frequency_variance[-1])
-    ratio = math.sqrt(np.mean(variances)) / np.std(finals, ddof=1)
-    assert 0.8 < ratio < 1.2, ratio
+    spread, reported = _spread_and_reported("cl", 0.0, 0.0, samples=1000)
+    assert 0.8 < reported / spread < 1.2, (spread, reported)
