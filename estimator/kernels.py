@@ -99,7 +99,10 @@ T_UQ = 34       # slow running mean of T_U^2
 T_UU = 35       # slow running mean of u^2
 T_QW = 36       # weight the slow running means have gathered
 T_S2 = 37       # running mean square of the weighted frequency regressor sw sigma_k
-N_FLOATS = 38
+T_V1 = 38       # the score through a one-pole at twice T_U's rate ...
+T_V2 = 39       # ... and through a second one: a window as long as T_U's that rejects far more
+T_VQ = 40       # slow running mean of T_V2^2
+N_FLOATS = 41
 #: The memory a fit restarts from at a move's end, in memories while moving: the roller's last
 #: stretch and its stop are in it, and a fit over twice the moving memory starts the dwell.
 MOVE_END_FACTOR = 2.0
@@ -559,7 +562,19 @@ def restart_memory(floats):
 
 
 @njit(**KERNEL, inline="always")
-def _score_correlation(floats):
+def cascade_squared_weights(rate):
+    """Sum of the squared weights of two one-pole means of `rate` in cascade.
+
+    The weights are h_j = b^2 (j + 1) r^j (b the rate, r = 1 - b), whose squares sum to
+    b^4 (1 + r^2) / (1 - r^2)^3; for a small rate about b / 4, as a single one-pole of half
+    the rate (b / (2 (2 - b / 2)) ~ b / 4).
+    """
+    r2 = (1.0 - rate) ** 2
+    return rate**4 * (1.0 + r2) / (1.0 - r2) ** 3
+
+
+@njit(**KERNEL, inline="always")
+def _score_correlation(floats, fit_rate):
     """Samples per independent equation, as the frequency parameter sees them.
 
     The fit's error is G^-1 sum_j w_j sigma_j e_j, so its variance is set by the long-run
@@ -567,22 +582,32 @@ def _score_correlation(floats):
     that is by the residual's spectrum near the regressors' own frequency, not by the
     residual's total power: residuals away from the first mode (the band's edges, leaking
     higher modes) add to e^2 but little to the fit's scatter (the long-run variance of Newey
-    and West 1987, here from an exponential window). A running mean U of u over alpha^-1
+    and West 1987, here from exponential windows). A running mean U of u over alpha^-1
     samples (a period of the lowest first mode) has E[U^2] = S_u alpha / (2 - alpha), so
     S_u / E[u^2] follows from slow running means of U^2 and u^2 over the longest memory. The
     ratio does not depend on the signal's level, so u enters divided by the running RMS of the
     regressor and of the residual (over the period): otherwise, as a ringing decays, the slow
-    means would weigh its loud start (a move, a jolt) over what the fit sees now. The
-    window is shorter than the fit's, so a residual away from the mode counts for more than
-    its share of the scatter (a tone at 3 f0: 1.6 times the scatter; a white or correlated
-    residual: within 6 %, `tests/estimator/test_fit_uncertainty.py`). Until the running
-    means have gathered half their weight, the band-limited bound F_KAPPA (a residual spread
-    evenly over the band) stands in.
+    means would weigh its loud start (a move, a jolt) over what the fit sees now.
+
+    A one-pole window of rate a passes a score component at omega (rad/sample, omega >> a)
+    with the weight 2 a / omega^2 relative to its weight at zero, and the fit's exponential
+    memory of rate 1 - lambda passes it with 2 (1 - lambda) / omega^2: a residual away from
+    the mode (mode 2's leak, a tone) counts in the period's window for 1 / (a M) times its
+    share of the fit's scatter (M the fit's memory). A cascade of two one-poles at rate 2 a is
+    as long (the same sum of squared weights) and passes it with 32 a^3 / omega^4, next to
+    nothing. The two ratios, rho_1 from the one-pole and rho_2 from the cascade, thus differ by
+    the leak, which enters with the fit's own share of it, min((1 - lambda) / a, 1):
+    rho = rho_2 + share (rho_1 - rho_2) (rho_1 for a memory as short as the window, or a stack
+    without forgetting). Until the running means have gathered half their weight, the
+    band-limited bound F_KAPPA (a residual spread evenly over the band) stands in.
     """
     if floats[T_QW] < 0.5 or not floats[T_UU] > 0.0:
         return floats[F_KAPPA]
     alpha = floats[F_ALPHA_RES]
-    return (2.0 - alpha) / alpha * floats[T_UQ] / floats[T_UU]
+    one_pole = (2.0 - alpha) / alpha * floats[T_UQ] / floats[T_UU]
+    two_pole = floats[T_VQ] / (cascade_squared_weights(min(2.0 * alpha, 1.0)) * floats[T_UU])
+    share = min(fit_rate / alpha, 1.0)
+    return two_pole + share * (one_pole - two_pole)
 
 
 @njit(**KERNEL, inline="always")
@@ -627,13 +652,14 @@ def _fit_statistics(theta, ints, floats, vecs, mats, res, p):
                 sse += theta[i] * g[i, j] * theta[j]
         rel = max(sse, 0.0) / syy
     if k >= 0:
+        forgetting = ints[I_METHOD] == METHOD_RLS or ints[I_STACK] == STACK_EXPONENTIAL
+        fit_rate = 1.0 - floats[T_LAM] if forgetting else floats[F_ALPHA_RES]
         if floats[T_EW] >= 0.5:  # the residual's mean square has seen half its time constant
             e2 = floats[T_E2] / floats[T_EW]  # bias-corrected from its start at zero
-            var = _score_correlation(floats) * e2 * _frequency_parameter_variance(
+            var = _score_correlation(floats, fit_rate) * e2 * _frequency_parameter_variance(
                 g, p, k, mats, vecs)
         else:
             var = np.inf
-        forgetting = ints[I_METHOD] == METHOD_RLS or ints[I_STACK] == STACK_EXPONENTIAL
         if forgetting and g[k, k] > 0.0:
             age = floats[T_AGE] / g[k, k]
             var *= floats[T_G2] / g[k, k]
@@ -664,7 +690,15 @@ def _prediction_error(sigma, y, sw, theta, ints, floats, p):
         u = s * e / level if level > 0.0 else 0.0
         floats[T_U] += alpha * (u - floats[T_U])
         slow = 1.0 / floats[F_L_MAX]
-        floats[T_UQ] += slow * (floats[T_U] * floats[T_U] - floats[T_UQ])
+        # each window's mean square enters bias-corrected from its start at zero: a one-pole
+        # mean of rate a after n samples holds 1 - (1 - a)^(2n) of its steady variance, and
+        # the cascade, as long, about as much
+        start = 1.0 - (1.0 - floats[T_EW]) ** 2
+        floats[T_UQ] += slow * (floats[T_U] * floats[T_U] / start - floats[T_UQ])
+        rate = min(2.0 * alpha, 1.0)
+        floats[T_V1] += rate * (u - floats[T_V1])
+        floats[T_V2] += rate * (floats[T_V1] - floats[T_V2])
+        floats[T_VQ] += slow * (floats[T_V2] * floats[T_V2] / start - floats[T_VQ])
         floats[T_UU] += slow * (u * u - floats[T_UU])
         floats[T_QW] += slow * (1.0 - floats[T_QW])
     floats[T_Y2] += alpha * (yw * yw - floats[T_Y2])

@@ -101,14 +101,22 @@ def _spread_and_reported(method: str, correlation: float, tone: float, parameter
     ("cl", 0.0, 3.0, 1),
 ])
 def test_reported_sigma_matches_the_scatter_over_seeds(method, correlation, tone, parameters):
-    # 160 seeds give the spread to about 6 % (1 sigma). For a white or a correlated force the
-    # reported sigma lies within 0.85-1.2 of it; for the tone, which the score's one-period
-    # window counts for more than the fit's long one does, within 0.85-1.75 (on the safe
-    # side). A variance that counts the history's weights once instead of squared (sigma
-    # about 1.4 times too large here) or that counts the tone's power as noise at the mode
-    # (about 2 times) falls outside.
+    # 160 seeds give the spread to about 6 % (1 sigma); the reported sigma lies within
+    # 0.85-1.2 of it. A variance that counts the history's weights once instead of squared
+    # (sigma about 1.4 times too large here), that counts the tone's power as noise at the
+    # mode (about 2 times), or that takes the tone's share from the one-period window alone
+    # (1.6 times) falls outside.
     spread, reported = _spread_and_reported(method, correlation, tone, parameters)
-    assert 0.85 < reported / spread < (1.75 if tone else 1.2), (spread, reported)
+    assert 0.85 < reported / spread < 1.2, (spread, reported)
+
+
+@pytest.mark.parametrize("rate", [1.0, 0.5, 0.03, 0.002])
+def test_the_cascade_s_squared_weights_sum_as_in_closed_form(rate):
+    # the impulse response of two one-pole means in cascade, summed numerically
+    n = int(40 / rate) + 2
+    first = rate * (1.0 - rate) ** np.arange(n)
+    weights = np.convolve(first, first)[:n]
+    assert K.cascade_squared_weights(rate) == pytest.approx(np.sum(weights**2), rel=1e-9)
 
 
 def test_the_squared_weights_of_a_steady_memory_sum_to_one_over_one_plus_lambda():
