@@ -574,6 +574,12 @@ def cascade_squared_weights(rate):
 
 
 @njit(**KERNEL, inline="always")
+def _forgets(ints):
+    """Whether the fit forgets with the memory floats[T_MEM] (RLS, the exponential history)."""
+    return ints[I_METHOD] == METHOD_RLS or ints[I_STACK] == STACK_EXPONENTIAL
+
+
+@njit(**KERNEL, inline="always")
 def _score_correlation(floats, fit_rate):
     """Samples per independent equation, as the frequency parameter sees them.
 
@@ -584,7 +590,7 @@ def _score_correlation(floats, fit_rate):
     higher modes) add to e^2 but little to the fit's scatter (the long-run variance of Newey
     and West 1987, here from exponential windows). A running mean U of u over alpha^-1
     samples (a period of the lowest first mode) has E[U^2] = S_u alpha / (2 - alpha), so
-    S_u / E[u^2] follows from slow running means of U^2 and u^2 over the longest memory. The
+    S_u / E[u^2] follows from slow running means of U^2 and u^2 over the fit's memory. The
     ratio does not depend on the signal's level, so u enters divided by the running RMS of the
     regressor and of the residual (over the period): otherwise, as a ringing decays, the slow
     means would weigh its loud start (a move, a jolt) over what the fit sees now.
@@ -652,7 +658,7 @@ def _fit_statistics(theta, ints, floats, vecs, mats, res, p):
                 sse += theta[i] * g[i, j] * theta[j]
         rel = max(sse, 0.0) / syy
     if k >= 0:
-        forgetting = ints[I_METHOD] == METHOD_RLS or ints[I_STACK] == STACK_EXPONENTIAL
+        forgetting = _forgets(ints)
         fit_rate = 1.0 - floats[T_LAM] if forgetting else floats[F_ALPHA_RES]
         if floats[T_EW] >= 0.5:  # the residual's mean square has seen half its time constant
             e2 = floats[T_E2] / floats[T_EW]  # bias-corrected from its start at zero
@@ -689,7 +695,9 @@ def _prediction_error(sigma, y, sw, theta, ints, floats, p):
         level = math.sqrt(floats[T_S2]) * math.sqrt(floats[T_E2]) / floats[T_EW]
         u = s * e / level if level > 0.0 else 0.0
         floats[T_U] += alpha * (u - floats[T_U])
-        slow = 1.0 / floats[F_L_MAX]
+        # the slow means weigh the score as the fit weighs its equations (over its present
+        # memory, at least two windows), so a move the fit has forgotten is forgotten here too
+        slow = 1.0 / max(floats[T_MEM], 2.0 / alpha) if _forgets(ints) else 1.0 / floats[F_L_MAX]
         # each window's mean square enters bias-corrected from its start at zero: a one-pole
         # mean of rate a after n samples holds 1 - (1 - a)^(2n) of its steady variance, and
         # the cascade, as long, about as much

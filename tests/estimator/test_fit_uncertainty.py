@@ -27,23 +27,25 @@ SAMPLES = 4000
 SEEDS = 160
 
 
-def _random_vibration(seed: int, correlation: float, tone: float = 0.0, loud_start: int = 0
+def _random_vibration(seed: int, correlation: float, tone: float = 0.0, loud_start: int = 0,
+                      start_gain: float = 10.0, start_correlation: float = 0.8
                       ) -> tuple[np.ndarray, ...]:
     """Exact (a, v, x) of x'' + 2 zeta w0 x' + w0^2 x = f, f an AR(1) force of unit variance
     whose successive samples correlate by `correlation` (0: white), integrated exactly per
     sample with the force held (zero-order hold); `tone` adds a sinusoid of that amplitude at
     3 f0 to the measured acceleration (outside the model, away from the mode). With
-    `loud_start` the force's first that many samples are 10 times as strong and correlated by
-    0.8 (a loud event of another kind, such as a move, before a dwell); the first 2000 samples
-    are dropped as the response's warm-up, so the estimator sees loud_start - 2000 of them."""
+    `loud_start` the force's first that many samples are `start_gain` times as strong and
+    correlated by `start_correlation` (an event of another kind, such as a move, before a
+    dwell); the first 2000 samples are dropped as the response's warm-up, so the estimator sees
+    loud_start - 2000 of them."""
     rng = np.random.default_rng(seed)
     white = rng.standard_normal(loud_start + SAMPLES + 2000)
     force = np.empty_like(white)
     acc = 0.0
     for n, w in enumerate(white):
-        r = 0.8 if n < loud_start else correlation
+        r = start_correlation if n < loud_start else correlation
         acc = r * acc + math.sqrt(1.0 - r**2) * w
-        force[n] = 10.0 * acc if n < loud_start else acc
+        force[n] = start_gain * acc if n < loud_start else acc
     a_mat = np.array([[0.0, 1.0], [-W0**2, -2 * ZETA * W0]])
     from scipy.linalg import expm
 
@@ -75,10 +77,12 @@ def _settings(parameters: int) -> EstimatorSettings:
 
 
 def _spread_and_reported(method: str, correlation: float, tone: float, parameters: int = 1,
-                         loud_start: int = 0, samples: int | None = None
+                         loud_start: int = 0, samples: int | None = None,
+                         start_gain: float = 10.0, move_at: int | None = None
                          ) -> tuple[float, float]:
     """(standard deviation of theta_k over the seeds, root mean reported variance), at the end
-    of the recording or after its first `samples`.
+    of the recording or after its first `samples`; `move_at` flags a move over the 20 samples
+    before that sample of the estimator's.
 
     The estimator is told the error's correlation (its long-run factor (1 + r) / (1 - r)), as
     the conditioner tells it the band's, so that its change test sees no move in the force.
@@ -88,9 +92,12 @@ def _spread_and_reported(method: str, correlation: float, tone: float, parameter
     finals, variances = [], []
     for seed in range(SEEDS):
         est = Estimator(settings, NOMINAL, 1.0 / FS, method=method, residual_correlation=kappa)
-        a, v, x = (signal[:samples] for signal in _random_vibration(seed, correlation, tone,
-                                                                    loud_start))
-        out = est.run(a, v, x)
+        a, v, x = (signal[:samples] for signal in _random_vibration(
+            seed, correlation, tone, loud_start, start_gain))
+        moving = np.zeros(a.size, dtype=np.uint8)
+        if move_at is not None:
+            moving[move_at - 20:move_at] = 1
+        out = est.run(a, v, x, moving=moving)
         finals.append(out.theta[-1, 0])
         variances.append(out.frequency_variance[-1])
     return float(np.std(finals, ddof=1)), float(np.sqrt(np.mean(variances)))
@@ -138,6 +145,16 @@ def test_a_loud_start_of_another_kind_does_not_set_the_variance_of_the_quiet_end
     # most of their weight (its u^2 is 10^4 times larger), and its correlation would make
     # sigma about 2.6 times the scatter.
     spread, reported = _spread_and_reported("cl", 0.0, 0.0, loud_start=3000)
+    assert 0.85 < reported / spread < 1.2, (spread, reported)
+
+
+def test_a_history_the_fit_forgot_at_a_move_does_not_set_the_variance_after_it():
+    # 1000 samples of a force as strong as the rest but correlated (0.8), a flagged move, then
+    # 600 samples of white force: the fit's memory restarts at the move, and the score's slow
+    # means must forget what the fit forgot. Over the longest memory they would still hold the
+    # correlated stretch, and sigma would be about 1.6 times the scatter (0.89 here).
+    spread, reported = _spread_and_reported("cl", 0.0, 0.0, loud_start=3000, start_gain=1.0,
+                                            move_at=1000, samples=1600)
     assert 0.85 < reported / spread < 1.2, (spread, reported)
 
 
