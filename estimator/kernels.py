@@ -598,8 +598,8 @@ def _score_correlation(floats, fit_rate):
     A one-pole window of rate a passes a score component at omega (rad/sample, omega >> a)
     with the weight 2 a / omega^2 relative to its weight at zero, and the fit's exponential
     memory of rate 1 - lambda passes it with 2 (1 - lambda) / omega^2: a residual away from
-    the mode (mode 2's leak, a tone) counts in the period's window for 1 / (a M) times its
-    share of the fit's scatter (M the fit's memory). A cascade of two one-poles at rate 2 a is
+    the mode (mode 2's leak, a tone) counts in the period's window for a M times its share of
+    the fit's scatter (M the fit's memory). A cascade of two one-poles at rate 2 a is
     as long (the same sum of squared weights) and passes it with 32 a^3 / omega^4, next to
     nothing. The two ratios, rho_1 from the one-pole and rho_2 from the cascade, thus differ by
     the leak, which enters with the fit's own share of it, min((1 - lambda) / a, 1):
@@ -699,8 +699,10 @@ def _prediction_error(sigma, y, sw, theta, ints, floats, p):
         # memory, at least two windows), so a move the fit has forgotten is forgotten here too
         slow = 1.0 / max(floats[T_MEM], 2.0 / alpha) if _forgets(ints) else 1.0 / floats[F_L_MAX]
         # each window's mean square enters bias-corrected from its start at zero: a one-pole
-        # mean of rate a after n samples holds 1 - (1 - a)^(2n) of its steady variance, and
-        # the cascade, as long, about as much
+        # mean of rate a after n samples holds 1 - (1 - a)^(2n) of its steady variance. The
+        # cascade gathers its own later (0.35 of it after half a window, 0.77 after one,
+        # against 0.64 and 0.87), so its ratio starts low: about 5 % on rho when the slow
+        # means first count, 2 % after six windows (only at the recording's start)
         start = 1.0 - (1.0 - floats[T_EW]) ** 2
         floats[T_UQ] += slow * (floats[T_U] * floats[T_U] / start - floats[T_UQ])
         rate = min(2.0 * alpha, 1.0)

@@ -78,8 +78,8 @@ def _settings(parameters: int) -> EstimatorSettings:
 
 def _spread_and_reported(method: str, correlation: float, tone: float, parameters: int = 1,
                          loud_start: int = 0, samples: int | None = None,
-                         start_gain: float = 10.0, move_at: int | None = None
-                         ) -> tuple[float, float]:
+                         start_gain: float = 10.0, move_at: int | None = None,
+                         seeds: int = SEEDS) -> tuple[float, float]:
     """(standard deviation of theta_k over the seeds, root mean reported variance), at the end
     of the recording or after its first `samples`; `move_at` flags a move over the 20 samples
     before that sample of the estimator's.
@@ -90,7 +90,7 @@ def _spread_and_reported(method: str, correlation: float, tone: float, parameter
     settings = _settings(parameters)
     kappa = (1 + correlation) / (1 - correlation)
     finals, variances = [], []
-    for seed in range(SEEDS):
+    for seed in range(seeds):
         est = Estimator(settings, NOMINAL, 1.0 / FS, method=method, residual_correlation=kappa)
         a, v, x = (signal[:samples] for signal in _random_vibration(
             seed, correlation, tone, loud_start, start_gain))
@@ -152,9 +152,10 @@ def test_a_history_the_fit_forgot_at_a_move_does_not_set_the_variance_after_it()
     # 1000 samples of a force as strong as the rest but correlated (0.8), a flagged move, then
     # 600 samples of white force: the fit's memory restarts at the move, and the score's slow
     # means must forget what the fit forgot. Over the longest memory they would still hold the
-    # correlated stretch, and sigma would be about 1.6 times the scatter (0.89 here).
+    # correlated stretch, and sigma would be about 1.6 times the scatter. The final theta is
+    # heavy-tailed here (the ratio over 160 seeds scatters by about 0.08), so 320 seeds.
     spread, reported = _spread_and_reported("cl", 0.0, 0.0, loud_start=3000, start_gain=1.0,
-                                            move_at=1000, samples=1600)
+                                            move_at=1000, samples=1600, seeds=320)
     assert 0.85 < reported / spread < 1.2, (spread, reported)
 
 
