@@ -599,10 +599,11 @@ def _score_correlation(floats, fit_rate):
     with the weight 2 a / omega^2 relative to its weight at zero, and the fit's exponential
     memory of rate 1 - lambda passes it with 2 (1 - lambda) / omega^2: a residual away from
     the mode (mode 2's leak, a tone) counts in the period's window for a M times its share of
-    the fit's scatter (M the fit's memory). A cascade of two one-poles at rate 2 a is
-    as long (the same sum of squared weights) and passes it with 32 a^3 / omega^4, next to
-    nothing. The two ratios, rho_1 from the one-pole and rho_2 from the cascade, thus differ by
-    the leak, which enters with the fit's own share of it, min((1 - lambda) / a, 1):
+    the fit's scatter (M the fit's memory). A cascade of two one-poles at rate 2 a is as
+    long (the same sum of squared weights, to 1 % at a period of 67 samples) and passes it
+    with 32 a^3 / omega^4, 16 a^2 / omega^2 of the one-pole's. The two ratios, rho_1 from
+    the one-pole and rho_2 from the cascade, thus differ by the leak, which enters with the
+    fit's own share of it, min((1 - lambda) / a, 1):
     rho = rho_2 + share (rho_1 - rho_2) (rho_1 for a memory as short as the window, or a stack
     without forgetting). Until the running means have gathered half their weight, the
     band-limited bound F_KAPPA (a residual spread evenly over the band) stands in.
