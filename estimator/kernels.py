@@ -562,6 +562,13 @@ def restart_memory(floats):
 
 
 @njit(**KERNEL, inline="always")
+def _cascade_rate(alpha):
+    """Rate of each of the cascade's two one-poles: twice the period window's, so that the
+    cascade is as long (`cascade_squared_weights`)."""
+    return min(2.0 * alpha, 1.0)
+
+
+@njit(**KERNEL, inline="always")
 def cascade_squared_weights(rate):
     """Sum of the squared weights of two one-pole means of `rate` in cascade.
 
@@ -612,7 +619,7 @@ def _score_correlation(floats, fit_rate):
         return floats[F_KAPPA]
     alpha = floats[F_ALPHA_RES]
     one_pole = (2.0 - alpha) / alpha * floats[T_UQ] / floats[T_UU]
-    two_pole = floats[T_VQ] / (cascade_squared_weights(min(2.0 * alpha, 1.0)) * floats[T_UU])
+    two_pole = floats[T_VQ] / (cascade_squared_weights(_cascade_rate(alpha)) * floats[T_UU])
     share = min(fit_rate / alpha, 1.0)
     return two_pole + share * (one_pole - two_pole)
 
@@ -706,7 +713,7 @@ def _prediction_error(sigma, y, sw, theta, ints, floats, p):
         # means first count, 2 % after six windows (only at the recording's start)
         start = 1.0 - (1.0 - floats[T_EW]) ** 2
         floats[T_UQ] += slow * (floats[T_U] * floats[T_U] / start - floats[T_UQ])
-        rate = min(2.0 * alpha, 1.0)
+        rate = _cascade_rate(alpha)
         floats[T_V1] += rate * (u - floats[T_V1])
         floats[T_V2] += rate * (floats[T_V1] - floats[T_V2])
         floats[T_VQ] += slow * (floats[T_V2] * floats[T_V2] / start - floats[T_VQ])
