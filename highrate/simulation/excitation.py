@@ -31,6 +31,12 @@ shapes there. Near the clamp those slopes are small, and so is what the roller d
   as k^-2: a first-order high-pass) and falls at 24 dB per octave above (the contact patch
   averages out short wavelengths: a fourth-order low-pass), both at the corner. It carries the
   moves' broadband content, mode 2 first (140-340 Hz on ds8).
+* *Carriage noise*: what the carriage's wheels, bearings and drive pass to the accelerometer
+  by another path than the beam's modes: white above `carriage_corner_hz` (a fourth-order
+  high-pass), in proportion to the roller's speed. DROPBEAR's recordings carry it: while the
+  roller moves their power in 1.4-2 kHz is 0.04-0.16 (m/s^2)^2, some thousand times what the
+  beam's modes give there under the rolling noise above, and ten thousand times its level in
+  the dwells. It is the broadband content a move detector above the long-ringing modes sees.
 * *Ambient*: floor vibration, white, moving the clamp and the roller's carriage together: a
   support acceleration that drives mode i with -Gamma_i u_g'' (the mode's participation).
 
@@ -72,6 +78,9 @@ class Excitation:
         one-sided amplitude density before its spectral shaping (m/s^2 per sqrt(Hz)).
     rolling_corner_hz
         Where the rolling noise's spectrum peaks: it rises as f^2 below and falls as f^-8 above.
+    carriage_m_s2_per_sqrt_hz, carriage_corner_hz
+        The carriage's noise at the sensor at the top speed: one-sided amplitude density above
+        the corner (m/s^2 per sqrt(Hz)), and the corner of its fourth-order high-pass (Hz).
     max_speed_m_s
         The speed at which the rolling noise has its stated level (`MotionLimits`' top speed).
     ground_m_s2_per_sqrt_hz
@@ -88,6 +97,8 @@ class Excitation:
     jolt_coupling: float = 0.17
     rolling_m_s2_per_sqrt_hz: float = 0.45
     rolling_corner_hz: float = 250.0
+    carriage_m_s2_per_sqrt_hz: float = 0.03
+    carriage_corner_hz: float = 1400.0
     max_speed_m_s: float = 0.5
     ground_m_s2_per_sqrt_hz: float = 1e-4
     sensor_noise_m_s2_per_sqrt_hz: float = 1e-4
@@ -133,6 +144,19 @@ def rolling_filters(excitation: Excitation, fs_hz: float) -> list[np.ndarray]:
     if corner < limit:
         sections.append(ss.butter(4, corner, fs=fs_hz, output="sos"))
     return sections
+
+
+def carriage_noise_m_s2(motion: SampledMotion, fs_hz: float, excitation: Excitation,
+                        rng: np.random.Generator) -> np.ndarray:
+    """The carriage's own noise at the sensor over each sample (m/s^2): white, above
+    `carriage_corner_hz` (a fourth-order high-pass), in proportion to the roller's speed; none
+    where the corner lies above 0.45 fs."""
+    out = np.zeros(motion.samples)
+    if excitation.carriage_m_s2_per_sqrt_hz <= 0.0 or excitation.carriage_corner_hz >= 0.45 * fs_hz:
+        return out
+    noise = white_noise(motion.samples, excitation.carriage_m_s2_per_sqrt_hz, fs_hz, rng)
+    sos = ss.butter(4, excitation.carriage_corner_hz, "highpass", fs=fs_hz, output="sos")
+    return ss.sosfilt(sos, noise) * (motion.speed_m_s / excitation.max_speed_m_s)
 
 
 def ground_acceleration_m_s2(samples: int, fs_hz: float, excitation: Excitation,

@@ -11,6 +11,7 @@ from fem import Rig, assemble_beam
 from highrate.errors import UserError
 from highrate.simulation.excitation import (
     Excitation,
+    carriage_noise_m_s2,
     ground_acceleration_m_s2,
     roller_moment_n_m,
     sensor_reading_m_s2,
@@ -108,7 +109,7 @@ def random_streams(seed: int) -> dict[str, np.random.Generator]:
     Spawned from one `numpy.random.SeedSequence`, so a change to one source (a longer schedule)
     leaves the other streams as they were.
     """
-    names = ("schedule", "rolling", "ground", "sensor")
+    names = ("schedule", "rolling", "ground", "sensor", "carriage")
     children = np.random.SeedSequence(int(seed)).spawn(len(names))
     return {n: np.random.default_rng(c) for n, c in zip(names, children, strict=True)}
 
@@ -250,6 +251,7 @@ def simulate_recording(
     ground = ground_acceleration_m_s2(samples, fs_hz, excitation, streams["ground"])
     acceleration = modal_response(table, motion.position_m, motion.midpoint_m, moment, ground,
                                   fs_hz, rig.damping.stiffness_proportional_s, ZETA_FLOOR)
+    acceleration += carriage_noise_m_s2(motion, fs_hz, excitation, streams["carriage"])
     reading, clipped = sensor_reading_m_s2(rig, acceleration, fs_hz, excitation,
                                            streams["sensor"])
     return SimulatedRecording(

@@ -60,6 +60,9 @@ def _check_against(real, sim):
     # 0.95 against 0.56-0.69 m/s^2; docs/study/2026-12-simulator-vs-dropbear.md), the
     # staircase as the real one does
     within("dwell_rms_median_m_s2", 2.5)
+    # the carriage's noise while moving, far above the modes that matter (without it the
+    # beam's modes alone give 0.05-0.09 m/s^2 there, against 0.31-0.60 on the real rig)
+    within("high_band_rms_moving_m_s2", 2.0)
     # the noise floor in the dwells, far above the modes that matter: sensor noise and ADC
     assert (real["high_band_rms_dwell_m_s2"] / 3 < sim["high_band_rms_dwell_m_s2"]
             < real["high_band_rms_dwell_m_s2"] * 3)
