@@ -138,7 +138,7 @@ def _stationary_speed_sigma(speed: np.ndarray, clip: float = 3.0,
     """
     sigma = _mad_sigma(speed)
     low = float(np.quantile(np.abs(speed), 0.1)) / _ABS_Z_P10
-    if 0.0 < low < sigma:
+    if low < sigma:  # 0 when a tenth of the samples stand exactly still (a noise-free record)
         sigma = low
     for _ in range(max_iterations):
         kept = speed[np.abs(speed) <= clip * sigma]

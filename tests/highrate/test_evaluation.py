@@ -121,11 +121,14 @@ def test_random_dwells_hold_no_creep_and_do_not_depend_on_the_crop() -> None:
         assert np.max(np.abs(np.array(later) - np.array(same))) <= 2
 
 
+@pytest.mark.parametrize("noise", [0.002, 0.0])
 @pytest.mark.parametrize("ramp_s", [0.8, 1.5])
-def test_dwells_are_found_when_the_roller_moves_most_of_the_time(ramp_s: float) -> None:
+def test_dwells_are_found_when_the_roller_moves_most_of_the_time(ramp_s: float,
+                                                                 noise: float) -> None:
     # ten 0.35 s stops between cosine ramps: the roller moves 70 / 81 % of the time, past the
     # whole-record MAD's 50 % breakdown (the MAD alone loses every dwell from about 70 %; the
-    # 10th percentile of |speed| still finds them)
+    # 10th percentile of |speed| still finds them). Without noise (a simulated truth) that
+    # percentile is 0: the stops' speed is exactly 0, and the limit is then the moves' own
     rng = np.random.default_rng(5)
     levels = [1.2, 2.0, 1.4, 2.5, 1.8, 3.0, 1.3, 2.2, 1.6, 2.8]
     n_ramp, n_stop = int(ramp_s * FS), int(0.35 * FS)
@@ -135,7 +138,7 @@ def test_dwells_are_found_when_the_roller_moves_most_of_the_time(ramp_s: float) 
         pieces += [before + (after - before) * (1 - np.cos(np.pi * k / n_ramp)) / 2,
                    np.full(n_stop, after)]
         ends.append(sum(x.size for x in pieces))
-    p = np.concatenate(pieces) + 0.002 * rng.standard_normal(ends[-1])
+    p = np.concatenate(pieces) + noise * rng.standard_normal(ends[-1])
     dwells = detect_dwells_reference(p, FS)
     assert [round(d.level, 1) for d in dwells] == levels[1:]
     for dwell, end in zip(dwells, ends, strict=True):
