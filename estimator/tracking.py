@@ -9,11 +9,13 @@ Per sample, causal (`tracking_step`, compiled), after the estimator:
   estimate describes the signal as it was a lag L ago (the mean age of the data behind the fit
   plus the band-pass's group delay), so while the roller moves (a move flagged within the last
   L) the present frequency differs by about the change over L, |f(t) - f(t - L)|; elsewhere
-  (a move no flag saw, a dwell) the change holds the lag's part and the fit's own scatter,
-  independent, so they add in quadrature and the lag's part is
-  sqrt(max(0, change^2 - (2 sigma_f)^2)): in a dwell the frequency does not change and the
-  estimate's own settling is no lag, and a change of c > 2 sigma_f gets a 2-sigma band of
-  2 sqrt(c^2 - 3 sigma_f^2) >= c, so the lag it shows is covered;
+  (a move no flag saw, a dwell) the change holds the lag's part and the fit's scatter between
+  the two times, which add in quadrature, and an allowance of (2 sigma_f)^2 for the scatter
+  comes off its square: the lag's part is sqrt(max(0, change^2 - (2 sigma_f)^2)). In a dwell
+  the frequency does not change and the estimate's own settling is no lag; and the 2-sigma
+  band covers every change c (2 sigma_f >= c below 2 sigma_f, 2 sqrt(c^2 - 3 sigma_f^2) >= c
+  above), where taking 2 sigma_f off linearly leaves a band narrower than c for
+  2 < c / sigma_f < 10/3;
 * a usable signal: the fit explains at least half of its targets' energy (relative residual
   <= 0.5; a clean ringing leaves well under 1 %, band-passed noise 70-97 %). Without one (exact
   zeros, a dead channel, a ringing that has died into the sensor's noise) the output holds the
@@ -149,7 +151,7 @@ def tracking_step(theta_k, var_k, rel, age, moving, o, z, res):
         # the estimate describes the signal as it was a lag ago: as far as the estimate moved
         # over that lag, the signal has moved since. Right after a flagged move all of it
         # counts; elsewhere (a move no flag saw, a dwell) what the fit's own scatter explains
-        # (two of its standard deviations, in quadrature: the two are independent) does not
+        # (an allowance of two of its standard deviations, off the square) does not
         change = abs(f_raw - past)
         if z[Z_SINCE_MOVE] <= back:
             lag_std = change

@@ -35,8 +35,9 @@ shapes there. Near the clamp those slopes are small, and so is what the roller d
   by another path than the beam's modes: white above `carriage_corner_hz` (a fourth-order
   high-pass), in proportion to the roller's speed. DROPBEAR's recordings carry it: while the
   roller moves their power in 1.4-2 kHz is 0.04-0.16 (m/s^2)^2, some thousand times what the
-  beam's modes give there under the rolling noise above, and ten thousand times its level in
-  the dwells. It is the broadband content a move detector above the long-ringing modes sees.
+  beam's modes give there under the rolling noise above, and hundreds to ten thousand times its
+  level in the dwells. It is the broadband content a move detector above the long-ringing modes
+  sees.
 * *Ambient*: floor vibration, white, moving the clamp and the roller's carriage together: a
   support acceleration that drives mode i with -Gamma_i u_g'' (the mode's participation).
 
@@ -148,9 +149,27 @@ def rolling_filters(excitation: Excitation, fs_hz: float) -> list[np.ndarray]:
 
 def carriage_noise_m_s2(motion: SampledMotion, fs_hz: float, excitation: Excitation,
                         rng: np.random.Generator) -> np.ndarray:
-    """The carriage's own noise at the sensor over each sample (m/s^2): white, above
-    `carriage_corner_hz` (a fourth-order high-pass), in proportion to the roller's speed; none
-    where the corner lies above 0.45 fs."""
+    """The carriage's own noise at the sensor over each sample: white, above
+    `carriage_corner_hz` (a fourth-order high-pass), in proportion to the roller's speed.
+
+    Parameters
+    ----------
+    motion
+        The roller's sampled motion (its speed sets the level).
+    fs_hz
+        Sample rate (Hz).
+    excitation
+        The levels: `Excitation.carriage_m_s2_per_sqrt_hz` at `Excitation.max_speed_m_s`, and
+        the corner.
+    rng
+        The carriage's own random stream.
+
+    Returns
+    -------
+    numpy.ndarray
+        The noise (m/s^2) per sample; zeros where the corner lies at or above 0.45 fs, or the
+        level is 0.
+    """
     out = np.zeros(motion.samples)
     if excitation.carriage_m_s2_per_sqrt_hz <= 0.0 or excitation.carriage_corner_hz >= 0.45 * fs_hz:
         return out

@@ -20,7 +20,8 @@ from highrate.simulation.recording import simulated_modes
 from highrate.simulation.response import ZETA_FLOOR, _step_matrix, damping_ratios, modal_response
 from tests.conftest import STEEL_BEAM_TOML
 
-QUIET = Excitation(rolling_m_s2_per_sqrt_hz=0.0, ground_m_s2_per_sqrt_hz=0.0,
+QUIET = Excitation(rolling_m_s2_per_sqrt_hz=0.0, carriage_m_s2_per_sqrt_hz=0.0,
+                   ground_m_s2_per_sqrt_hz=0.0,
                    sensor_noise_m_s2_per_sqrt_hz=0.0, quantise=False)
 
 

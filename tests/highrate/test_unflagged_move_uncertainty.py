@@ -59,7 +59,7 @@ def test_the_band_covers_the_lag_of_a_move_no_flag_saw(deaf_rig):
     # Three recordings (10 and 25.6 kS/s, three seeds). The band covers 65-66 % of the moving
     # samples (the first part of each move stays uncovered: no causal estimate knows yet that
     # the roller has left). With the scatter taken off the change linearly (a change of
-    # 2-3.4 sigma then gets a band narrower than itself) it covers 53-58 %.
+    # 2-3.3 sigma then gets a band narrower than itself) it covers 53-58 %.
     shares = [_moving_coverage(deaf_rig, fs, seed)
               for fs, seed in ((10_000.0, 0), (10_000.0, 1), (25_600.0, 2))]
     assert np.mean(shares) > 0.62, shares

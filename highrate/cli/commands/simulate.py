@@ -13,8 +13,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         help="synthetic recording of a rig (acceleration and true roller position, HDF5)",
         description="Simulates the rig's accelerometer while its roller moves: modes from the "
         "rig's FE model at every roller position, the jolt of each move, rolling noise, "
-        "floor vibration and sensor noise (docs/theory/simulation.md). The file reads with "
-        "highrate estimate REC.h5 --rig RIG.",
+        "the carriage's own noise, floor vibration and sensor noise "
+        "(docs/theory/simulation.md). The file reads with highrate estimate REC.h5 --rig RIG.",
     )
     p.add_argument("rig", metavar="RIG", help="rig file (TOML) or built-in rig name")
     p.add_argument("--out", required=True, metavar="REC.h5", help="recording to write")
