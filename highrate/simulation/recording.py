@@ -104,10 +104,11 @@ class SimulatedRecording:
 
 
 def random_streams(seed: int) -> dict[str, np.random.Generator]:
-    """Independent generators for the schedule, rolling noise, ground and sensor noise.
+    """Independent generators for the schedule, rolling noise, ground, sensor and carriage noise.
 
     Spawned from one `numpy.random.SeedSequence`, so a change to one source (a longer schedule)
-    leaves the other streams as they were.
+    leaves the other streams as they were; a child's draws depend on its place in the list
+    only, so a source added at its end leaves the others' draws as they were.
     """
     names = ("schedule", "rolling", "ground", "sensor", "carriage")
     children = np.random.SeedSequence(int(seed)).spawn(len(names))
