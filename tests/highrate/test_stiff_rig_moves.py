@@ -13,32 +13,14 @@ import pytest
 
 import highrate
 from highrate.evaluation.tracking import dwell_mask
+from tests.conftest import REPO
 
-RIG = """
-name = "steel-400x30x10"
-[beam]
-length_m = 0.400
-width_m = 0.030
-thickness_m = 0.010
-youngs_modulus_pa = 200e9
-density_kg_m3 = 7850
-[pin]
-stiffness_n_m = "rigid"
-range_m = [0.050, 0.200]
-[sensor]
-position_m = 0.35
-[damping]
-stiffness_proportional_s = 5e-6
-[mesh]
-elements = 80
-"""
+RIG = REPO / "bench" / "rigs" / "steel-400x30x10.toml"
 
 
 @pytest.fixture(scope="module")
-def stiff_rig(tmp_path_factory):
-    path = tmp_path_factory.mktemp("stiff") / "stiff.toml"
-    path.write_text(RIG)
-    return highrate.load_rig(str(path))
+def stiff_rig():
+    return highrate.load_rig(str(RIG))
 
 
 @pytest.mark.parametrize("seed", [0, 1])

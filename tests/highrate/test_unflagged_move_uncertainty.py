@@ -13,35 +13,17 @@ import pytest
 
 import highrate
 from highrate.evaluation.tracking import dwell_mask
+from tests.conftest import REPO
 
-RIG = """
-name = "steel-600x40x8-tip50g"
-[beam]
-length_m = 0.600
-width_m = 0.040
-thickness_m = 0.008
-youngs_modulus_pa = 200e9
-density_kg_m3 = 7850
-[tip]
-mass_kg = 0.050
-[pin]
-stiffness_n_m = "rigid"
-range_m = [0.080, 0.300]
-[sensor]
-position_m = 0.55
-[damping]
-stiffness_proportional_s = 1e-5
-[mesh]
-elements = 100
-[conditioning.motion]
-threshold = 1e5
-"""
+RIG = REPO / "bench" / "rigs" / "steel-600x40x8-tip50g.toml"
+#: A move detector made deaf: 100 dB above its quiet level
+DEAF = "\n[conditioning.motion]\nthreshold = 1e5\n"
 
 
 @pytest.fixture(scope="module")
 def deaf_rig(tmp_path_factory):
     path = tmp_path_factory.mktemp("deaf") / "steel.toml"
-    path.write_text(RIG)
+    path.write_text(RIG.read_text() + DEAF)
     return highrate.load_rig(str(path))
 
 
