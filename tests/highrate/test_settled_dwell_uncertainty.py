@@ -17,7 +17,7 @@ from tests.conftest import REPO
 
 SEEDS = 16
 MOVE_START_S, MOVE_S, END_S = 0.8, 0.4, 3.5
-#: Times after the stop the ratio is read at (s).
+#: Times after the stop the errors are read at (s).
 TIMES_S = np.linspace(0.8, 2.2, 12)
 
 
