@@ -9,27 +9,22 @@ against the error over the seeds: an honest 2-sigma band holds about 95 % of the
 
 from __future__ import annotations
 
+import importlib.util
+
 import numpy as np
 import pytest
 
 import highrate
 from tests.conftest import REPO
 
+# the schedule is the one `bench/bench_dwell_uncertainty.py` measures the same figures on
+_spec = importlib.util.spec_from_file_location(
+    "bench_dwell_uncertainty", REPO / "bench" / "bench_dwell_uncertainty.py")
+BENCH = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(BENCH)
 SEEDS = 16
-MOVE_START_S, MOVE_S, END_S = 0.8, 0.4, 3.5
 #: Times after the stop the errors are read at (s).
 TIMES_S = np.linspace(0.8, 2.2, 12)
-
-
-def _schedule(path, rig):
-    lo, hi = rig.position_map().position_range_m
-    a, b = lo + 0.2 * (hi - lo), lo + 0.7 * (hi - lo)
-    t = np.linspace(0.0, MOVE_S, 81)
-    x = a + (b - a) * (1.0 - np.cos(np.pi * t / MOVE_S)) / 2.0
-    rows = ["time_s,position_m", f"0,{a}"]
-    rows += [f"{MOVE_START_S + ti:.4f},{xi:.6f}" for ti, xi in zip(t, x, strict=True)]
-    rows.append(f"{END_S},{b}")
-    path.write_text("\n".join(rows) + "\n")
 
 
 STEEL = str(REPO / "bench" / "rigs" / "steel-600x40x8-tip50g.toml")
@@ -45,7 +40,7 @@ def test_sigma_in_a_settled_dwell_matches_the_scatter_over_seeds(tmp_path, rig_n
     # holds more than 99 %.
     rig = highrate.load_rig(rig_name)
     csv = tmp_path / "move.csv"
-    _schedule(csv, rig)
+    BENCH.write_schedule(csv, rig)
     estimates, sigmas = [], []
     for seed in range(SEEDS):
         rec = highrate.simulate(rig, csv, fs_hz=fs_hz, seed=seed)
@@ -54,6 +49,7 @@ def test_sigma_in_a_settled_dwell_matches_the_scatter_over_seeds(tmp_path, rig_n
         sigmas.append(res.frequency_std_hz)
     truth = np.asarray(rig.position_map().frequency_at(rec.pin_position_m))
     f, s = np.array(estimates), np.array(sigmas)
-    at = (int(round((MOVE_START_S + MOVE_S) * fs_hz)) + np.round(TIMES_S * fs_hz)).astype(int)
+    stop = int(round((BENCH.MOVE_START_S + BENCH.MOVE_S) * fs_hz))
+    at = (stop + np.round(TIMES_S * fs_hz)).astype(int)
     within = np.abs(f[:, at] - truth[at]) <= 2.0 * s[:, at]
     assert 0.85 <= np.mean(within) <= 0.99, np.mean(within)
