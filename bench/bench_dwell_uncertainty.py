@@ -43,6 +43,8 @@ def main() -> None:
     parser.add_argument("--fs", type=float, default=10_000.0)
     parser.add_argument("--seeds", type=int, default=16)
     args = parser.parse_args()
+    if args.seeds < 2:
+        parser.error("--seeds must be at least 2 (the figures are over seeds)")
     rig = highrate.load_rig(args.rig)
     with tempfile.TemporaryDirectory() as folder:
         csv = Path(folder) / "move.csv"

@@ -17,7 +17,7 @@ import pytest
 import highrate
 from tests.conftest import REPO
 
-# the schedule is the one `bench/bench_dwell_uncertainty.py` measures the same figures on
+# the move `bench/bench_dwell_uncertainty.py` prints sigma and the error on, by time after the stop
 _spec = importlib.util.spec_from_file_location(
     "bench_dwell_uncertainty", REPO / "bench" / "bench_dwell_uncertainty.py")
 BENCH = importlib.util.module_from_spec(_spec)
@@ -30,14 +30,15 @@ TIMES_S = np.linspace(0.8, 2.2, 12)
 STEEL = str(REPO / "bench" / "rigs" / "steel-600x40x8-tip50g.toml")
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("rig_name, fs_hz", [
     (STEEL, 10_000.0), (STEEL, 25_600.0), ("dropbear-ds8", 5_000.0),
-])
+], ids=["steel-600mm-10k", "steel-600mm-25.6k", "dropbear-ds8-5k"])
 def test_sigma_in_a_settled_dwell_matches_the_scatter_over_seeds(tmp_path, rig_name, fs_hz):
     # Measured: the band holds 95.3 % and 94.3 % of the 192 errors on the steel rig (10 and
     # 25.6 kS/s) and 94.8 % on the simulated DROPBEAR. With rho held at the band's kappa (the
-    # residual taken as spread evenly over the band) sigma is about twice as large and the band
-    # holds more than 99 %.
+    # residual taken as spread evenly over the band) sigma is 1.8-2.7 times as large and the band
+    # holds all of them.
     rig = highrate.load_rig(rig_name)
     csv = tmp_path / "move.csv"
     BENCH.write_schedule(csv, rig)
