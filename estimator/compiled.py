@@ -10,6 +10,12 @@ not compile (a typing error), so the option also holds the kernels to their prom
 
 ``_nrt`` is numba's own switch for its runtime, an option of `numba.njit` (numba >= 0.59, the
 version the package requires; `tests/estimator/test_compiled.py` checks that it takes effect).
+
+numba checks a cached function against its own source file only, and the chain's kernels
+(`estimator.chain`) inline functions of other files. The test suite therefore caches in a
+folder named by a digest of every compiled source (`tests/conftest.py`); any other run from a
+checkout whose kernels were edited needs the ``*.nbi`` / ``*.nbc`` files under ``__pycache__``
+removed, or ``NUMBA_CACHE_DIR`` set to a fresh folder.
 """
 
 from __future__ import annotations

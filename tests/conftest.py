@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import hashlib
 import os
 import shutil
 import tempfile
@@ -17,13 +18,37 @@ REPO = Path(__file__).resolve().parents[1]
 #: elsewhere points at it with HIGHRATE_SHARED_DATA.
 SHARED_DATA = Path(os.environ.get("HIGHRATE_SHARED_DATA",
                                   REPO.parent / "shared" / "data" / "dropbear-ds8"))
+#: Source folders of the compiled (numba) functions.
+COMPILED_SOURCES = (REPO / "estimator", REPO / "highrate" / "simulation")
+
+
+def numba_cache_folder() -> Path:
+    """A numba cache folder named by a digest of every compiled function's source.
+
+    numba checks a cached function against its own file only, and the chain's kernels
+    (`estimator.chain`) inline functions of other files (`estimator.kernels`,
+    `estimator.tracking`, the conditioner's kernel): after an edit of one of those, the default
+    cache would load the kernel compiled from the old source. A folder per digest compiles
+    anew whenever any of them changes.
+    """
+    digest = hashlib.sha256()
+    for folder in COMPILED_SOURCES:
+        for path in sorted(folder.rglob("*.py")):
+            digest.update(path.relative_to(REPO).as_posix().encode())
+            digest.update(path.read_bytes())
+    return Path(tempfile.gettempdir()) / f"highrate-numba-{digest.hexdigest()[:16]}"
+
+
 def pytest_configure(config: pytest.Config) -> None:
     """The tests' per-user cache (`highrate_common.cache`) is a folder of this session's own,
     removed at its end: the tests neither read nor fill the user's cache, and subprocesses
-    inherit the folder."""
+    inherit the folder. Compiled kernels are cached in `numba_cache_folder` (unless
+    NUMBA_CACHE_DIR is set), which subprocesses inherit too; numba is not imported yet here,
+    and it reads the variable when it is."""
     folder = tempfile.mkdtemp(prefix="highrate-test-cache-")
     config.stash[_CACHE_FOLDER] = folder
     os.environ["HIGHRATE_CACHE_DIR"] = folder
+    os.environ.setdefault("NUMBA_CACHE_DIR", str(numba_cache_folder()))
 
 
 def pytest_unconfigure(config: pytest.Config) -> None:
