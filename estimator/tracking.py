@@ -14,8 +14,7 @@ Per sample, causal (`tracking_step`, compiled), after the estimator:
   comes off its square: the lag's part is sqrt(max(0, change^2 - (2 sigma_f)^2)). In a dwell
   the frequency does not change and the estimate's own settling is no lag; and the 2-sigma
   band covers every change c (2 sigma_f >= c below 2 sigma_f, 2 sqrt(c^2 - 3 sigma_f^2) >= c
-  above), where taking 2 sigma_f off linearly leaves a band narrower than c for
-  2 < c / sigma_f < 10/3;
+  above);
 * a usable signal: the fit explains at least half of its targets' energy (relative residual
   <= 0.5; a clean ringing leaves well under 1 %, band-passed noise 70-97 %). Without one (exact
   zeros, a dead channel, a ringing that has died into the sensor's noise) the output holds the
