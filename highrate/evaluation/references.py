@@ -95,6 +95,12 @@ SCORE_SKIP_S = 0.1
 #: Lowest frequency the FFT reference looks at by default (below: drift and leakage from DC).
 MIN_SEARCH_HZ = 5.0
 
+#: With a map, the FFT reference looks no higher than this many times the map's highest first
+#: mode: a first mode that far above the map means the rig model is wrong by far more than a
+#: calibration leaves, while mode 2 can lie within 1.5 times the map's top on a long travel
+#: (near the roller's home) and carry more displacement than mode 1 right after a stop.
+MAX_SEARCH_ABOVE_MAP = 1.25
+
 
 def _moving_average(x: np.ndarray, width: int) -> np.ndarray:
     """Centred moving average of odd ``width``, edges padded with the end values."""
@@ -408,6 +414,7 @@ def dwell_reference_frequency_hz(
     *,
     min_search_hz: float = MIN_SEARCH_HZ,
     pad_factor: int = 16,
+    max_search_hz: float = math.inf,
 ) -> float:
     """Offline reference: first-mode frequency of a stationary segment from its FFT peak.
 
@@ -417,11 +424,11 @@ def dwell_reference_frequency_hz(
     window this leaves a bias far below 0.01 % of the bin spacing once zero-padded).
 
     Without ``band_hz`` the first mode is found as the largest local peak of the *displacement*
-    spectrum ``|A(f)| / f^2`` above ``min_search_hz``: in acceleration, mode 2 (about 6 f1) is
-    weighted by (6)^2 = 36 relative to mode 1 and can be the largest peak; in displacement mode 1
-    dominates a cantilever's response. The weighting tilts the main lobe, so that peak lies a
-    few bins below the acceleration spectrum's (2-4 bins on a 0.3-0.5 s dwell): the bin then
-    climbs to the acceleration spectrum's own local maximum before the parabola refines it
+    spectrum ``|A(f)| / f^2`` between ``min_search_hz`` and ``max_search_hz``: in acceleration, mode
+    2 (about 6 f1) is weighted by (6)^2 = 36 relative to mode 1 and can be the largest peak; in
+    displacement mode 1 dominates a cantilever's response. The weighting tilts the main lobe, so
+    that peak lies a few bins below the acceleration spectrum's (2-4 bins on a 0.3-0.5 s dwell): the
+    bin then climbs to the acceleration spectrum's own local maximum before the parabola refines it
     (a parabola through a bin off the peak is biased by hundreds of ppm).
     """
     a = np.asarray(acceleration, dtype=float)
@@ -446,9 +453,11 @@ def dwell_reference_frequency_hz(
         # sensor) falls off monotonically and, weighted by 1/f^2, would otherwise win at the
         # lowest allowed bin.
         peak = (weighted[1:-1] > weighted[:-2]) & (weighted[1:-1] >= weighted[2:])
-        candidates = np.flatnonzero(peak & (freqs[1:-1] >= min_search_hz)) + 1
+        inside = (freqs[1:-1] >= min_search_hz) & (freqs[1:-1] <= max_search_hz)
+        candidates = np.flatnonzero(peak & inside) + 1
         if candidates.size == 0:
-            raise ValueError(f"no spectral peak above {min_search_hz} Hz in the segment")
+            raise ValueError(f"no spectral peak between {min_search_hz} and {max_search_hz} Hz "
+                             "in the segment")
         k = int(candidates[np.argmax(weighted[candidates])])
         while 0 < k < spectrum.size - 1 and max(spectrum[k - 1], spectrum[k + 1]) > spectrum[k]:
             k += 1 if spectrum[k + 1] > spectrum[k - 1] else -1
@@ -514,6 +523,7 @@ def reference_frequencies_columns(
     *,
     max_samples: int | None = REFERENCE_MAX_SAMPLES,
     name: str = ACCELERATION,
+    max_search_hz: float = math.inf,
 ) -> np.ndarray:
     """Offline reference frequency of every dwell, from the acceleration column `name`.
 
@@ -530,7 +540,7 @@ def reference_frequencies_columns(
         The run; column `name` holds the acceleration.
     dwells
         The dwells (full-rate samples).
-    band_hz, min_search_hz
+    band_hz, min_search_hz, max_search_hz
         Where the peak is searched (see :func:`dwell_reference_frequency_hz`).
     max_samples
         Longest segment transformed, from the dwell start (None: the whole dwell).
@@ -547,7 +557,8 @@ def reference_frequencies_columns(
         stop = d.stop if max_samples is None else min(d.stop, d.start + max_samples)
         try:
             out[i] = dwell_reference_frequency_hz(columns.read(name, d.start, stop), d.fs_hz,
-                                                  band_hz, min_search_hz=min_search_hz)
+                                                  band_hz, min_search_hz=min_search_hz,
+                                                  max_search_hz=max_search_hz)
         except ValueError:
             pass
     return out

@@ -12,6 +12,7 @@ stores, so that a run scores the same in memory and from its file.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -27,6 +28,7 @@ from highrate.evaluation.columns import (
     Columns,
 )
 from highrate.evaluation.references import (
+    MAX_SEARCH_ABOVE_MAP,
     MIN_SEARCH_HZ,
     REFERENCE_MAX_SAMPLES,
     AccuracySummary,
@@ -63,7 +65,8 @@ def score_columns(columns: Columns, map_range_hz: tuple[float, float] | None,
         ``pin_position_std_m`` (the estimate).
     map_range_hz
         The map's frequency range: the reference's peak search starts at half its low end, so
-        that slow components (kick harmonics, rocking) of a new rig are not taken for mode 1.
+        that slow components (kick harmonics, rocking) of a new rig are not taken for mode 1,
+        and ends at `MAX_SEARCH_ABOVE_MAP` times its top, so that mode 2 is not either.
     has_position
         Whether the estimate has a position (a map): the position error and the tracking
         figures need it.
@@ -76,11 +79,13 @@ def score_columns(columns: Columns, map_range_hz: tuple[float, float] | None,
         Dwells without a usable reference (no spectral peak, e.g. an accelerometer that reads
         zero) are left out of the dwell figures.
     """
-    min_search = MIN_SEARCH_HZ
+    min_search, max_search = MIN_SEARCH_HZ, math.inf
     if map_range_hz is not None:
         min_search = max(min_search, 0.5 * map_range_hz[0])
+        max_search = MAX_SEARCH_ABOVE_MAP * map_range_hz[1]
     found = detect_dwells_columns(columns, slice_size=slice_size)
-    references = reference_frequencies_columns(columns, found.scored, min_search_hz=min_search)
+    references = reference_frequencies_columns(columns, found.scored, min_search_hz=min_search,
+                                               max_search_hz=max_search)
     usable = np.isfinite(references)
     dwells = [d for d, ok in zip(found.scored, usable, strict=True) if ok]
     references = references[usable]

@@ -361,6 +361,25 @@ def test_scoring_searches_mode_1_from_half_the_maps_lowest_frequency():
     assert abs(bounded[0] - 31.0) < 0.01  # half of 25.3 Hz keeps mode 1
 
 
+def test_scoring_searches_mode_1_up_to_a_quarter_above_the_maps_highest_frequency():
+    from highrate.evaluation.score import score_estimate
+
+    # the roller at home on a long travel: mode 1 at 11.8 Hz, mode 2 at 75.3 Hz with twice its
+    # displacement right after the stop; the map spans 10.7-46.9 Hz
+    fs = 5000.0
+    t = np.arange(int(3.0 * fs)) / fs
+    position = np.where(t < 1.0, 0.30, np.where(t < 1.2, 0.30 - 1.1 * (t - 1.0), 0.08))
+    after = np.clip(t - 1.2, 0.0, None)
+    a = np.where(t > 1.2, -(2 * np.pi * 11.8) ** 2 * np.exp(-0.5 * after)
+                 * np.sin(2 * np.pi * 11.8 * t) - 2.0 * (2 * np.pi * 75.3) ** 2
+                 * np.exp(-0.5 * after) * np.sin(2 * np.pi * 75.3 * t), 0.0)
+    estimate = np.full(t.size, 11.8)
+    unbounded = score_estimate(a, position, fs, estimate, None, None, None).references_hz
+    bounded = score_estimate(a, position, fs, estimate, None, None, (10.7, 46.9)).references_hz
+    assert abs(unbounded[0] - 75.3) < 0.05  # the displacement peak is mode 2 ...
+    assert abs(bounded[0] - 11.8) < 0.05  # ... and 1.25 x 46.9 Hz keeps mode 1
+
+
 @pytest.mark.parametrize(("second", "split"), [(0.0, False), (0.1, False), (0.9, True)])
 def test_a_reference_with_two_peaks_is_marked_split(second, split):
     from highrate.evaluation.references import dwell_reference_frequency_hz, reference_is_split
