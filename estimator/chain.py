@@ -6,7 +6,10 @@ the estimator and the output stage, which a caller may run on two threads, a blo
 single sample in one compiled call (`step`, its arrays held in two buffers: three
 arguments); a block of any size and single samples give bit-identical numbers. With measured
 velocity and displacement (the paper's numerical cases) the conditioner is left out
-(`measured_block`).
+(`measured_block`). Where the conditioner's low-pass corner follows the estimate
+(`ConditioningParameters.follows_estimate`), each sample is conditioned with the output
+stage's last frequency, so a block runs in one loop (`followed_block`) and the conditioner
+cannot run ahead.
 
 Output columns per sample (`Chain.columns`): the output stage's results
 (`estimator.tracking`: frequency, raw frequency, frequency sigma, position, position sigma,
@@ -78,6 +81,35 @@ def estimate_block(cout, ints, floats, vecs, mats, hy, o, z, scratch, out):
             out[i, n] = row[i]
 
 
+@njit(**KERNEL, inline="always")
+def _feed_back(z, c, cstate):
+    """The output stage's last frequency into the conditioner's state, where a low-pass
+    corner that follows the estimate reads it (0: none yet, the fixed corner)."""
+    if c[CK.C_LP_RATIO] > 0.0:
+        f = z[T.Z_F]
+        cstate[CK.S_F_ESTIMATE] = f if f > 0.0 else 0.0
+
+
+@njit(**KERNEL, nogil=True)
+def followed_block(a, c, cstate, ints, floats, vecs, mats, hy, o, z, scratch, out):
+    """The whole chain over a block of raw acceleration, each sample conditioned with the
+    estimate of the one before (`_feed_back`): out[:, n] gets sample n's columns (column-major
+    like `estimate_block`)."""
+    p = vecs.shape[1]
+    width = out.shape[0]
+    cbuf = scratch[0:CK.N_OUT]
+    ebuf = scratch[CK.N_OUT:CK.N_OUT + p + K.N_OUT_EXTRA]
+    at = CK.N_OUT + p + K.N_OUT_EXTRA
+    tbuf = scratch[at:at + T.N_RESULTS]
+    row = scratch[at + T.N_RESULTS:at + T.N_RESULTS + width]
+    for n in range(a.shape[0]):
+        _feed_back(z, c, cstate)
+        CK.condition_step(a[n], c, cstate, cbuf)
+        _estimate_sample(cbuf, ints, floats, vecs, mats, hy, o, z, ebuf, tbuf, row, p)
+        for i in range(width):
+            out[i, n] = row[i]
+
+
 @njit(**KERNEL, nogil=True)
 def measured_block(a, v, x, ints, floats, vecs, mats, hy, o, z, scratch, out):
     """The estimator and output stage over measured (a, v, x): no conditioner, no move flags.
@@ -128,6 +160,7 @@ def chain_step(acc, f, i):
     at = CK.N_OUT + p + K.N_OUT_EXTRA
     tbuf = scratch[at:at + T.N_RESULTS]
     row = scratch[at + T.N_RESULTS:]
+    _feed_back(z, c, cstate)
     CK.condition_step(acc, c, cstate, cbuf)
     _estimate_sample(cbuf, ints, floats, vecs, mats, hy, o, z, ebuf, tbuf, row, p)
     return (row[T.R_F], row[T.R_SF], row[T.R_X], row[T.R_SX], row[T.R_CONVERGED] > 0.5,
@@ -193,6 +226,12 @@ class Chain:
         self.z[...] = z
 
     @property
+    def follows_estimate(self) -> bool:
+        """Whether the conditioner's low-pass corner follows the estimate: the conditioner
+        then needs each sample's estimate and cannot run ahead (`condition` refuses)."""
+        return self.conditioner is not None and self.conditioner.parameters.follows_estimate
+
+    @property
     def columns(self) -> tuple[str, ...]:
         """Names of the output columns."""
         return (*RESULT_COLUMNS, *(f"theta_{name}" for name in self.estimator.settings.unknown),
@@ -201,13 +240,23 @@ class Chain:
     def process(self, acceleration: np.ndarray) -> np.ndarray:
         """Run a block of raw acceleration (m/s^2); return its N x `width` output columns
         (a view of a column-major array: each column is contiguous)."""
-        return self.estimate(self.condition(acceleration))
+        if not self.follows_estimate:
+            return self.estimate(self.condition(acceleration))
+        a = np.ascontiguousarray(np.asarray(acceleration, dtype=np.float64).reshape(-1))
+        out = np.empty((self.width, a.shape[0]))
+        followed_block(a, self.conditioner.params, self.conditioner.state,
+                       *self.estimator.arrays, self.o, self.z, self._scratch, out)
+        return out.T
 
     def condition(self, acceleration: np.ndarray) -> np.ndarray:
         """The conditioner's part of `process`: a block of raw acceleration (m/s^2) in, its
         N x 6 conditioned samples out, for `estimate` (the conditioner's state carries on)."""
         if self.conditioner is None:
             raise ValueError("this chain takes measured states: use process_measured")
+        if self.follows_estimate:
+            raise ValueError("this rig's band follows the estimate sample by sample (mode 2 "
+                             "lies close above mode 1 over its travel), so its conditioner "
+                             "cannot run ahead: use process")
         a = np.ascontiguousarray(np.asarray(acceleration, dtype=np.float64).reshape(-1))
         conditioned = np.empty((a.shape[0], CK.N_OUT))
         CK.condition_block(a, self.conditioner.params, self.conditioner.state, conditioned)

@@ -805,6 +805,9 @@ class Tracker(_Tracker):
         """The conditioner's part of `process`: it may run a block ahead of `estimate`.
 
         `estimate` takes the conditioned blocks in their order, possibly on another thread.
+        Not on a rig whose band's low-pass corner follows the estimate (`conditions_ahead` is
+        False: its mode 2 lies close above mode 1 over the travel): there each sample is
+        conditioned with the estimate of the one before, so use `process` or `step`.
 
         Parameters
         ----------
@@ -819,7 +822,7 @@ class Tracker(_Tracker):
         Raises
         ------
         HighrateError
-            As `process`.
+            As `process`; and on a rig whose band follows the estimate (`UserError`).
 
         Examples
         --------

@@ -7,7 +7,10 @@ cantilever), a DC offset and drift (the sensor is AC coupled), ADC noise. The co
 
 1. band-passes the acceleration around the first mode, ``y = H a`` (Butterworth high-pass of
    order 2 and low-pass of order 4; the corners follow from the rig, see
-   `estimator.conditioning.settings`);
+   `estimator.conditioning.settings`; on a rig whose mode 2 at one end of the travel lies
+   close above mode 1 at the other, the low-pass corner follows the first-mode estimate,
+   which `estimator.chain.Chain` feeds back sample by sample: a conditioner on its own runs
+   the fixed, highest corner);
 2. optionally tilts it with a first-order high-pass far above the band, scaled to unit gain at
    the centre f_c: across the band a differentiator, so that the regression is that of the
    differentiated equation and each component weighs in by its velocity power;
@@ -129,17 +132,25 @@ def parameter_array(p: ConditioningParameters) -> np.ndarray:
     c[CK.C_WARMUP] = round(p.motion_warmup_s * fs)
     c[CK.C_RELEASE] = p.motion_release
     c[CK.C_WEIGHTS] = 1.0 if p.phase_weights else 0.0
+    c[CK.C_PI_DT] = math.pi / fs
+    if p.follows_estimate:
+        c[CK.C_LP_RATIO] = p.lowpass_follow_ratio
+        c[CK.C_G_LP_MIN] = math.tan(math.pi * p.lowpass_min_hz / fs)
     return c
 
 
-def band_response(p: ConditioningParameters, frequency_hz: np.ndarray) -> np.ndarray:
+def band_response(p: ConditioningParameters, frequency_hz: np.ndarray,
+                  estimate_hz: np.ndarray | float | None = None) -> np.ndarray:
     """Complex frequency response of the estimation path (band-pass, tilt, D D) at f (Hz).
 
     The same bilinear (prewarped) sections as the kernel, evaluated on the unit circle; its
-    phase slope is the group delay by which the estimate lags a frequency that changes.
+    phase slope is the group delay by which the estimate lags a frequency that changes. Where
+    the low-pass corner follows the estimate, it is the corner for a first-mode estimate of
+    `estimate_hz` (default: the fixed, highest corner).
     """
     fs = p.fs_hz
-    z = np.exp(2j * math.pi * np.asarray(frequency_hz, dtype=float) / fs)
+    f = np.asarray(frequency_hz, dtype=float)
+    z = np.exp(2j * math.pi * f / fs)
     s = (1.0 - 1.0 / z) / (1.0 + 1.0 / z)  # bilinear s / (2 fs) ... normalised by g below
 
     def section(g: float, k: float, highpass: bool) -> np.ndarray:
@@ -152,7 +163,10 @@ def band_response(p: ConditioningParameters, frequency_hz: np.ndarray) -> np.nda
         return (u if highpass else 1.0) / (u + 1.0)
 
     c = parameter_array(p)
-    h = section(c[CK.C_G_LP], c[CK.C_K_LP1], False) * section(c[CK.C_G_LP], c[CK.C_K_LP2], False)
+    g_lp = c[CK.C_G_LP]
+    if estimate_hz is not None and p.follows_estimate:
+        g_lp = np.tan(math.pi * np.broadcast_to(p.lowpass_at_hz(estimate_hz), f.shape) / fs)
+    h = section(g_lp, c[CK.C_K_LP1], False) * section(g_lp, c[CK.C_K_LP2], False)
     h = h * section(c[CK.C_G_HP], c[CK.C_K_HP], True)
     if c[CK.C_G_TILT] > 0:
         h = h * c[CK.C_TILT_GAIN] * one_pole(c[CK.C_G_TILT], True)
@@ -160,11 +174,15 @@ def band_response(p: ConditioningParameters, frequency_hz: np.ndarray) -> np.nda
 
 
 def group_delay_s(p: ConditioningParameters, frequency_hz: np.ndarray) -> np.ndarray:
-    """Group delay (s) of the estimation path at f: -d(phase)/d(omega)."""
+    """Group delay (s) of the estimation path at f: -d(phase)/d(omega).
+
+    Where the low-pass corner follows the estimate, the delay at f is that of the band whose
+    corner belongs to an estimate of f (the band a steady first mode at f runs through).
+    """
     f = np.asarray(frequency_hz, dtype=float)
     step = 1e-4 * max(p.centre_hz, 1e-6)
-    phase_hi = np.angle(band_response(p, f + step))
-    phase_lo = np.angle(band_response(p, f - step))
+    phase_hi = np.angle(band_response(p, f + step, f))
+    phase_lo = np.angle(band_response(p, f - step, f))
     d = np.angle(np.exp(1j * (phase_hi - phase_lo)))
     return -d / (2.0 * math.pi * 2.0 * step)
 

@@ -13,6 +13,13 @@ The rules, each in periods or multiples of a frequency the rig has:
   most f2_min / 2.5 when mode 2 is known: the roller's whole first-mode range passes with a
   margin, mode 2 is attenuated by (f2 / f_lp)^4 (at least 39 times, 32 dB), and the orders
   keep the group delay small (it is the lag of the estimate behind a moving roller);
+* where no fixed corner can do both (f2_min / 2.5 below 1.05 f1_max: a travel so long that
+  mode 2 at one end lies close above mode 1 at the other), the low-pass corner is 1.05 f1_max
+  and, where the range leaves room below it, follows the estimate: `LOWPASS_FOLLOW_RATIO`
+  times the present first-mode frequency, between that ratio times f1_min and 1.05 f1_max. Where the
+  first mode is low, mode 2 lies far above it (f2 / f1 is largest at the roller's home end)
+  and the followed corner keeps it out by (f2 / 2 f1)^4; where f1 is near f1_max the corner
+  is the fixed one;
 * centre f_c = sqrt(f1_min f1_max), the geometric middle (the weights' oscillator, the tilt);
 * drift-control corner: the high-pass corner / 5 (its transient after a jolt dies within a
   period of f1_min, an offset cannot pile up in v and x);
@@ -34,6 +41,8 @@ from collections.abc import Mapping
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
+import numpy as np
+
 from estimator.errors import SettingsError
 from highrate_common import settings_schema as schema
 from highrate_common.settings_schema import group, knob
@@ -41,6 +50,12 @@ from highrate_common.settings_schema import group, knob
 #: The input limit when the instrumentation gives no range: a million times the largest shock
 #: accelerometers' range, only to keep the arithmetic safe.
 DEFAULT_INPUT_LIMIT_M_S2 = 1.0e12
+
+#: Where the low-pass corner follows the estimate, it sits at this many times the present
+#: first-mode frequency: the geometric middle between the margin the first mode needs while the
+#: roller moves and the estimate lags (1.5, the high-pass's margin below f1_min) and the least
+#: ratio of mode 2 to mode 1 the fixed corner is designed for (2.5).
+LOWPASS_FOLLOW_RATIO = 2.0
 
 #: The move detector's quiet level rises at most twofold in this time (s): far slower than a
 #: roller's noise sets in (milliseconds), so a move stands out for its whole length, and fast
@@ -126,6 +141,11 @@ class ConditioningParameters:
     Besides what `conditioning_parameters` derives, two switches exist for analysis and tests
     (no user knob sets them): ``normalise_time_s = inf`` leaves the signals unscaled, and
     ``phase_weights = False`` gives every sample the weight 1.
+
+    ``lowpass_follow_ratio`` > 0 makes the low-pass corner follow the estimate (the module
+    notes): ``clip(ratio f, lowpass_min_hz, lowpass_hz)`` at the present first-mode estimate f
+    (fed back by `estimator.chain.Chain`); ``lowpass_hz`` is then the highest corner, and the
+    one a conditioner runs alone, without an estimate.
     """
 
     fs_hz: float
@@ -146,6 +166,20 @@ class ConditioningParameters:
     motion_warmup_s: float
     input_limit_m_s2: float
     phase_weights: bool = True
+    lowpass_follow_ratio: float = 0.0
+    lowpass_min_hz: float = 0.0
+
+    @property
+    def follows_estimate(self) -> bool:
+        """Whether the low-pass corner follows the first-mode estimate."""
+        return self.lowpass_follow_ratio > 0.0
+
+    def lowpass_at_hz(self, frequency_hz: np.ndarray | float) -> np.ndarray:
+        """The low-pass corner while the first-mode estimate is `frequency_hz` (Hz)."""
+        f = np.asarray(frequency_hz, dtype=float)
+        if not self.follows_estimate:
+            return np.full(f.shape, self.lowpass_hz)
+        return np.clip(self.lowpass_follow_ratio * f, self.lowpass_min_hz, self.lowpass_hz)
 
     @property
     def band_width_hz(self) -> float:
@@ -191,6 +225,7 @@ def conditioning_parameters(settings: ConditioningSettings, modes: ModalRange, f
     if not (math.isfinite(f1_min) and 0.0 < f1_min <= f1_max and math.isfinite(f1_max)):
         raise SettingsError(f"conditioning: first-mode range must be 0 < min <= max, got "
                             f"{f1_min!r}-{f1_max!r} Hz")
+    follow_ratio, lp_min = 0.0, 0.0
     if settings.band_hz is not None:
         hp, lp = settings.band_hz
     else:
@@ -198,7 +233,13 @@ def conditioning_parameters(settings: ConditioningSettings, modes: ModalRange, f
         lp = 1.1 * f1_max
         if math.isfinite(modes.f2_min):
             lp = min(lp, modes.f2_min / 2.5)
-        lp = max(lp, 1.05 * f1_max)  # mode 2 too close to keep out: f1 still passes
+        if lp < 1.05 * f1_max:
+            # mode 2 too close for one corner: f1_max still passes, and where the range leaves
+            # room below it, lower first modes take the corner down with them
+            lp = 1.05 * f1_max
+            if LOWPASS_FOLLOW_RATIO * f1_min < lp:
+                follow_ratio = LOWPASS_FOLLOW_RATIO
+                lp_min = follow_ratio * f1_min
     where = f" ({settings.source})" if settings.source else ""
     if lp >= 0.45 * fs_hz:
         raise SettingsError(
@@ -226,5 +267,5 @@ def conditioning_parameters(settings: ConditioningSettings, modes: ModalRange, f
         motion_hf_time_s=hf_time, motion_threshold=m.threshold,
         motion_release=m.threshold / 2.0,
         motion_quiet_doubling_s=QUIET_DOUBLING_S, motion_warmup_s=10.0 * hf_time,
-        input_limit_m_s2=limit,
+        input_limit_m_s2=limit, lowpass_follow_ratio=follow_ratio, lowpass_min_hz=lp_min,
     )

@@ -70,7 +70,8 @@ def run_tracker(tracker: Tracker, blocks: Iterable[SignalBlock], sinks: Iterable
     the sinks. On two cores the chain then costs about what its estimator costs, and the
     reading and writing little on top. Every stage takes the blocks in order, so the numbers
     are those of a run on one thread. With measured states (no conditioner) the estimator's
-    worker runs alone.
+    worker runs alone, and so does the whole chain where the band's low-pass corner follows the
+    estimate (`Tracker.conditions_ahead` is False).
 
     With measured velocity and displacement in the blocks the tracker must have been built with
     ``measured_states`` (no conditioner). ``progress(samples so far)`` is called after each
@@ -112,10 +113,14 @@ def run_tracker(tracker: Tracker, blocks: Iterable[SignalBlock], sinks: Iterable
                     if block.velocity_m_s is None or block.displacement_m is None:
                         raise ValueError("the tracker takes measured states: give velocity "
                                          "and displacement with every block")
-                else:
+                elif tracker.conditions_ahead:
                     acceleration = block.acceleration_m_s2
                     conditioned = first.submit(timed, lambda a=acceleration: tracker.condition(a))
-                future = second.submit(estimate, block, conditioned)
+                if tracker.measured_states or conditioned is not None:
+                    future = second.submit(estimate, block, conditioned)
+                else:  # the band follows the estimate: the whole chain, sample by sample
+                    future = second.submit(timed, lambda a=block.acceleration_m_s2:
+                                           tracker.process(a))
                 if pending is not None:
                     finish(*pending)
                 pending = (block, future)

@@ -167,9 +167,21 @@ class Tracker:
         return TrackerBlock.from_columns(self.chain.process(acceleration),
                                          self.estimator.settings.n_parameters)
 
+    @property
+    def conditions_ahead(self) -> bool:
+        """Whether `condition` may run a block ahead of `estimate`: not with measured states
+        (nothing to condition), nor where the band's low-pass corner follows the estimate
+        (each sample is conditioned with the estimate of the one before)."""
+        return not self.measured_states and not self.chain.follows_estimate
+
     def condition(self, acceleration: np.ndarray) -> np.ndarray:
         """The conditioner's part of `process` (`estimator.chain.Chain.condition`): it may run
-        a block ahead of `estimate`, on another thread."""
+        a block ahead of `estimate`, on another thread (where `conditions_ahead`)."""
+        if self.chain.follows_estimate:
+            raise UserError(
+                "this rig's band follows the estimate sample by sample (its mode 2 lies close "
+                "above mode 1 over the roller's travel), so its conditioner cannot run ahead "
+                "of the estimator: use process (or step) instead of condition and estimate")
         return self.chain.condition(acceleration)
 
     def estimate(self, conditioned: np.ndarray) -> TrackerBlock:

@@ -484,6 +484,94 @@ def test_the_derived_parameters_follow_the_rigs_modes_and_the_sample_rate() -> N
     assert slow.motion_hf_hz == pytest.approx(2 * slow.lowpass_hz)
 
 
+#: A long travel: mode 2 at the roller's home (67.8 Hz) lies 1.45 times above mode 1 at the
+#: far end (46.9 Hz), so no fixed corner passes the one and keeps out the other.
+MODES_LONG_TRAVEL = ModalRange(10.7, 46.9, 67.8, 158.2)
+
+
+def _with_estimate(params, f_hz: float) -> Conditioner:
+    """A conditioner whose fed-back first-mode estimate is held at `f_hz` (as the chain sets
+    it before every sample)."""
+    from estimator.conditioning import kernel as CK
+
+    cond = Conditioner(params)
+    cond.state[CK.S_F_ESTIMATE] = f_hz
+    return cond
+
+
+def test_where_no_fixed_corner_keeps_mode_two_out_the_low_pass_follows_the_estimate() -> None:
+    p = conditioning_parameters(ConditioningSettings(), MODES_LONG_TRAVEL, FS)
+    assert p.follows_estimate
+    assert p.lowpass_hz == pytest.approx(1.05 * 46.9)
+    assert p.lowpass_follow_ratio == 2.0
+    assert p.lowpass_min_hz == pytest.approx(2.0 * 10.7)
+    assert p.lowpass_at_hz(np.array([5.0, 12.0, 20.0, 40.0])) == pytest.approx(
+        [21.4, 24.0, 40.0, 1.05 * 46.9])
+    # where a fixed corner keeps mode 2 32 dB down, or the range leaves no room below the
+    # corner, or the user sets the band, it stays fixed
+    assert not conditioning_parameters(ConditioningSettings(), MODES_30, FS).follows_estimate
+    narrow = ModalRange(25.0, 46.0, 100.0, 150.0)
+    assert not conditioning_parameters(ConditioningSettings(), narrow, FS).follows_estimate
+    given = ConditioningSettings(band_hz=(7.0, 49.0))
+    assert not conditioning_parameters(given, MODES_LONG_TRAVEL, FS).follows_estimate
+
+
+@pytest.mark.parametrize(("estimate_hz", "corner_hz"),
+                         [(12.0, 24.0), (5.0, 21.4), (40.0, 1.05 * 46.9), (0.0, 1.05 * 46.9)])
+def test_a_followed_corner_runs_the_band_of_that_fixed_corner(estimate_hz, corner_hz) -> None:
+    # an estimate of 0 is none yet: the fixed, highest corner
+    p = replace(conditioning_parameters(ConditioningSettings(), MODES_LONG_TRAVEL, FS),
+                normalise_time_s=math.inf)
+    fixed = replace(p, lowpass_hz=corner_hz, lowpass_follow_ratio=0.0, lowpass_min_hz=0.0)
+    rng = np.random.default_rng(3)
+    a = rng.standard_normal(4000)
+    followed = _with_estimate(p, estimate_hz).process(a)
+    reference = Conditioner(fixed).process(a)
+    for name in ("acceleration", "velocity", "displacement"):
+        assert np.allclose(getattr(followed, name), getattr(reference, name), rtol=1e-9,
+                           atol=1e-12 * np.max(np.abs(getattr(reference, name))))
+
+
+def test_mode_two_near_home_is_kept_out_by_the_followed_corner() -> None:
+    # the roller at home: mode 1 at 11.8 Hz, mode 2 at 75.3 Hz. The followed corner (23.6 Hz)
+    # passes mode 1 and takes mode 2 down by the order-4 skirt at 75.3 / 23.6, the fixed one
+    # (49.2 Hz) by the skirt at 75.3 / 49.2 only: (75.3 / 23.6)^4 against (75.3 / 49.2)^4
+    p = replace(conditioning_parameters(ConditioningSettings(), MODES_LONG_TRAVEL, FS),
+                normalise_time_s=math.inf, phase_weights=False)
+    fixed = replace(p, lowpass_follow_ratio=0.0, lowpass_min_hz=0.0)
+
+    def rejection(cond_of) -> float:
+        return _steady_gain_of(cond_of, 75.3) / _steady_gain_of(cond_of, 11.8)
+
+    def skirt(corner: float) -> float:
+        return math.sqrt((1 + (11.8 / corner) ** 8) / (1 + (75.3 / corner) ** 8))
+
+    followed = rejection(lambda: _with_estimate(p, 11.8))
+    held = rejection(lambda: Conditioner(fixed))
+    assert followed == pytest.approx(held * skirt(23.6) / skirt(p.lowpass_hz), rel=0.03)
+    assert followed < held / 15  # (3.19 / 1.53)^4 = 19 times less
+
+
+def _steady_gain_of(make, f_hz: float) -> float:
+    t = np.arange(int(3.0 * FS)) * DT
+    out = make().process(np.sin(2 * math.pi * f_hz * t))
+    return float(np.max(np.abs(out.acceleration[int(2.0 * FS):])))
+
+
+def test_the_group_delay_of_a_followed_band_is_the_phase_slope_at_its_corner() -> None:
+    p = replace(conditioning_parameters(ConditioningSettings(), MODES_LONG_TRAVEL, FS),
+                normalise_time_s=math.inf, phase_weights=False)
+    impulse = np.zeros(1 << 15)
+    impulse[0] = 1.0
+    freq = np.fft.rfftfreq(1 << 18, DT)
+    for f in (12.0, 18.0, 30.0):
+        h = _with_estimate(p, f).process(impulse).acceleration
+        phase = np.unwrap(np.angle(np.fft.rfft(h, 1 << 18)))
+        numeric = -np.gradient(phase, 2 * np.pi * freq)
+        assert group_delay_s(p, np.array([f]))[0] == pytest.approx(np.interp(f, freq, numeric),
+                                                                    rel=1e-3)
+
+
 def test_the_group_delay_is_the_phase_slope_of_the_impulse_response() -> None:
     p = _params(normalise=False, weights=False, tilt=True)
     impulse = np.zeros(1 << 15)
