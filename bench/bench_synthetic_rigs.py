@@ -1,14 +1,15 @@
 """The default chain on simulated recordings of rigs it was not tuned on, at several rates.
 
-For each rig (the built-in dropbear-ds8 and the rig files in bench/rigs/: a 600 x 40 x 8 mm
-steel beam with a 50 g tip, an 800 x 50 x 6 mm aluminium one with 100 g, a stiff 400 x 30 x
-10 mm steel one), each sample rate and each seed, `highrate simulate`'s random schedule goes
-through `highrate.estimate` with the rig's derived settings (no [estimator] or [conditioning]
-in the rig files), and the script prints the dwell figures (median and p90 of the per-dwell
-median error, settle time, dwells that never settle, position error in dwells), the tracking
-figures (RMSE over the recording and while moving, 2-sigma coverage all / in dwells, median
-2-sigma half-width in dwells), the share of moving samples the move detector flags, and the
-chain's time per sample.
+For each rig (the built-in dropbear-ds8 and the rig files in bench/rigs/: a 600 x 40 x 8 mm steel
+beam with a 50 g tip, an 800 x 50 x 6 mm aluminium one with 100 g, a stiff 400 x 30 x 10 mm steel
+one, and a thin 500 x 25 x 3 mm steel one whose roller travels 300 mm, so that mode 2 at home lies
+close above mode 1 at the far end), each sample rate and each seed, `highrate simulate`'s random
+schedule goes through `highrate.estimate` with the rig's derived settings (no [estimator] or
+[conditioning] in the rig files), and the script prints the dwell figures (median and p90 of the
+per-dwell median error, settle time, dwells that never settle, position error in dwells), the
+tracking figures (RMSE over the recording and while moving, 2-sigma coverage all / in dwells, median
+2-sigma half-width in dwells), the share of moving samples the move detector flags, and the chain's
+time per sample.
 
     python bench/bench_synthetic_rigs.py [--rates 2560,5000,25600,51200] [--seeds 0,1]
 """
