@@ -19,6 +19,7 @@ the estimator's change test), then theta (P values) and the history's minimum si
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from typing import NamedTuple
 
@@ -82,30 +83,41 @@ def estimate_block(cout, ints, floats, vecs, mats, hy, o, z, scratch, out):
 
 
 @njit(**KERNEL, inline="always")
-def _feed_back(z, c, cstate):
-    """The output stage's last frequency into the conditioner's state, where a low-pass
-    corner that follows the estimate reads it (0: none yet, the fixed corner)."""
-    if c[CK.C_LP_RATIO] > 0.0:
-        f = z[T.Z_F]
-        cstate[CK.S_F_ESTIMATE] = f if f > 0.0 else 0.0
+def _followed_step(acc, c, cstate, ints, floats, vecs, mats, hy, o, z, scratch, width, p):
+    """One raw sample through the whole chain; returns the row of its output columns (a view
+    of `scratch`).
 
-
-@njit(**KERNEL, nogil=True)
-def followed_block(a, c, cstate, ints, floats, vecs, mats, hy, o, z, scratch, out):
-    """The whole chain over a block of raw acceleration, each sample conditioned with the
-    estimate of the one before (`_feed_back`): out[:, n] gets sample n's columns (column-major
-    like `estimate_block`)."""
-    p = vecs.shape[1]
-    width = out.shape[0]
+    Where the low-pass corner follows the estimate, the output stage's last frequency goes into
+    the conditioner's state first (0 before there is one: the fixed corner), and the running
+    band's residual correlation into the estimator's after (the variance and the change test
+    count independent residuals in the band that ran)."""
     cbuf = scratch[0:CK.N_OUT]
     ebuf = scratch[CK.N_OUT:CK.N_OUT + p + K.N_OUT_EXTRA]
     at = CK.N_OUT + p + K.N_OUT_EXTRA
     tbuf = scratch[at:at + T.N_RESULTS]
     row = scratch[at + T.N_RESULTS:at + T.N_RESULTS + width]
+    follows = c[CK.C_LP_RATIO] > 0.0
+    if follows:
+        f = z[T.Z_F]
+        cstate[CK.S_F_ESTIMATE] = f if math.isfinite(f) and f > 0.0 else 0.0
+    CK.condition_step(acc, c, cstate, cbuf)
+    if follows:
+        kappa = cstate[CK.S_CORRELATION]
+        floats[K.F_KAPPA] = kappa if kappa > 0.0 else c[CK.C_CORRELATION]
+    _estimate_sample(cbuf, ints, floats, vecs, mats, hy, o, z, ebuf, tbuf, row, p)
+    return row
+
+
+@njit(**KERNEL, nogil=True)
+def followed_block(a, c, cstate, ints, floats, vecs, mats, hy, o, z, scratch, out):
+    """The whole chain over a block of raw acceleration, each sample conditioned with the
+    estimate of the one before (`_followed_step`): out[:, n] gets sample n's columns
+    (column-major like `estimate_block`)."""
+    p = vecs.shape[1]
+    width = out.shape[0]
     for n in range(a.shape[0]):
-        _feed_back(z, c, cstate)
-        CK.condition_step(a[n], c, cstate, cbuf)
-        _estimate_sample(cbuf, ints, floats, vecs, mats, hy, o, z, ebuf, tbuf, row, p)
+        row = _followed_step(a[n], c, cstate, ints, floats, vecs, mats, hy, o, z, scratch,
+                             width, p)
         for i in range(width):
             out[i, n] = row[i]
 
@@ -155,14 +167,8 @@ def chain_step(acc, f, i):
     z = f[i[H_Z]:i[H_SCRATCH]]
     scratch = f[i[H_SCRATCH]:i[H_END]]
     ints = i[N_HEADER:]
-    cbuf = scratch[0:CK.N_OUT]
-    ebuf = scratch[CK.N_OUT:CK.N_OUT + p + K.N_OUT_EXTRA]
-    at = CK.N_OUT + p + K.N_OUT_EXTRA
-    tbuf = scratch[at:at + T.N_RESULTS]
-    row = scratch[at + T.N_RESULTS:]
-    _feed_back(z, c, cstate)
-    CK.condition_step(acc, c, cstate, cbuf)
-    _estimate_sample(cbuf, ints, floats, vecs, mats, hy, o, z, ebuf, tbuf, row, p)
+    width = scratch.shape[0] - (CK.N_OUT + p + K.N_OUT_EXTRA + T.N_RESULTS)
+    row = _followed_step(acc, c, cstate, ints, floats, vecs, mats, hy, o, z, scratch, width, p)
     return (row[T.R_F], row[T.R_SF], row[T.R_X], row[T.R_SX], row[T.R_CONVERGED] > 0.5,
             row[C_MOTION] > 0.5)
 
@@ -254,9 +260,10 @@ class Chain:
         if self.conditioner is None:
             raise ValueError("this chain takes measured states: use process_measured")
         if self.follows_estimate:
-            raise ValueError("this rig's band follows the estimate sample by sample (mode 2 "
-                             "lies close above mode 1 over its travel), so its conditioner "
-                             "cannot run ahead: use process")
+            raise ValueError("this rig's band follows the estimate sample by sample (its "
+                             "mode 2 lies close above mode 1 over the roller's travel), so "
+                             "its conditioner cannot run ahead of the estimator: use process "
+                             "(or step) instead of condition and estimate")
         a = np.ascontiguousarray(np.asarray(acceleration, dtype=np.float64).reshape(-1))
         conditioned = np.empty((a.shape[0], CK.N_OUT))
         CK.condition_block(a, self.conditioner.params, self.conditioner.state, conditioned)

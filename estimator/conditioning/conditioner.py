@@ -132,10 +132,10 @@ def parameter_array(p: ConditioningParameters) -> np.ndarray:
     c[CK.C_WARMUP] = round(p.motion_warmup_s * fs)
     c[CK.C_RELEASE] = p.motion_release
     c[CK.C_WEIGHTS] = 1.0 if p.phase_weights else 0.0
-    c[CK.C_PI_DT] = math.pi / fs
     if p.follows_estimate:
         c[CK.C_LP_RATIO] = p.lowpass_follow_ratio
         c[CK.C_G_LP_MIN] = math.tan(math.pi * p.lowpass_min_hz / fs)
+        c[CK.C_CORRELATION] = fs / (2.0 * p.band_width_hz)  # the fixed band's, until a corner
     return c
 
 
@@ -144,9 +144,22 @@ def band_response(p: ConditioningParameters, frequency_hz: np.ndarray,
     """Complex frequency response of the estimation path (band-pass, tilt, D D) at f (Hz).
 
     The same bilinear (prewarped) sections as the kernel, evaluated on the unit circle; its
-    phase slope is the group delay by which the estimate lags a frequency that changes. Where
-    the low-pass corner follows the estimate, it is the corner for a first-mode estimate of
-    `estimate_hz` (default: the fixed, highest corner).
+    phase slope is the group delay by which the estimate lags a frequency that changes.
+
+    Parameters
+    ----------
+    p
+        The conditioner's parameters.
+    frequency_hz
+        Where the response is evaluated (Hz).
+    estimate_hz
+        Where the low-pass corner follows the estimate: the first-mode estimate the corner
+        belongs to, one value or one per frequency (None: the fixed, highest corner).
+
+    Returns
+    -------
+    numpy.ndarray
+        The complex response, the shape of `frequency_hz`.
     """
     fs = p.fs_hz
     f = np.asarray(frequency_hz, dtype=float)
@@ -286,7 +299,10 @@ class Conditioner:
         """Samples per independent residual of the band-limited signals: fs / (2 x band width).
 
         The estimator's variance of theta scales with it (residuals of signals band-limited to
-        a width B are correlated over about 1 / (2 B)).
+        a width B are correlated over about 1 / (2 B)). Where the low-pass corner follows the
+        estimate this is the fixed, widest band's (the one that runs until there is an
+        estimate); the conditioner's state then holds the running band's, which
+        `estimator.chain.Chain` passes on to the estimator sample by sample.
         """
         return self.fs_hz / (2.0 * self.parameters.band_width_hz)
 

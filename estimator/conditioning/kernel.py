@@ -20,22 +20,22 @@ from estimator.compiled import KERNEL
 (C_DT, C_G_HP, C_K_HP, C_G_LP, C_K_LP1, C_K_LP2, C_G_TILT, C_TILT_GAIN, C_G_DRIFT,
  C_POW_ALPHA, C_FLOOR_REL, C_PEAK_DECAY, C_WC, C_RHO, C_COS_WDT, C_LIMIT,
  C_MOTION, C_G_HF, C_K_M1, C_K_M2, C_A_HF, C_THRESHOLD, C_QUIET_RISE, C_WARMUP,
- C_WEIGHTS, C_RELEASE, C_LP_RATIO, C_G_LP_MIN, C_PI_DT) = range(29)
+ C_WEIGHTS, C_RELEASE, C_LP_RATIO, C_G_LP_MIN, C_CORRELATION) = range(29)
 N_PARAMS = 29
 
 # State (float array): filter sections, integrators and drift control, scale, detectors,
-# missing-sample predictor, the first-mode estimate a followed low-pass corner is set from.
+# missing-sample predictor; a followed low-pass corner: the first-mode estimate it is set from,
+# the estimate it was last set at, its g, and the samples per independent residual of its band.
 (S_HP0, S_HP1, S_LP0, S_LP1, S_LP2, S_LP3, S_TILT,
  S_I1_IN, S_I1_OUT, S_D1, S_I2_IN, S_I2_OUT, S_D2, S_D3, S_D4, S_D5,
  S_POW, S_PEAK,
  S_M0, S_M1, S_M2, S_M3, S_PHF, S_QUIET, S_SEEN,
  S_RAW1, S_RAW2, S_FED, S_LEVEL, S_PREDICTED, S_MOVING,
- S_F_ESTIMATE, S_F_CORNER, S_G_CORNER) = range(34)
-N_STATE = 34
+ S_F_ESTIMATE, S_F_CORNER, S_G_CORNER, S_CORRELATION) = range(35)
+N_STATE = 35
 
 #: A followed low-pass corner is set anew once the estimate has moved by this fraction since it
-#: was last set (a tangent per sample would cost a fifth of the chain; a corner 1e-4 off
-#: changes nothing the fit sees).
+#: was last set: a corner 1e-4 off changes nothing the fit sees.
 CORNER_UPDATE = 1.0e-4
 
 # Outputs of one sample (float array).
@@ -180,9 +180,13 @@ def condition_step(y, c, state, out):
     if c[C_LP_RATIO] > 0.0 and f_est > 0.0:
         # the corner follows the estimate, between its lowest and the fixed one
         if not abs(f_est - state[S_F_CORNER]) <= CORNER_UPDATE * f_est:
-            g = math.tan(c[C_PI_DT] * min(c[C_LP_RATIO] * f_est, 0.45 / c[C_DT]))
+            # below 0.45 fs, where the tangent cannot wrap
+            g = math.tan(math.pi * c[C_DT] * min(c[C_LP_RATIO] * f_est, 0.45 / c[C_DT]))
+            g = min(max(g, c[C_G_LP_MIN]), g_lp)
             state[S_F_CORNER] = f_est
-            state[S_G_CORNER] = min(max(g, c[C_G_LP_MIN]), g_lp)
+            state[S_G_CORNER] = g
+            width = (math.atan(g) - math.atan(c[C_G_HP])) / (math.pi * c[C_DT])
+            state[S_CORRELATION] = 0.5 / (c[C_DT] * width)  # fs / (2 x band width)
         g_lp = state[S_G_CORNER]
     y = _svf(y, g_lp, c[C_K_LP1], state, S_LP0, False)
     y = _svf(y, g_lp, c[C_K_LP2], state, S_LP2, False)

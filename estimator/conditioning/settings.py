@@ -52,9 +52,9 @@ from highrate_common.settings_schema import group, knob
 DEFAULT_INPUT_LIMIT_M_S2 = 1.0e12
 
 #: Where the low-pass corner follows the estimate, it sits at this many times the present
-#: first-mode frequency: the geometric middle between the margin the first mode needs while the
-#: roller moves and the estimate lags (1.5, the high-pass's margin below f1_min) and the least
-#: ratio of mode 2 to mode 1 the fixed corner is designed for (2.5).
+#: first-mode frequency: about the geometric middle (1.94) between the margin the first mode
+#: needs while the roller moves and the estimate lags (1.5, the high-pass's margin below
+#: f1_min) and the least ratio of mode 2 to mode 1 the fixed corner is designed for (2.5).
 LOWPASS_FOLLOW_RATIO = 2.0
 
 #: The move detector's quiet level rises at most twofold in this time (s): far slower than a
@@ -175,7 +175,19 @@ class ConditioningParameters:
         return self.lowpass_follow_ratio > 0.0
 
     def lowpass_at_hz(self, frequency_hz: np.ndarray | float) -> np.ndarray:
-        """The low-pass corner while the first-mode estimate is `frequency_hz` (Hz)."""
+        """The low-pass corner while the first-mode estimate is `frequency_hz`.
+
+        Parameters
+        ----------
+        frequency_hz
+            First-mode estimates (Hz), one value or an array.
+
+        Returns
+        -------
+        numpy.ndarray
+            The corner (Hz) for each: ``clip(ratio f, lowpass_min_hz, lowpass_hz)`` where the
+            corner follows the estimate, else ``lowpass_hz``.
+        """
         f = np.asarray(frequency_hz, dtype=float)
         if not self.follows_estimate:
             return np.full(f.shape, self.lowpass_hz)

@@ -569,6 +569,7 @@ def reference_frequencies_hz(
     dwells: Sequence[Dwell],
     band_hz: tuple[float, float] | None = None,
     min_search_hz: float = MIN_SEARCH_HZ,
+    max_search_hz: float = math.inf,
 ) -> np.ndarray:
     """Offline reference frequency of every dwell over the whole dwell, from an array.
 
@@ -577,7 +578,7 @@ def reference_frequencies_hz(
     a = np.asarray(acceleration, dtype=float)
     columns = ArrayColumns({ACCELERATION: a}, _fs_of(dwells), stored_precision=False)
     return reference_frequencies_columns(columns, dwells, band_hz, min_search_hz,
-                                         max_samples=None)
+                                         max_samples=None, max_search_hz=max_search_hz)
 
 
 def _fs_of(dwells: Sequence[Dwell]) -> float:

@@ -177,12 +177,10 @@ class Tracker:
     def condition(self, acceleration: np.ndarray) -> np.ndarray:
         """The conditioner's part of `process` (`estimator.chain.Chain.condition`): it may run
         a block ahead of `estimate`, on another thread (where `conditions_ahead`)."""
-        if self.chain.follows_estimate:
-            raise UserError(
-                "this rig's band follows the estimate sample by sample (its mode 2 lies close "
-                "above mode 1 over the roller's travel), so its conditioner cannot run ahead "
-                "of the estimator: use process (or step) instead of condition and estimate")
-        return self.chain.condition(acceleration)
+        try:
+            return self.chain.condition(acceleration)
+        except ValueError as error:  # measured states, or a band that follows the estimate
+            raise UserError(str(error)) from None
 
     def estimate(self, conditioned: np.ndarray) -> TrackerBlock:
         """The rest of `process`, on the blocks `condition` gave, in their order."""

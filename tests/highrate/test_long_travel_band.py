@@ -4,12 +4,15 @@ as one loop (blocks, steps and the file pipeline give the same numbers to the bi
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 import highrate
+from estimator import kernels as K
+from estimator.conditioning import kernel as CK
 from highrate.errors import UserError
 from highrate.rigs import resolve_rig
 from highrate.runtime.settings import resolve_settings
@@ -17,26 +20,8 @@ from highrate.runtime.setup import setup_from_rig
 from highrate.runtime.tracker import Tracker
 
 #: 500 x 25 x 3 mm steel, roller over 50-350 mm: f1 10.7-46.9 Hz, mode 2 from 67.8 Hz (home).
-LONG_TRAVEL_RIG = """\
-name = "steel-500x25x3-long-travel"
-[beam]
-length_m = 0.500
-width_m = 0.025
-thickness_m = 0.003
-youngs_modulus_pa = 200e9
-density_kg_m3 = 7850
-[tip]
-mass_kg = 0.010
-[pin]
-stiffness_n_m = "rigid"
-range_m = [0.050, 0.350]
-[sensor]
-position_m = 0.45
-[damping]
-stiffness_proportional_s = 1e-5
-[mesh]
-elements = 100
-"""
+LONG_TRAVEL_RIG = (Path(__file__).parents[2] / "bench" / "rigs"
+                   / "steel-500x25x3-tip10g.toml").read_text()
 
 FS = 5000.0
 
@@ -65,10 +50,25 @@ def recording(rig_path, tmp_path_factory) -> np.ndarray:
 def test_the_band_follows_the_estimate_and_the_conditioner_cannot_run_ahead(chain, recording):
     setup, settings = chain
     tracker = Tracker(setup, settings, FS)
-    assert tracker.parameters["conditioning"]["lowpass_follow_ratio"] == 2.0
+    band = tracker.parameters["conditioning"]
+    assert band["lowpass_follow_ratio"] == 2.0
     assert not tracker.conditions_ahead
     with pytest.raises(UserError, match="follows the estimate.*use process"):
         tracker.condition(recording[:10])
+    with pytest.raises(ValueError, match="cannot run ahead"):
+        tracker.chain.condition(recording[:10])
+    # the last sample was conditioned with the output after the one before, the corner at
+    # twice it, and the estimator counts residuals in that band
+    out = tracker.process(recording)
+    state = tracker.conditioner.state
+    last = out.frequency_hz[-2]
+    assert state[CK.S_F_ESTIMATE] == last
+    corner = min(max(2.0 * state[CK.S_F_CORNER], band["lowpass_min_hz"]), band["lowpass_hz"])
+    assert abs(state[CK.S_F_CORNER] / last - 1.0) <= CK.CORNER_UPDATE
+    assert state[CK.S_G_CORNER] == pytest.approx(math.tan(math.pi * corner / FS), rel=1e-12)
+    assert corner < band["lowpass_hz"]  # the roller ends at home: the corner is down
+    kappa = FS / (2.0 * (corner - band["highpass_hz"]))
+    assert tracker.estimator.arrays[1][K.F_KAPPA] == pytest.approx(kappa, rel=1e-9)
 
 
 def test_blocks_and_steps_of_a_followed_band_give_the_same_numbers(chain, recording):
@@ -84,6 +84,28 @@ def test_blocks_and_steps_of_a_followed_band_give_the_same_numbers(chain, record
     steps = [stepper.step(float(v)) for v in recording[:4000]]
     np.testing.assert_array_equal([s.frequency_hz for s in steps], whole.frequency_hz[:4000])
     np.testing.assert_array_equal([s.position_m for s in steps], whole.position_m[:4000])
+
+
+def test_a_saved_followed_chain_goes_on_as_if_never_stopped(chain, recording):
+    setup, settings = chain
+    whole = Tracker(setup, settings, FS).process(recording)
+    first = Tracker(setup, settings, FS)
+    head = first.process(recording[:3000])
+    saved = first.chain.state_dict()
+    second = Tracker(setup, settings, FS)
+    second.chain.load_state(saved)
+    tail = second.process(recording[3000:])
+    for name in ("frequency_hz", "frequency_std_hz", "position_m", "position_std_m"):
+        np.testing.assert_array_equal(np.concatenate([getattr(head, name), getattr(tail, name)]),
+                                      getattr(whole, name), err_msg=name)
+
+
+def test_the_file_pipeline_gives_the_numbers_of_process(rig_path, chain, recording):
+    setup, settings = chain
+    direct = Tracker(setup, settings, FS).process(recording)
+    result = highrate.estimate(recording, FS, highrate.load_rig(rig_path))
+    np.testing.assert_array_equal(result.outputs.frequency_hz, direct.frequency_hz)
+    np.testing.assert_array_equal(result.outputs.position_m, direct.position_m)
 
 
 def _dwell_errors(rig_path: Path, schedule: Path, seed: int, band: list[float] | None):

@@ -31,6 +31,7 @@ def reference_frequencies_hz(
     dwells: Sequence[Dwell],
     band_hz: tuple[float, float] | None = None,
     min_search_hz: float = MIN_SEARCH_HZ,
+    max_search_hz: float = math.inf,
 ) -> np.ndarray:
     """Offline reference frequency of every dwell (see :func:`dwell_reference_frequency_hz`)."""
     a = np.asarray(acceleration, dtype=float)
@@ -38,7 +39,8 @@ def reference_frequencies_hz(
     for i, d in enumerate(dwells):
         try:
             out[i] = dwell_reference_frequency_hz(a[d.start : d.stop], d.fs_hz, band_hz,
-                                                  min_search_hz=min_search_hz)
+                                                  min_search_hz=min_search_hz,
+                                                  max_search_hz=max_search_hz)
         except ValueError:
             pass
     return out
@@ -259,11 +261,13 @@ def score_estimate(acceleration_m_s2: np.ndarray, true_position_m: np.ndarray, f
                    position_std_m: np.ndarray | None,
                    map_range_hz: tuple[float, float] | None) -> Scores:
     """Dwell accuracy (against each dwell's FFT reference) and tracking accuracy of an estimate."""
-    min_search = MIN_SEARCH_HZ
+    min_search, max_search = MIN_SEARCH_HZ, math.inf
     if map_range_hz is not None:
         min_search = max(min_search, 0.5 * map_range_hz[0])
+        max_search = 1.25 * map_range_hz[1]
     dwells = detect_dwells_reference(true_position_m, fs_hz)
-    references = reference_frequencies_hz(acceleration_m_s2, dwells, min_search_hz=min_search)
+    references = reference_frequencies_hz(acceleration_m_s2, dwells, min_search_hz=min_search,
+                                          max_search_hz=max_search)
     usable = np.isfinite(references)
     dwells = [d for d, ok in zip(dwells, usable, strict=True) if ok]
     references = references[usable]
