@@ -3,7 +3,8 @@
 Each check is a function of its own that returns a note or None and changes nothing: the
 recording's quality (samples beyond the input limit, a constant or clipped channel), where the
 beam gave no usable signal, the estimate's own course (never informed, never converged), the
-settings against the map, and what the position channel shows against the run (moves the
+settings against the map, a sensor the first mode barely moves at some roller positions, and
+what the position channel shows against the run (moves the
 conditioner missed, a stop that cannot be scored, a steady position offset).
 
 The notes that need the true position read the run through `highrate.evaluation.columns.Columns`
@@ -38,6 +39,9 @@ from highrate.runtime.watch import InputWatch, OutputWatch
 POSITION_BIAS_NOTE_M = 0.005
 #: Silent stretches shorter than this are not worth a note (a quiet moment of a ringing).
 SILENCE_NOTE_S = 0.2
+#: Where the first mode moves the sensor less than this fraction of its most over the travel
+#: (20 dB down), the sensor sits at or near a node of it and sees mostly the modes above.
+WEAK_SENSOR_AMPLITUDE = 0.1
 
 
 def present(*notes: str | None) -> list[str]:
@@ -131,6 +135,40 @@ def band_note(band_hz: tuple[float, float], map_range_hz: tuple[float, float] | 
     return (f"the band {lo:.1f}-{hi:.1f} Hz ([conditioning] band_hz) does not cover the map's "
             f"{f_lo:.1f}-{f_hi:.1f} Hz: frequencies near the ends are attenuated by the "
             "band-pass")
+
+
+def sensor_node_note(pin_position_m: np.ndarray, reduced_mass_kg: np.ndarray) -> str | None:
+    """A note when, at some roller positions, the first mode barely moves the sensor.
+
+    The map's reduced mass at the sensor is m = 1 / phi_s^2 for the mass-normalised first mode
+    (SEREP to the sensor's degree of freedom), so the mode's amplitude at the sensor goes as
+    1 / sqrt(m); a mass that is not finite is a sensor on a node (over the roller).
+
+    Parameters
+    ----------
+    pin_position_m, reduced_mass_kg
+        The map's roller positions and reduced masses at the sensor.
+
+    Returns
+    -------
+    str or None
+        The note, naming the roller positions where the amplitude is below
+        `WEAK_SENSOR_AMPLITUDE` of its largest; None where there are none.
+    """
+    x = np.asarray(pin_position_m, dtype=float)
+    m = np.asarray(reduced_mass_kg, dtype=float)
+    good = np.isfinite(m) & (m > 0.0)
+    amplitude = np.zeros(m.shape)
+    amplitude[good] = 1.0 / np.sqrt(m[good])
+    if not amplitude.size or not amplitude.max() > 0.0:
+        return None
+    weak = amplitude < WEAK_SENSOR_AMPLITUDE * amplitude.max()
+    if not weak.any():
+        return None
+    return (f"with the roller at {1e3 * x[weak].min():.0f}-{1e3 * x[weak].max():.0f} mm the "
+            "first mode moves the sensor less than a tenth as much as elsewhere on the travel "
+            "(the sensor is at or near a node of it, as over the roller): estimates there rest "
+            "on a weak first mode beside the modes above it")
 
 
 def calibration_note(calibrated: bool, has_map: bool) -> str | None:
