@@ -39,8 +39,9 @@ from highrate.runtime.watch import InputWatch, OutputWatch
 POSITION_BIAS_NOTE_M = 0.005
 #: Silent stretches shorter than this are not worth a note (a quiet moment of a ringing).
 SILENCE_NOTE_S = 0.2
-#: Where the first mode moves the sensor less than this fraction of its most over the travel
-#: (20 dB down), the sensor sits at or near a node of it and sees mostly the modes above.
+#: Where the first mode's amplitude at the sensor is below this fraction of its largest over the
+#: travel (20 dB down), the sensor is at or near a node of it (docs/validation.md measures what
+#: that costs).
 WEAK_SENSOR_AMPLITUDE = 0.1
 
 
@@ -142,7 +143,8 @@ def sensor_node_note(pin_position_m: np.ndarray, reduced_mass_kg: np.ndarray) ->
 
     The map's reduced mass at the sensor is m = 1 / phi_s^2 for the mass-normalised first mode
     (SEREP to the sensor's degree of freedom), so the mode's amplitude at the sensor goes as
-    1 / sqrt(m); a mass that is not finite is a sensor on a node (over the roller).
+    1 / sqrt(m); a NaN mass is a sensor on a node (over the roller). Other masses that are not
+    finite and positive say nothing of the amplitude and are left out.
 
     Parameters
     ----------
@@ -158,17 +160,19 @@ def sensor_node_note(pin_position_m: np.ndarray, reduced_mass_kg: np.ndarray) ->
     x = np.asarray(pin_position_m, dtype=float)
     m = np.asarray(reduced_mass_kg, dtype=float)
     good = np.isfinite(m) & (m > 0.0)
-    amplitude = np.zeros(m.shape)
-    amplitude[good] = 1.0 / np.sqrt(m[good])
-    if not amplitude.size or not amplitude.max() > 0.0:
+    node = np.isnan(m)
+    if not good.any():
         return None
-    weak = amplitude < WEAK_SENSOR_AMPLITUDE * amplitude.max()
+    amplitude = np.full(m.shape, np.nan)
+    amplitude[good] = 1.0 / np.sqrt(m[good])
+    amplitude[node] = 0.0
+    weak = amplitude < WEAK_SENSOR_AMPLITUDE * np.max(amplitude[good])
     if not weak.any():
         return None
     return (f"with the roller at {1e3 * x[weak].min():.0f}-{1e3 * x[weak].max():.0f} mm the "
-            "first mode moves the sensor less than a tenth as much as elsewhere on the travel "
-            "(the sensor is at or near a node of it, as over the roller): estimates there rest "
-            "on a weak first mode beside the modes above it")
+            "sensor is at or near a node of the first mode (its amplitude there is below a "
+            "tenth of its largest over the travel): positions there are less reliable; a "
+            "sensor beyond the travel, towards the tip, avoids this")
 
 
 def calibration_note(calibrated: bool, has_map: bool) -> str | None:

@@ -148,6 +148,13 @@ class Tracker:
         out["max_speed_m_s"] = self.setup.max_speed_m_s
         out["residual_correlation_samples"] = float(
             self.conditioner.residual_correlation_samples() if self.conditioner else 1.0)
+        if self.chain.follows_estimate:
+            # the band's width, and with it the correlation, follows the corner: from the
+            # fixed corner's (above, until there is an estimate) to the lowest corner's
+            band = self.conditioner.parameters
+            out["residual_correlation_samples_range"] = [
+                out["residual_correlation_samples"],
+                self.fs_hz / (2.0 * (band.lowpass_min_hz - band.highpass_hz))]
         return out
 
     def process(self, acceleration: np.ndarray) -> TrackerBlock:

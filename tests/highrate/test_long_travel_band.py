@@ -69,6 +69,10 @@ def test_the_band_follows_the_estimate_and_the_conditioner_cannot_run_ahead(chai
     assert corner < band["lowpass_hz"]  # the roller ends at home: the corner is down
     kappa = FS / (2.0 * (corner - band["highpass_hz"]))
     assert tracker.estimator.arrays[1][K.F_KAPPA] == pytest.approx(kappa, rel=1e-9)
+    widest, narrowest = tracker.parameters["residual_correlation_samples_range"]
+    assert widest == pytest.approx(FS / (2.0 * (band["lowpass_hz"] - band["highpass_hz"])))
+    assert narrowest == pytest.approx(FS / (2.0 * (band["lowpass_min_hz"] - band["highpass_hz"])))
+    assert widest < kappa < narrowest
 
 
 def test_blocks_and_steps_of_a_followed_band_give_the_same_numbers(chain, recording):

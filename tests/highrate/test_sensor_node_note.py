@@ -13,13 +13,17 @@ def test_the_note_names_where_the_first_mode_barely_moves_the_sensor():
     x = np.linspace(0.08, 0.30, 221)
     phi = (0.30 - x) / 0.22
     with np.errstate(divide="ignore"):
-        m = 1.0 / phi**2  # inf at the sensor
+        m = 1.0 / phi**2
+    m[phi == 0.0] = np.nan  # the map's mass where the sensor sits on the support
     note = sensor_node_note(x, m)
     weak = x[phi < WEAK_SENSOR_AMPLITUDE]
     assert note is not None
     assert f"{1e3 * weak.min():.0f}-300 mm" in note and "node" in note
     assert sensor_node_note(x, np.full(x.size, 0.4)) is None  # the same amplitude everywhere
     assert sensor_node_note(x, np.full(x.size, np.nan)) is None  # a map without masses
+    odd = np.full(x.size, 0.4)
+    odd[:3] = (-1.0, 0.0, np.inf)  # masses that say nothing of the amplitude are left out
+    assert sensor_node_note(x, odd) is None
 
 
 def test_the_shipped_rig_gets_no_note_and_a_sensor_over_the_travel_does(tmp_path):
@@ -34,5 +38,5 @@ def test_the_shipped_rig_gets_no_note_and_a_sensor_over_the_travel_does(tmp_path
                    '[sensor]\nposition_m = 0.30\n[mesh]\nelements = 60\n')
     over = highrate.load_rig(rig).position_map()
     note = sensor_node_note(over.pin_position_m, over.m_kg)
-    assert note is not None and note.endswith("modes above it")
+    assert note is not None and note.endswith("towards the tip, avoids this")
     assert "-300 mm" in note
