@@ -135,7 +135,7 @@ def parameter_array(p: ConditioningParameters) -> np.ndarray:
     if p.follows_estimate:
         c[CK.C_LP_RATIO] = p.lowpass_follow_ratio
         c[CK.C_G_LP_MIN] = math.tan(math.pi * p.lowpass_min_hz / fs)
-        c[CK.C_CORRELATION] = fs / (2.0 * p.band_width_hz)  # the fixed band's, until a corner
+        c[CK.C_CORRELATION] = p.residual_correlation_samples()  # until there is a corner
     return c
 
 
@@ -304,7 +304,7 @@ class Conditioner:
         estimate); the conditioner's state then holds the running band's, which
         `estimator.chain.Chain` passes on to the estimator sample by sample.
         """
-        return self.fs_hz / (2.0 * self.parameters.band_width_hz)
+        return self.parameters.residual_correlation_samples()
 
 
 def unwarp_frequency_hz(frequency_hz: np.ndarray | float, fs_hz: float) -> np.ndarray:

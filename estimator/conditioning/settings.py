@@ -16,10 +16,10 @@ The rules, each in periods or multiples of a frequency the rig has:
 * where no fixed corner can do both (f2_min / 2.5 below 1.05 f1_max: a travel so long that
   mode 2 at one end lies close above mode 1 at the other), the low-pass corner is 1.05 f1_max
   and, where the range leaves room below it, follows the estimate: `LOWPASS_FOLLOW_RATIO`
-  times the present first-mode frequency, between that ratio times f1_min and 1.05 f1_max. Where the
-  first mode is low, mode 2 lies far above it (f2 / f1 is largest at the roller's home end)
-  and the followed corner keeps it out by (f2 / 2 f1)^4; where f1 is near f1_max the corner
-  is the fixed one;
+  times the present first-mode frequency, between that ratio times f1_min and 1.05 f1_max.
+  Where the first mode is low, mode 2 lies far above it (f2 / f1 is largest at the roller's
+  home end) and the followed corner keeps it out by (f2 / 2 f1)^4; where f1 is near f1_max
+  the corner is the fixed one;
 * centre f_c = sqrt(f1_min f1_max), the geometric middle (the weights' oscillator, the tilt);
 * drift-control corner: the high-pass corner / 5 (its transient after a jolt dies within a
   period of f1_min, an offset cannot pile up in v and x);
@@ -197,6 +197,13 @@ class ConditioningParameters:
     def band_width_hz(self) -> float:
         """Width of the band-pass between its corners."""
         return self.lowpass_hz - self.highpass_hz
+
+    def residual_correlation_samples(self, lowpass_hz: float | None = None) -> float:
+        """Samples per independent residual of the band-limited signals: fs / (2 x band width)
+        (residuals of signals band-limited to a width B are correlated over about 1 / (2 B)),
+        for the band up to `lowpass_hz` (default: the fixed, highest corner)."""
+        top = self.lowpass_hz if lowpass_hz is None else lowpass_hz
+        return self.fs_hz / (2.0 * (top - self.highpass_hz))
 
     def to_dict(self) -> dict[str, Any]:
         """All parameters as a flat mapping (what a result file records as what ran)."""

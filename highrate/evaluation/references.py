@@ -424,12 +424,12 @@ def dwell_reference_frequency_hz(
     window this leaves a bias far below 0.01 % of the bin spacing once zero-padded).
 
     Without ``band_hz`` the first mode is found as the largest local peak of the *displacement*
-    spectrum ``|A(f)| / f^2`` between ``min_search_hz`` and ``max_search_hz``: in acceleration, mode
-    2 (about 6 f1) is weighted by (6)^2 = 36 relative to mode 1 and can be the largest peak; in
-    displacement mode 1 dominates a cantilever's response. The weighting tilts the main lobe, so
-    that peak lies a few bins below the acceleration spectrum's (2-4 bins on a 0.3-0.5 s dwell): the
-    bin then climbs to the acceleration spectrum's own local maximum before the parabola refines it
-    (a parabola through a bin off the peak is biased by hundreds of ppm).
+    spectrum ``|A(f)| / f^2`` between ``min_search_hz`` and ``max_search_hz``: in acceleration,
+    mode 2 (about 6 f1) is weighted by (6)^2 = 36 relative to mode 1 and can be the largest
+    peak; in displacement mode 1 dominates a cantilever's response. The weighting tilts the main
+    lobe, so that peak lies a few bins below the acceleration spectrum's (2-4 bins on a 0.3-0.5 s
+    dwell): the bin then climbs to the acceleration spectrum's own local maximum before the
+    parabola refines it (a parabola through a bin off the peak is biased by hundreds of ppm).
     """
     a = np.asarray(acceleration, dtype=float)
     n = a.size

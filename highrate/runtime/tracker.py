@@ -154,7 +154,7 @@ class Tracker:
             band = self.conditioner.parameters
             out["residual_correlation_samples_range"] = [
                 out["residual_correlation_samples"],
-                self.fs_hz / (2.0 * (band.lowpass_min_hz - band.highpass_hz))]
+                band.residual_correlation_samples(band.lowpass_min_hz)]
         return out
 
     def process(self, acceleration: np.ndarray) -> TrackerBlock:
