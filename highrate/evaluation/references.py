@@ -92,7 +92,8 @@ class Dwell:
 #: the jolt of a move); the run notes look at the same instant.
 SCORE_SKIP_S = 0.1
 
-#: Lowest frequency the FFT reference looks at by default (below: drift and leakage from DC).
+#: Lowest frequency the FFT reference looks at without a map (below: drift and leakage from DC);
+#: with one, half the map's lowest first mode.
 MIN_SEARCH_HZ = 5.0
 
 #: With a map, the FFT reference looks no higher than this many times the map's highest first

@@ -66,7 +66,9 @@ def score_columns(columns: Columns, map_range_hz: tuple[float, float] | None,
     map_range_hz
         The map's frequency range: the reference's peak search starts at half its low end, so
         that slow components (kick harmonics, rocking) of a new rig are not taken for mode 1,
-        and ends at `MAX_SEARCH_ABOVE_MAP` times its top, so that mode 2 is not either.
+        and ends at `MAX_SEARCH_ABOVE_MAP` times its top, so that mode 2 is not either. Without
+        a map it starts at `MIN_SEARCH_HZ` (a map below that, a beam of a few hertz, sets the
+        floor itself).
     has_position
         Whether the estimate has a position (a map): the position error and the tracking
         figures need it.
@@ -81,7 +83,7 @@ def score_columns(columns: Columns, map_range_hz: tuple[float, float] | None,
     """
     min_search, max_search = MIN_SEARCH_HZ, math.inf
     if map_range_hz is not None:
-        min_search = max(min_search, 0.5 * map_range_hz[0])
+        min_search = 0.5 * map_range_hz[0]
         max_search = MAX_SEARCH_ABOVE_MAP * map_range_hz[1]
     found = detect_dwells_columns(columns, slice_size=slice_size)
     references = reference_frequencies_columns(columns, found.scored, min_search_hz=min_search,

@@ -380,6 +380,25 @@ def test_scoring_searches_mode_1_up_to_a_quarter_above_the_maps_highest_frequenc
     assert abs(bounded[0] - 11.8) < 0.05  # ... and 1.25 x 46.9 Hz keeps mode 1
 
 
+def test_scoring_of_a_beam_of_a_few_hertz_searches_below_the_default_floor():
+    from highrate.evaluation.references import MIN_SEARCH_HZ
+    from highrate.evaluation.score import score_estimate
+
+    # a long beam with a heavy tip: mode 1 at 2.9 Hz on a map of 1.86-4.31 Hz, below the 5 Hz
+    # a recording without a map starts from; a 6 s dwell after a move, a ringing at 7 Hz beside
+    fs = 1000.0
+    t = np.arange(int(9.0 * fs)) / fs
+    position = np.where(t < 1.0, 0.70, np.where(t < 2.0, 0.70 - 0.4 * (t - 1.0), 0.30))
+    after = np.clip(t - 2.0, 0.0, None)
+    a = np.where(t > 2.0, np.exp(-0.1 * after) * (np.sin(2 * np.pi * 2.9 * t)
+                                                   + 0.5 * np.sin(2 * np.pi * 7.0 * t)), 0.0)
+    estimate = np.full(t.size, 2.9)
+    default = score_estimate(a, position, fs, estimate, None, None, None).references_hz
+    mapped = score_estimate(a, position, fs, estimate, None, None, (1.86, 4.31)).references_hz
+    assert MIN_SEARCH_HZ > 2.9 and abs(default[0] - 7.0) < 0.05  # without a map: the 7 Hz
+    assert abs(mapped[0] - 2.9) < 0.01  # half of 1.86 Hz keeps mode 1
+
+
 @pytest.mark.parametrize(("second", "split"), [(0.0, False), (0.1, False), (0.9, True)])
 def test_a_reference_with_two_peaks_is_marked_split(second, split):
     from highrate.evaluation.references import dwell_reference_frequency_hz, reference_is_split

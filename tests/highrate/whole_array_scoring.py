@@ -263,7 +263,7 @@ def score_estimate(acceleration_m_s2: np.ndarray, true_position_m: np.ndarray, f
     """Dwell accuracy (against each dwell's FFT reference) and tracking accuracy of an estimate."""
     min_search, max_search = MIN_SEARCH_HZ, math.inf
     if map_range_hz is not None:
-        min_search = max(min_search, 0.5 * map_range_hz[0])
+        min_search = 0.5 * map_range_hz[0]
         max_search = 1.25 * map_range_hz[1]
     dwells = detect_dwells_reference(true_position_m, fs_hz)
     references = reference_frequencies_hz(acceleration_m_s2, dwells, min_search_hz=min_search,
