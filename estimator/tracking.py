@@ -26,7 +26,10 @@ Per sample, causal (`tracking_step`, compiled), after the estimator:
   time since the last output change after a hold), so a fit of a few samples cannot make it
   jump; its uncertainty adds, in quadrature, the frequency's through the map's slope, the
   calibration's at that position (the rig's fitted parameters and the model error the fit
-  leaves) and what the speed limit held back;
+  leaves) and what the speed limit held back; it is never larger than the RMS distance from the
+  position to a point anywhere on the travel (`_spread_on`), what knowing only that the roller
+  is on its travel gives, and twice that reaches the travel's farther end, so the 2-sigma band
+  still holds every position the roller can take (a long hold, no usable fit yet);
 * converged: a usable signal and a frequency uncertainty of at most 1 % (1 sigma).
 """
 
@@ -42,8 +45,9 @@ from estimator.compiled import KERNEL
 
 # Parameters (float array): scalars, then tables at the offsets they give.
 (T_FS, T_W0SQ, T_FIXED_F, T_REL_MAX, T_CONVERGED_REL, T_VMAX, T_HAS_MAP,
- T_GD_F0, T_GD_DF, T_GD_N, T_GD_AT, T_MAP_N, T_MAP_AT, T_CAL_N, T_CAL_AT, T_RING) = range(16)
-N_SCALARS = 16
+ T_GD_F0, T_GD_DF, T_GD_N, T_GD_AT, T_MAP_N, T_MAP_AT, T_CAL_N, T_CAL_AT, T_RING,
+ T_TRAVEL_LO, T_TRAVEL_HI) = range(18)
+N_SCALARS = 18
 # State (float array): last outputs, hold counter, ring buffer of raw frequencies after.
 (Z_F, Z_SF, Z_X, Z_SX, Z_HELD, Z_HAS, Z_POS, Z_SINCE_UPDATE, Z_SINCE_MOVE) = range(9)
 N_STATE_SCALARS = 9
@@ -86,6 +90,21 @@ def _table(o, at, n, x):
     x0 = o[at + lo]
     x1 = o[at + hi]
     return o[at + n + lo] + (o[at + n + hi] - o[at + n + lo]) * (x - x0) / (x1 - x0)
+
+
+@njit(**KERNEL, inline="always")
+def _spread_on(v, lo, hi):
+    """RMS distance from v (clipped to [lo, hi]) to a point uniform on [lo, hi].
+
+    sqrt((a^3 + b^3) / (3 (a + b))) with a, b the distances to the two ends: span / sqrt(12)
+    at the middle, span / sqrt(3) at an end; twice it is at least max(a, b), the farther end.
+    """
+    span = hi - lo
+    if not span > 0.0:
+        return 0.0
+    a = min(max(v - lo, 0.0), span)
+    b = span - a
+    return math.sqrt((a * a * a + b * b * b) / (3.0 * span))
 
 
 @njit(**KERNEL, inline="always")
@@ -199,6 +218,7 @@ def tracking_step(theta_k, var_k, rel, age, moving, o, z, res):
         else:
             x = xz
             sx = math.inf
+        sx = min(sx, _spread_on(x, o[T_TRAVEL_LO], o[T_TRAVEL_HI]))
     if usable:
         z[Z_F] = f_out
         z[Z_SF] = sf
@@ -278,6 +298,13 @@ class TrackingTables:
         head[T_CAL_N] = cal_x.size
         head[T_CAL_AT] = N_SCALARS + gd.size + knots.size + coef.size
         head[T_RING] = max(int(self.ring_samples), 2)
+        if knots.size >= 2:
+            # the map's ends: the first piece at its knot, the last one at the last knot
+            pieces = coef.reshape(-1, 4)
+            d = knots[-1] - knots[-2]
+            ends = (pieces[0, 3], ((pieces[-1, 0] * d + pieces[-1, 1]) * d + pieces[-1, 2]) * d
+                    + pieces[-1, 3])
+            head[T_TRAVEL_LO], head[T_TRAVEL_HI] = min(ends), max(ends)
         return np.concatenate([head, gd, knots, coef, cal_x, cal_s])
 
     def initial_state(self) -> np.ndarray:

@@ -30,9 +30,14 @@ def test_ten_seconds_of_zeros_are_not_converged_named_and_left_behind(recording,
     span = slice(cut, cut + zeros)
     assert res.converged[span].mean() <= 0.05
     assert not res.usable[cut + int(0.2 * fs):cut + zeros].any()
-    # the uncertainty grows over the silence instead of a frozen number held as known
-    sx = res.position_std_m[span]
-    assert sx[-1] > 10 * sx[int(0.5 * fs)] and np.all(np.diff(sx[int(0.5 * fs):]) >= 0)
+    # the uncertainty grows over the silence instead of a frozen number held as known, up to
+    # what "anywhere on the travel" gives: twice it reaches the travel's farther end
+    sx, held = res.position_std_m[span], res.position_m[span]
+    assert sx[-1] > 10 * sx[0] and np.all(np.diff(sx[int(0.5 * fs):]) >= 0)
+    lo, hi = rig.position_map().position_range_m
+    a, b = held[-1] - lo, hi - held[-1]
+    assert sx[-1] == pytest.approx(np.sqrt((a**3 + b**3) / (3 * (hi - lo))), rel=1e-9)
+    assert 2 * sx[-1] >= max(a, b)
     [note] = [n for n in res.notes if n.startswith("no usable signal")]
     assert "6.0" in note and "16.0" in note.replace("16.1", "16.0")
     returned = np.flatnonzero(res.converged[cut + zeros:])
