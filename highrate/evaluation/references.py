@@ -197,7 +197,10 @@ def detect_dwells_reference(
        a fixed point (`_stationary_speed_sigma`): over the whole record it would
        count the moves as noise, 18-24 times the stationary value on the random-dwell trials,
        where the roller moves about half of the time, and the limit would then depend on how
-       much motion the record holds.
+       much motion the record holds. A roller that never stops (a continuous sweep) leaves no
+       stationary samples to take it from: where ``noise_factor`` of those deviations reach the
+       fastest speed while the smoothed position spans more than twice that speed over a
+       smoothing window (farther than noise moves it), only the fastest-move term counts.
        Two stationary runs less than one smoothing window apart are one dwell: the speed is a
        difference over that window, so an excursion shorter than it is a wobble of the cart
        (rocking), not a resolved move.
@@ -257,7 +260,14 @@ def detect_dwells_reference(
     steps = steps[steps > 0]
     quantum = float(np.min(steps)) if steps.size else 0.0
     quantised = 2.0 * quantum * fs_hz / (2 * lag)
-    tolerance = max(speed_fraction * np.max(abs_speed), noise_factor * noise, rounding, quantised)
+    fastest = float(np.max(abs_speed))
+    noise_term = noise_factor * noise
+    if noise_term >= fastest and np.ptp(smooth) > 2.0 * noise_term * smoothing_s:
+        # no sample moves clear of that "noise", yet the position travels farther than noise
+        # can take it in two windows: the roller never stops (a continuous sweep), and the
+        # speeds behind the estimate were all motion
+        noise_term = 0.0
+    tolerance = max(speed_fraction * fastest, noise_term, rounding, quantised)
     light = _moving_average(p, max(1, round(edge_smoothing_s * fs_hz)))
     dwells: list[Dwell] = []
     previous_stop = 0

@@ -146,6 +146,25 @@ def test_dwells_are_found_when_the_roller_moves_most_of_the_time(ramp_s: float,
         assert abs(dwell.stop - end) < 0.05 * FS
 
 
+@pytest.mark.parametrize("noise", [0.002, 0.0])
+def test_a_roller_that_never_stops_has_no_dwells_and_one_that_never_moves_one(noise) -> None:
+    # a continuous sweep (0.25 Hz, 2 V peak to peak): no sample stands, so the speeds behind
+    # the stationary noise estimate are all motion, whose six deviations exceed the fastest
+    # speed; without the fastest-move rule the whole record read as one "still" stretch
+    rng = np.random.default_rng(8)
+    t = np.arange(int(20 * FS)) / FS
+    sweep = 2.0 + np.sin(2 * np.pi * 0.25 * t) + noise * rng.standard_normal(t.size)
+    assert detect_dwells_reference(sweep, FS, include_initial=True) == []
+    # the same noise on a roller that stands: one still stretch, the whole record
+    still = 2.0 + max(noise, 1e-6) * rng.standard_normal(t.size)
+    [whole] = detect_dwells_reference(still, FS, include_initial=True)
+    assert whole.start < 0.05 * FS and whole.stop > t.size - 0.05 * FS  # to a window
+    # and a sweep with a 0.5 s stop at each turn (a tenth of the time) keeps its stops
+    turns = np.clip(1.1 * np.sin(2 * np.pi * 0.25 * t), -1.0, 1.0)
+    stops = detect_dwells_reference(2.0 + turns + noise * rng.standard_normal(t.size), FS)
+    assert len(stops) == 10 and all(0.4 < d.duration_s < 0.6 for d in stops)
+
+
 def test_a_still_quantised_transducer_has_no_dwells() -> None:
     # 0.08 LSB of noise on a 14-bit +-10 V channel: all steps are 0 or one quantum, the speed's
     # standard deviation can be 0, and single flips read as moves (3-5 "dwells") without the
