@@ -134,11 +134,18 @@ def test_over_a_silent_beam_the_output_holds_and_its_uncertainty_grows_at_the_sp
     assert not out.usable[quiet].any() and not out.converged[quiet].any()
     held = out.position_m[n + int(0.5 * fs)]
     np.testing.assert_array_equal(out.position_m[quiet], held)
-    # sigma^2 = sigma_0^2 + (v_max t)^2 from the last usable sample on
+    # sigma^2 = sigma_0^2 + (v_max t)^2 from the last usable sample on, up to the RMS distance
+    # from the held position to a point anywhere on the travel
     last = int(np.flatnonzero(out.usable[:n + silence.size])[-1])
-    t = (np.arange(quiet.start, quiet.stop) - last) / fs
-    expected = np.hypot(out.position_std_m[last], setup.max_speed_m_s * t)
-    np.testing.assert_allclose(out.position_std_m[quiet], expected, rtol=1e-9)
+    held_span = slice(last + 1, n + silence.size)  # not usable from there on
+    t = (np.arange(held_span.start, held_span.stop) - last) / fs
+    lo, hi = setup.position_map.position_range_m
+    a, b = held - lo, hi - held
+    anywhere = np.sqrt((a**3 + b**3) / (3 * (hi - lo)))
+    grown = np.hypot(out.position_std_m[last], setup.max_speed_m_s * t)
+    assert grown[-1] > 2 * anywhere  # the bound holds by the end
+    np.testing.assert_allclose(out.position_std_m[held_span], np.minimum(grown, anywhere),
+                               rtol=1e-9)
     back = n + silence.size
     assert out.converged[back + int(0.5 * fs):].all()  # the ringing's return: converged again
 
