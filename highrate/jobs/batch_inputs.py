@@ -213,8 +213,10 @@ def _csv_reason(head: bytes) -> str | None:
     """A text that is not a CSV recording: no header row, or a first row after it that is not
     one number (or an empty cell) per column of the header."""
     lines = head.decode("utf-8-sig", errors="replace").splitlines()
-    if not lines or not lines[0].strip():
-        return "empty, or no header row"
+    if not lines:
+        return "empty"
+    if not lines[0].strip():
+        return "text, not a recording (its first line is blank: no header row)"
     columns = len(next(csv.reader([lines[0]])))
     for line in lines[1:]:
         if line.strip():

@@ -106,10 +106,11 @@ def summary_lines(result) -> list[str]:
     if p.get("recordings_with_accuracy"):
         settle = p.get("median_settle_s")
         lines.append(
-            f"  accuracy, medians over {p['recordings_with_accuracy']} recordings: error "
-            f"{_percent(p.get('median_error'))}, p90 {_percent(p.get('p90_error'))}, settle "
+            f"  dwell accuracy, medians over {p['recordings_with_accuracy']} recordings: "
+            f"frequency error {_percent(p.get('median_error'))}, p90 "
+            f"{_percent(p.get('p90_error'))}, settle "
             + ("-" if settle is None else f"{1e3 * settle:.0f} ms")
-            + f", position {_number(p.get('median_position_error_mm'), '.2f')} mm; "
+            + f", position error {_number(p.get('median_position_error_mm'), '.2f')} mm; "
             f"{p.get('dwells', 0)} dwells, {p.get('never_settled', 0)} never settled"
         )
     for file, reason in result.skipped[:SHOWN]:

@@ -55,15 +55,19 @@ def summary_lines(data: str, result: EstimateResult,
     s = result.summary()
     theta = ", ".join(f"{t:.4g}" for t in s["final_theta"])
     line = (f"  final theta {theta} ({', '.join(s['parameters'])}), frequency "
-            + ("-" if s["final_frequency_hz"] is None else f"{s['final_frequency_hz']:.3f} Hz"))
-    if s["final_frequency_std_hz"] is not None:
-        line += f" +- {s['final_frequency_std_hz']:.3f}"
+            + ("-" if s["final_frequency_hz"] is None else f"{s['final_frequency_hz']:.3f}"))
+    if s["final_frequency_hz"] is not None:
+        if s["final_frequency_std_hz"] is not None:
+            line += f" +- {s['final_frequency_std_hz']:.3f} Hz (1 sigma)"
+        else:
+            line += " Hz"
     if s.get("final_position_m") is not None:
-        line += f", position {1e3 * s['final_position_m']:.1f} mm"
+        line += f", position {1e3 * s['final_position_m']:.1f}"
         if s.get("final_position_std_m") is not None:
             line += f" +- {1e3 * s['final_position_std_m']:.1f}"
+        line += " mm"
         if s.get("final_in_range") is False:
-            line += " (outside the map: its end)"
+            line += " (the frequency lies beyond the map's range: the travel's end)"
     line += "" if s["final_converged"] else ", not converged"
     skipped = s["skipped"]
     out = [
@@ -77,7 +81,8 @@ def summary_lines(data: str, result: EstimateResult,
     if acc is not None:
         settles = acc.median_settle_s == acc.median_settle_s
         settle = f"{1e3 * acc.median_settle_s:.0f} ms" if settles else "- (no dwell settles)"
-        out.append(f"  dwells ({len(acc.dwells)}): median error {100 * acc.median_error:.3f} %, "
+        out.append(f"  dwells ({len(acc.dwells)}): frequency error median "
+                   f"{100 * acc.median_error:.3f} %, "
                    f"p90 {100 * acc.p90_error:.3f} %, settle {settle}, never settled "
                    f"{acc.never_settled}, median position error "
                    f"{acc.median_position_error_mm:.2f} mm")
