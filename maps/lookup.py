@@ -80,6 +80,22 @@ class PositionMap:
             object.__setattr__(self, name, a)
         if np.any(np.diff(self.pin_position_m) <= 0):
             raise MapError("map pin positions must be strictly increasing")
+        if np.any(self.frequency_hz <= 0.0):
+            raise MapError("map column 'frequency_hz' must be positive")
+        for name in ("k_n_m", "m_kg"):
+            values = getattr(self, name)
+            if np.any(values[np.isfinite(values)] <= 0.0):
+                raise MapError(f"map column '{name}' must be positive where it is defined")
+        if np.any(self.c_ns_m[np.isfinite(self.c_ns_m)] < 0.0):
+            raise MapError("map column 'c_ns_m' must not be negative")
+        defined = np.isfinite(self.k_n_m) & np.isfinite(self.m_kg) & np.isfinite(self.c_ns_m)
+        if np.count_nonzero(defined) < 2:
+            raise MapError("map columns 'k_n_m', 'm_kg', 'c_ns_m' must be defined at two pin "
+                           "positions at least (NaN only where the pin sits on the sensor)")
+        zeta = self.c_ns_m[defined] / (2.0 * np.sqrt(self.k_n_m[defined] * self.m_kg[defined]))
+        if np.any(zeta >= 1.0):
+            raise MapError(f"map damping ratio c / (2 sqrt(k m)) reaches {zeta.max():.3g}: a "
+                           "first mode that rings has one below 1")
         n = monotone_prefix(self.frequency_hz)
         if n < self.frequency_hz.size:
             raise MapError(

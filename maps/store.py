@@ -13,6 +13,7 @@ import h5py
 import numpy as np
 
 from highrate_common.files import write_h5_atomically
+from highrate_common.hdf5_safe import Unreachable, read_dataset
 from maps.errors import MapError
 from maps.lookup import _COLUMNS, PositionMap
 
@@ -74,11 +75,20 @@ def load_map(path: str | Path) -> PositionMap:
                 )
         columns = {}
         for name in _COLUMNS:
-            if name not in h5 or not isinstance(h5[name], h5py.Dataset):
+            if name not in h5:
                 raise MapError(
                     f"{path}: not a complete highrate map file: missing dataset '{name}'"
                 )
-            columns[name] = np.asarray(h5[name][()], dtype=float)
+            try:
+                # reached within the file, its samples stored in it: a crafted map must not
+                # turn another file's bytes into a column
+                dataset = read_dataset(h5, "/" + name)
+            except Unreachable as exc:
+                raise MapError(f"{path}: {exc}") from None
+            if dataset.dtype.kind not in "fiu":
+                raise MapError(f"{path}: dataset '{name}' holds {dataset.dtype} values, not "
+                               "numbers")
+            columns[name] = np.asarray(dataset[()], dtype=float)
         provenance = {k: _text(v) for k, v in h5.attrs.items()}
     lengths = {name: c.shape for name, c in columns.items()}
     if len(set(lengths.values())) != 1:

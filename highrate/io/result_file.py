@@ -326,9 +326,11 @@ def _attribute(value: Any) -> Any:
 
 
 def _read_group(h5: Any, name: str) -> dict[str, Any]:
+    from highrate_common.hdf5_safe import open_path
+
     if name not in h5:
         return {}
-    return {k: _attribute(v) for k, v in h5[name].attrs.items()}
+    return {k: _attribute(v) for k, v in open_path(h5, "/" + name).attrs.items()}
 
 
 def read_result(path: str | Path) -> dict[str, Any]:
@@ -345,9 +347,13 @@ def read_result(path: str | Path) -> dict[str, Any]:
     Raises
     ------
     UserError
-        Not a highrate result file (naming the file).
+        Not a highrate result file, or one whose objects lie in other files (an external link,
+        external storage, a virtual dataset: refused unread, as in a recording); naming the
+        file.
     """
     import h5py
+
+    from highrate_common.hdf5_safe import Unreachable, open_path, storage_problem
 
     path = Path(path)
     try:
@@ -361,11 +367,21 @@ def read_result(path: str | Path) -> dict[str, Any]:
         if version not in (1, RESULT_SCHEMA_VERSION):
             raise UserError(f"{path}: result schema version {version}, this highrate reads 1 "
                             f"and {RESULT_SCHEMA_VERSION}")
-        datasets = {name: np.asarray(ds[()]) for name, ds in h5.items()
-                    if isinstance(ds, h5py.Dataset)}
-        attributes = {k: _attribute(v) for k, v in h5.attrs.items()}
+        datasets = {}
+        try:
+            for name in h5:
+                item = open_path(h5, "/" + name)
+                if isinstance(item, h5py.Dataset):
+                    problem = storage_problem(item, "/" + name)
+                    if problem:
+                        raise Unreachable(problem)
+                    datasets[name] = np.asarray(item[()])
+            attributes = {k: _attribute(v) for k, v in h5.attrs.items()}
+            groups = {name: _read_group(h5, name) for name in GROUPS}
+        except Unreachable as exc:
+            raise UserError(f"{path}: {exc}") from None
         out = {"schema_version": version, "datasets": datasets, "attributes": attributes,
-               **{name: _read_group(h5, name) for name in GROUPS}}
+               **groups}
     if version == 1:
         for key, target in (("estimator_settings", "settings"),
                             ("conditioning_settings", "run_parameters")):

@@ -14,9 +14,9 @@ One module per job: `formats` (detection, `open_time_series`, `read_time_series`
 (`RecordingSource`: blocks, the whole), `raw` (a file's head, the memory limit), `byte_stream`
 (bytes in chunks: gzip, UTF-16, pipes), `line_stream` (text cut at line ends), `text_parse`
 (numbers of text lines), `text_body` (a file's data lines, block after block), `text_source`
-(passes over a text file: time checks, re-reads), `dropbear`, `csv_text`, `hdf5`, `hdf5_safe`
-(objects reached within the file only), `checks` (rates, time columns), `series`
-(`TimeSeries`), `volts` (volts -> SI).
+(passes over a text file: time checks, re-reads), `dropbear`, `csv_text`, `hdf5`
+(objects reached within the file only, by `highrate_common.hdf5_safe`), `checks` (rates,
+time columns), `series` (`TimeSeries`), `volts` (volts -> SI).
 """
 
 from highrate.io.readers.checks import MAX_SAMPLE_RATE_HZ

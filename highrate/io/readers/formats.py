@@ -217,7 +217,7 @@ def read_hdf5(path: str | Path, fs_hz: float | None = None) -> TimeSeries:
     attribute and must agree with those present. NaN in a channel is a missing sample and is
     kept (the conditioner and the estimator skip it); an infinite value is an error. A channel's
     data must be a 1-D dataset of integers or floats, stored in the file itself (see
-    `hdf5_safe`); ``fs`` a number (or a one-element array).
+    `highrate_common.hdf5_safe`); ``fs`` a number (or a one-element array).
     """
     with open_as(path, "hdf5", fs_hz) as source:
         return source.read()

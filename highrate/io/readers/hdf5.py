@@ -10,7 +10,7 @@ import numpy as np
 
 from highrate.errors import UserError
 from highrate.io.readers.checks import check_caller_rate, positive_rate
-from highrate.io.readers.hdf5_safe import Missing, Unreachable, open_path, shown, storage_problem
+from highrate_common.hdf5_safe import Missing, Unreachable, open_path, shown, storage_problem
 
 #: What h5py raises when it cannot do what is asked of a file (a dangling soft link, an external
 #: link to a missing file, a filter it does not have, a type it cannot convert, a damaged
@@ -99,7 +99,8 @@ def _hdf5_layout(handle, where: str, fs_hz: float | None):
 def _hdf5_channels(handle, where: str, fs_hz: float | None):
     """Channel name -> dataset, unit, rate, and the channels whose rate is the caller's.
 
-    Every object is reached by `hdf5_safe.open_path` (never through a link to another file).
+    Every object is reached by `highrate_common.hdf5_safe.open_path` (never through a link
+    to another file).
     """
     import h5py
 

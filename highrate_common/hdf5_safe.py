@@ -143,3 +143,17 @@ def storage_problem(dataset: h5py.Dataset, key: str) -> str | None:
                     f"({label}), which this h5py does not have (a plugin such as the "
                     "hdf5plugin package provides it)")
     return None
+
+
+def read_dataset(file: h5py.File, path: str) -> h5py.Dataset:
+    """The dataset at ``path`` of ``file``, reached within the file (`open_path`) and with its
+    samples stored in it (`storage_problem`); otherwise `Unreachable`, saying why. Reads no
+    sample."""
+    item = open_path(file, path)
+    if not isinstance(item, h5py.Dataset):
+        raise Missing(f"{shown(path)} is not a dataset")
+    problem = storage_problem(item, shown(path))
+    if problem:
+        raise Unreachable(problem)
+    return item
+
