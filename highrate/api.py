@@ -659,7 +659,8 @@ def simulate(rig: Rig | str | Path, schedule: str | Path = "random",
     return recording
 
 
-def batch(data: Sequence[str | Path], out: str | Path, rig: Rig | str | Path | None = None, *,
+def batch(data: str | Path | Sequence[str | Path], out: str | Path,
+          rig: Rig | str | Path | None = None, *,
           map: str | Path | None = None, config: str | Path | None = None,
           method: str | None = None, channel: str | None = None,
           position_channel: str | None = None, fs_hz: float | None = None,
@@ -674,9 +675,9 @@ def batch(data: Sequence[str | Path], out: str | Path, rig: Rig | str | Path | N
 
     Parameters
     ----------
-    data : sequence of str or Path
+    data : str, Path or a sequence of them
         Recordings, folders (searched with their sub-folders; hidden names skipped) and glob
-        patterns.
+        patterns; one of them alone needs no list.
     out : str or Path
         The output folder (created when missing).
     rig : Rig, str, Path or None, optional
@@ -722,6 +723,8 @@ def batch(data: Sequence[str | Path], out: str | Path, rig: Rig | str | Path | N
 
     if isinstance(rig, Rig):
         _check_rig_reads_as_its_source(rig)
+    if isinstance(data, str | Path):
+        data = [data]  # one recording, folder or pattern: not a sequence of its characters
     plan = plan_batch(BatchSpec(
         data=tuple(str(d) for d in data), out=str(out), rig=_rig_name(rig), map=_text(map),
         config=_text(config), method=method, channel=channel,

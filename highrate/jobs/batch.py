@@ -142,6 +142,11 @@ def _check_results_are_not_inputs(recordings: tuple[Recording, ...], out: Path) 
         if target in inputs:
             raise UserError(f"the result of {recording.path} would replace the recording "
                             f"{inputs[target]}: give --out another folder")
+    for name in (SUMMARY_CSV, SUMMARY_JSON):
+        target = os.path.realpath(out / name)
+        if target in inputs:
+            raise UserError(f"the batch's {name} would replace the recording "
+                            f"{inputs[target]}: give --out another folder")
 
 
 def _check_writable(out: Path) -> None:

@@ -146,6 +146,8 @@ def find_recordings(data: Sequence[str], exclude: str | Path | None = None) -> F
                     add(match, explicit=False)
         else:
             raise UserError(f"DATA {argument}: no such file or folder")
+    if not data:
+        raise UserError("no recording named: give at least one file, folder or pattern")
     if not recordings:
         shown = ", ".join(data[:3]) + (", ..." if len(data) > 3 else "")
         raise UserError(f"no recording in {shown}"

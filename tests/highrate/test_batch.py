@@ -190,6 +190,26 @@ def test_two_recordings_with_one_stem_fail_before_any_work(shipped_recording, tm
            f"{copy}" in err
 
 
+def test_a_recording_named_summary_csv_is_not_replaced_by_the_summary(shipped_recording,
+                                                                      tmp_path, capsys):
+    recording = shutil.copy(shipped_recording(STEMS[0]), tmp_path / "summary.csv")
+    before = Path(recording).read_bytes()
+    code, _, err = run_cli(["batch", str(recording), "--rig", RIG, "--out", str(tmp_path)],
+                           capsys)
+    assert code == 2 and "summary.csv would replace the recording" in err
+    assert Path(recording).read_bytes() == before
+
+
+def test_the_front_door_takes_one_recording_without_a_list(shipped_recording, tmp_path):
+    import highrate
+
+    with pytest.raises(highrate.HighrateError, match="no recording named"):
+        highrate.batch([], out=tmp_path / "none", rig=RIG)
+    missing = str(tmp_path / "nowhere.csv")  # one name, not its characters one by one
+    with pytest.raises(highrate.HighrateError, match=f"DATA {missing}: no such file"):
+        highrate.batch(missing, out=tmp_path / "out", rig=RIG)
+
+
 @pytest.mark.parametrize(("options", "message"), [
     (["--rig", "no-such-rig"], "no-such-rig"),
     (["--rig", RIG, "--method", "bogus"], "bogus"),
