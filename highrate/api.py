@@ -260,15 +260,20 @@ class Rig:
         ------
         HighrateError
             `estimator.SettingsError`: an unknown method, preset, key or value (naming the key);
-            a section of `config` that is not a table.
+            a `config` that is not a mapping, or a section of it that is not a table.
 
         Examples
         --------
         >>> load_rig("dropbear-ds8").settings(method="rls").method
         'rls'
         """
+        from highrate.errors import UserError
         from highrate.runtime.settings import resolve_settings
 
+        if config is not None and not isinstance(config, Mapping):
+            raise UserError("config: expected a mapping of tables, as in a --config file "
+                            "({'estimator': {...}, 'conditioning': {...}}), got "
+                            f"{_shown(config)}")
         return resolve_settings(self.setup, config, method, base_source=self.source,
                                 override_source="config" if config else None)
 
@@ -291,16 +296,21 @@ def load_rig(spec: str | Path) -> Rig:
     Raises
     ------
     HighrateError
-        A missing file, an unknown built-in name (the message lists the built-in ones) or a
-        bad value, naming the file and the key (`fem.RigError`, `estimator.SettingsError`).
+        A missing file, an unknown built-in name (the message lists the built-in ones), a
+        `spec` that is neither a name nor a path, or a bad value, naming the file and the key
+        (`fem.RigError`, `estimator.SettingsError`).
 
     Examples
     --------
     >>> load_rig("dropbear").name
     'dropbear'
     """
+    from highrate.errors import UserError
     from highrate.rigs import resolve_rig
 
+    if not isinstance(spec, str | Path):
+        raise UserError(f"rig: expected a built-in rig's name or a rig file's path, got "
+                        f"{_shown(spec)}")
     return Rig(resolve_rig(spec))
 
 

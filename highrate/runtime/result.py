@@ -149,9 +149,14 @@ class EstimateResult:
         return write_result(path, self)
 
     def plot(self, path: str | Path) -> Path:
-        """Draw the estimate against the references and the true position (PNG, PDF, SVG)."""
+        """Draw the estimate against the references and the true position (PNG, PDF, SVG).
+
+        A `UserError` names a path whose extension is no figure's (``highrate.io.paths``).
+        """
+        from highrate.io.paths import check_outputs
         from highrate.plots import plot_estimate
 
+        check_outputs({"path": path}, plots=("path",))
         return plot_estimate(path, self)
 
     def summary(self) -> dict[str, Any]:

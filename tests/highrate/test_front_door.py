@@ -127,3 +127,21 @@ def test_a_dropbear_file_reads_without_a_rig_as_with_the_dataset_rig():
     np.testing.assert_array_equal(bare.acceleration_m_s2, with_rig.acceleration_m_s2)
     np.testing.assert_array_equal(bare.true_position_m, with_rig.true_position_m)
     assert any("built-in 'dropbear-ds8'" in note for note in bare.notes)
+
+
+@pytest.mark.parametrize("call", [
+    lambda: highrate.load_rig(None),
+    lambda: highrate.load_rig(3),
+    lambda: highrate.load_rig("dropbear-ds8").settings(config=[1, 2]),
+    lambda: highrate.estimate(np.zeros(100), 5000.0, "dropbear-ds8", config="estimator"),
+])
+def test_a_wrong_type_at_the_front_door_is_a_highrate_error_naming_the_argument(call):
+    with pytest.raises(highrate.HighrateError, match=r"^(rig|config): expected "):
+        call()
+
+
+def test_a_plot_path_that_is_no_figure_is_refused_before_drawing(tmp_path):
+    result = highrate.estimate(np.zeros(1000), 5000.0, "dropbear-ds8")
+    with pytest.raises(highrate.HighrateError, match="a plot needs one of the extensions"):
+        result.plot(tmp_path / "r.txt")
+    assert not (tmp_path / "r.txt").exists()
