@@ -140,3 +140,20 @@ def test_calibrate_writes_the_position_uncertainty_the_rig_then_uses(tmp_path, c
     expected = np.hypot(info["standard_errors"]["position_offset"], model_error)
     np.testing.assert_allclose(written[:, 1], expected, rtol=2e-3)
     assert rig.instrumentation.accelerometer_range_m_s2 == pytest.approx(49.03)
+
+
+def test_a_metres_table_says_its_fitted_axis_is_not_stored_in_the_rig(tmp_path, capsys):
+    from highrate.rigs import resolve_rig
+    from maps.calibration import model_frequencies
+
+    rig = resolve_rig("dropbear-ds8")
+    a_true = np.linspace(0.06, 0.18, 6)
+    table = tmp_path / "m.csv"
+    rows = zip(a_true - 0.004, model_frequencies(rig, a_true), strict=True)
+    table.write_text("position_m,frequency_hz\n" + "".join(f"{a},{f}\n" for a, f in rows))
+    out = tmp_path / "cal.toml"
+    assert main(["calibrate", "dropbear-ds8", "--measurements", str(table),
+                 "--fit", "position_offset", "--out", str(out)]) == 0
+    err = capsys.readouterr().err
+    assert "the readings are in metres" in err and "holds an axis for volts only" in err
+    assert "Position axis (not stored in the rig)" in out.read_text()

@@ -116,6 +116,11 @@ def run(args: argparse.Namespace) -> int:
     write_text_atomically(out, rig_to_toml(calibrated, header))
     if replacing_note(replaced):
         print(f"highrate calibrate: note: {replacing_note(replaced)}", file=sys.stderr)
+    if measurements.unit == "m" and {"position_scale", "position_offset"} & set(names):
+        print("highrate calibrate: note: the readings are in metres, so the fitted position "
+              "axis corrects the table's positions; the rig file holds an axis for volts only "
+              f"([instrumentation]), and {out} keeps it in its header, not in its tables",
+              file=sys.stderr)
     if result.rms_percent > result.POOR_FIT_PERCENT:
         print(
             f"highrate calibrate: warning: rms residual {result.rms_percent:.2f} %", file=sys.stderr
