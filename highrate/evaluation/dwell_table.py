@@ -49,8 +49,12 @@ def measure_dwells(
     acceleration_channel: str | None = None,
     position_channel: str | None = None,
     min_search_hz: float = MIN_SEARCH_HZ,
-) -> tuple[str, list[DwellRow]]:
-    """The dwells of one recording: (reading column name, rows)."""
+) -> tuple[str, list[DwellRow], int]:
+    """The dwells of one recording: (reading column name, rows, dwells the position shows).
+
+    A dwell whose acceleration has no spectral peak (a channel that reads zeros) has no
+    frequency and no row; the count says how many the position channel showed.
+    """
     acc = pick_channel(series, acceleration_channel, ACCELERATION_CHANNELS, "acceleration",
                        "--channel")
     pos = pick_channel(series, position_channel, POSITION_CHANNELS, "position",
@@ -64,7 +68,7 @@ def measure_dwells(
         for d, f in zip(dwells, freqs, strict=True)
         if np.isfinite(f)  # a dwell whose acceleration has no spectral peak has no f1
     ]
-    return column, rows
+    return column, rows, len(dwells)
 
 
 def dwell_table_csv(column: str, rows: list[DwellRow]) -> str:

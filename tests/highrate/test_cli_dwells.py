@@ -98,3 +98,15 @@ def test_recordings_of_one_stem_get_distinct_trial_names_and_a_file_given_twice_
     capsys.readouterr()
     assert main(["dwells", str(path), str(path), "--out", str(tmp_path / "m.csv")]) == 2
     assert "given twice" in capsys.readouterr().err
+
+
+def test_dwells_whose_acceleration_reads_zeros_are_named_as_such(tmp_path, capsys):
+    path = tmp_path / "one.h5"
+    fs = 5000.0
+    t = np.arange(int(3.0 * fs)) / fs
+    position = np.where(t < 1.0, 0.06, np.where(t < 1.2, 0.06 + 0.2 * (t - 1.0), 0.10))
+    write_time_series(path, {"acceleration": np.zeros(position.size), "pin_position": position},
+                      fs, {"acceleration": "m/s^2", "pin_position": "m"})
+    assert main(["dwells", str(path), "--out", str(tmp_path / "t.csv")]) == 2
+    err = capsys.readouterr().err
+    assert "the position shows 1 dwell(s), but in none of them has the acceleration" in err

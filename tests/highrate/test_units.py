@@ -117,3 +117,12 @@ def test_truncated_utf16_file_is_named(tmp_path):
     path.write_bytes(b"\xff\xfe" + "time,a\n0.0,1.0\n".encode("utf-16-le") + b"\x00\xd8")
     with pytest.raises(UserError, match="cut.csv: UTF-16"):
         read_time_series(path)
+
+
+def test_a_one_row_csv_takes_the_given_rate_and_without_one_says_why_not(tmp_path):
+    path = tmp_path / "one.csv"
+    path.write_text("time_s,acceleration\n0.0,1.5\n")
+    with pytest.raises(UserError, match="one row only: cannot tell the sample rate"):
+        read_time_series(path)
+    series = read_time_series(path, fs_hz=5000.0)
+    assert series.fs_hz == 5000.0 and series.channel("acceleration").tolist() == [1.5]

@@ -47,19 +47,27 @@ def run(args: argparse.Namespace) -> int:
                         f"{args.min_search_hz!r}")
     replaced = check_outputs({"--out": args.out}, {f"DATA {d}": d for d in args.data})
     column = None
-    rows = []
+    rows, still = [], 0
     for path, trial in zip(args.data, trial_names(args.data), strict=True):
         announce_large_read(path)
         series = read_time_series(path, fs_hz=args.fs_hz)
-        this_column, these = measure_dwells(series, trial, args.channel,
-                                            args.position_channel, args.min_search_hz)
+        this_column, these, shown = measure_dwells(series, trial, args.channel,
+                                                   args.position_channel, args.min_search_hz)
+        still += shown
         if column is not None and this_column != column:
             raise UserError(f"{path}: its position is in {this_column}, the files before it "
                             f"in {column}: give recordings of one kind")
         column = this_column
         rows += these
         if not args.json:
-            print(f"{path}: {len(these)} dwells")
+            without = shown - len(these)
+            print(f"{path}: {len(these)} dwells"
+                  + (f" ({without} more without a spectral peak in the acceleration)"
+                     if without else ""))
+    if not rows and still:
+        raise UserError(f"the position shows {still} dwell(s), but in none of them has the "
+                        "acceleration a spectral peak (a channel that reads zeros or a "
+                        "constant?): no frequency to tabulate")
     if not rows:
         raise UserError("no dwell found in any recording (the transducer never stands still "
                         "after a move for 0.3 s)")

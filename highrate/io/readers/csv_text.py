@@ -74,6 +74,8 @@ def _begin(rows: TextPass, where: str, fs_hz: float | None) -> None:
 def _csv_rate(time: np.ndarray, name: str, where: str, fs_hz: float | None) -> float:
     """The rate of a time column (its first rows, in seconds), or the caller's that agrees."""
     if time.size < 2:
+        if fs_hz is not None:
+            return positive_rate(fs_hz, where)  # one row: nothing in the time to check it by
         raise UserError(f"{where}: one row only: cannot tell the sample rate from the time")
     # The least-squares slope of t against n: timestamps that jitter about the grid do not
     # bias it, where the median step would (an error that then adds up along the file).
