@@ -285,6 +285,10 @@ POSITION_RANGE_M = (1e-4, 100.0)
 WIDTH_RANGE_M = (1e-4, 10.0)
 #: Thickness (in the bending plane): a 10 um foil to a 10 m deep girder.
 THICKNESS_RANGE_M = (1e-5, 10.0)
+#: A thickness above this fraction of the length makes no beam: Euler-Bernoulli theory holds
+#: for slender beams (shear and rotary inertia grow as (h / L)^2), and a section half as deep
+#: as the beam is long is a unit slip, not a rig.
+MAX_THICKNESS_TO_LENGTH = 0.5
 #: Young's modulus: soft rubber (1 MPa) to diamond and graphene (about 1 TPa), with room.
 MODULUS_RANGE_PA = (1e6, 2e12)
 #: Density: foams and aerogels (a few kg/m^3) to osmium (22,600 kg/m^3), with room.
@@ -412,6 +416,12 @@ def check_rig(rig: Rig) -> None:
         raise RigError(
             f"{rig.source}: 'sensor.position_m' = {rig.sensor.position_m} is outside the beam "
             f"(0, {length}] m"
+        )
+    if rig.beam.thickness_m > MAX_THICKNESS_TO_LENGTH * length:
+        raise RigError(
+            f"{rig.source}: 'beam.thickness_m' = {rig.beam.thickness_m} m is more than "
+            f"{MAX_THICKNESS_TO_LENGTH:g} times the beam's length {length} m: not a beam "
+            "(millimetres given as metres?)"
         )
 
 

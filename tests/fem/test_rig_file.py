@@ -64,6 +64,13 @@ def test_pin_range_is_checked():
             rig_from_toml(STEEL_BEAM_TOML + f"[pin]\nrange_m = {bad}\n", source="a.toml")
 
 
+def test_a_thickness_of_more_than_half_the_length_is_no_beam():
+    # 6.66 (millimetres) typed as metres on a 1 m beam
+    with pytest.raises(RigError, match="'beam.thickness_m' = 6.66 m is more than 0.5 times"):
+        rig_from_toml(STEEL_BEAM_TOML.replace("thickness_m = 0.005", "thickness_m = 6.66"),
+                      source="a.toml")
+
+
 def _with_value(section: str, key: str, value) -> str:
     """The steel test rig with one value set (its section added when the rig lacks it)."""
     text = STEEL_BEAM_TOML
@@ -93,10 +100,12 @@ RANGES = [
 
 
 def _on_the_beam(text: str, key: str) -> str:
-    """The rig on a 100 m beam, so that positions up to 100 m lie on it; with the length
-    itself set, the sensor 1 mm from the clamp, so that it lies on the shortest beam."""
+    """The rig on a 100 m beam, so that positions up to 100 m lie on it (and a 10 m thickness
+    is half its length); with the length itself set, the sensor 1 mm from the clamp and the
+    beam 0.1 mm thick, so that both fit the shortest beam."""
     if key == "length_m":
-        return text.replace("position_m = 0.3", "position_m = 0.001")
+        return (text.replace("position_m = 0.3", "position_m = 0.001")
+                .replace("thickness_m = 0.005", "thickness_m = 0.0001"))
     return text.replace("length_m = 1.0", "length_m = 100.0")
 
 
