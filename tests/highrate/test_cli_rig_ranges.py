@@ -70,12 +70,13 @@ def test_a_deeply_nested_rig_file_is_one_line_naming_it(tmp_path, capsys, record
 
 
 # Each end of the beam's five ranges, in the combinations where they pull apart the most:
-# stiffness E t^2 against mass rho, and the length against both.
+# stiffness E t^2 against mass rho, and the length against both; the thickness at most half
+# the length (a thicker section is refused as no beam).
 CORNERS = {
     "all lowest": (1e-3, 1e-4, 1e-5, 1e6, 1.0),
     "all highest": (100.0, 10.0, 10.0, 2e12, 3e4),
     "long, soft and heavy": (100.0, 1e-4, 1e-5, 1e6, 3e4),
-    "short, stiff and light": (1e-3, 10.0, 10.0, 2e12, 1.0),
+    "short, stiff and light": (1e-3, 10.0, 5e-4, 2e12, 1.0),
 }
 
 
