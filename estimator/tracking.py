@@ -28,8 +28,9 @@ Per sample, causal (`tracking_step`, compiled), after the estimator:
   calibration's at that position (the rig's fitted parameters and the model error the fit
   leaves) and what the speed limit held back; it is never larger than the RMS distance from the
   position to a point anywhere on the travel (`_spread_on`), what knowing only that the roller
-  is on its travel gives, and twice that reaches the travel's farther end, so the 2-sigma band
-  still holds every position the roller can take (a long hold, no usable fit yet);
+  is on its travel gives (the map's pin range), and twice that reaches the travel's farther
+  end, so the 2-sigma band still holds every position on the map's range (a long hold, no
+  usable fit yet);
 * converged: a usable signal and a frequency uncertainty of at most 1 % (1 sigma).
 """
 

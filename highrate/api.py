@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
 from collections.abc import Callable, Mapping, Sequence
 from functools import cached_property
 from pathlib import Path
@@ -308,7 +309,7 @@ def load_rig(spec: str | Path) -> Rig:
     from highrate.errors import UserError
     from highrate.rigs import resolve_rig
 
-    if not isinstance(spec, str | Path):
+    if not isinstance(spec, str | os.PathLike):
         raise UserError(f"rig: expected a built-in rig's name or a rig file's path, got "
                         f"{_shown(spec)}")
     return Rig(resolve_rig(spec))
@@ -733,7 +734,7 @@ def batch(data: str | Path | Sequence[str | Path], out: str | Path,
 
     if isinstance(rig, Rig):
         _check_rig_reads_as_its_source(rig)
-    if isinstance(data, str | Path):
+    if isinstance(data, str | os.PathLike):
         data = [data]  # one recording, folder or pattern: not a sequence of its characters
     plan = plan_batch(BatchSpec(
         data=tuple(str(d) for d in data), out=str(out), rig=_rig_name(rig), map=_text(map),

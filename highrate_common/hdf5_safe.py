@@ -156,4 +156,3 @@ def read_dataset(file: h5py.File, path: str) -> h5py.Dataset:
     if problem:
         raise Unreachable(problem)
     return item
-

@@ -47,8 +47,10 @@ def load_map(path: str | Path) -> PositionMap:
     Raises
     ------
     MapError
-        Not an HDF5 file, a foreign schema version, a missing dataset or attribute, columns of
-        different lengths, or a table that is not monotone; the message names the file and key.
+        Not an HDF5 file, a foreign schema version, a missing dataset or attribute, a dataset
+        reached through an external link or stored in other files (refused unread), a dataset
+        that is not numeric, columns of different lengths, a table that is not monotone, or
+        values no beam has (`PositionMap`); the message names the file and key.
     """
     path = Path(path)
     if not path.is_file():

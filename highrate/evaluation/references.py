@@ -158,6 +158,23 @@ def _stationary_speed_sigma(speed: np.ndarray, clip: float = 3.0,
     return sigma
 
 
+#: A speed whose median size is this many standard deviations of its own change over one
+#: smoothing window is a smooth motion, not noise (whose median size is 0.67 of them).
+SMOOTH_SPEED_RATIO = 3.0
+
+
+def _smooth_throughout(speed: np.ndarray, width: int) -> bool:
+    """Whether the speed is a smooth motion's throughout: its median size above
+    `SMOOTH_SPEED_RATIO` robust standard deviations of its change over one window (two speeds a
+    window apart hold independent noise, so that change carries sqrt(2) times the noise's
+    deviation, and a smooth motion's changes little). A still roller's noise, with a drift of
+    the transducer or not, is not."""
+    if speed.size <= width:
+        return False
+    change = _mad_sigma(speed[width:] - speed[:-width]) / math.sqrt(2.0)
+    return bool(np.median(np.abs(speed)) > SMOOTH_SPEED_RATIO * change)
+
+
 def _merge_close_runs(runs: list[tuple[int, int]], gap: int) -> list[tuple[int, int]]:
     """Join runs separated by fewer than ``gap`` samples."""
     merged: list[tuple[int, int]] = []
@@ -199,8 +216,9 @@ def detect_dwells_reference(
        where the roller moves about half of the time, and the limit would then depend on how
        much motion the record holds. A roller that never stops (a continuous sweep) leaves no
        stationary samples to take it from: where ``noise_factor`` of those deviations reach the
-       fastest speed while the smoothed position spans more than twice that speed over a
-       smoothing window (farther than noise moves it), only the fastest-move term counts.
+       fastest speed while the speed is a smooth motion's (`_smooth_throughout`: its median
+       size three deviations of its own change over a window, where noise's is 0.67), only the
+       fastest-move term counts.
        Two stationary runs less than one smoothing window apart are one dwell: the speed is a
        difference over that window, so an excursion shorter than it is a wobble of the cart
        (rocking), not a resolved move.
@@ -262,10 +280,9 @@ def detect_dwells_reference(
     quantised = 2.0 * quantum * fs_hz / (2 * lag)
     fastest = float(np.max(abs_speed))
     noise_term = noise_factor * noise
-    if noise_term >= fastest and np.ptp(smooth) > 2.0 * noise_term * smoothing_s:
-        # no sample moves clear of that "noise", yet the position travels farther than noise
-        # can take it in two windows: the roller never stops (a continuous sweep), and the
-        # speeds behind the estimate were all motion
+    if noise_term >= fastest and _smooth_throughout(speed, width):
+        # no sample moves clear of that "noise", yet the speed is a smooth motion's: the roller
+        # never stops (a continuous sweep), and the speeds behind the estimate were all motion
         noise_term = 0.0
     tolerance = max(speed_fraction * fastest, noise_term, rounding, quantised)
     light = _moving_average(p, max(1, round(edge_smoothing_s * fs_hz)))

@@ -97,7 +97,7 @@ def silence_note(watch: OutputWatch) -> str | None:
     """A note naming the stretches where the beam gave no usable signal.
 
     There the output holds the last usable estimate, its uncertainty grows at the roller's
-    speed limit, and it is not converged.
+    speed limit (up to the travel's spread), and it is not converged.
     """
     if not watch.silent_count:
         return None
@@ -108,7 +108,8 @@ def silence_note(watch: OutputWatch) -> str | None:
     more = f" and {extra} more" if extra > 0 else ""
     return (f"no usable signal for {total:.2f} s ({shown}{more}): the beam did not ring above "
             "its noise (or the channel read zeros); the output holds the last estimate there, "
-            "its uncertainty grows at the roller's speed limit, and it is not converged")
+            "its uncertainty grows at the roller's speed limit (up to the whole travel's), "
+            "and it is not converged")
 
 
 def course_notes(watch: OutputWatch) -> list[str]:

@@ -262,9 +262,11 @@ UNCERTAINTIES = (("median_frequency_std_hz", "frequency_std_hz", "frequency_std_
 
 
 class UncertaintyWatch:
-    """The median 1-sigma uncertainties over the samples outside flagged moves (finite ones),
-    as stored (float32): counted block by block, then resolved by `medians` with one pass over
-    the run's columns (`Float32Median`), so that the figures are exact in constant memory.
+    """The median 1-sigma uncertainties over the samples outside flagged moves that have an
+    estimate (a finite frequency uncertainty: before the first usable fit there is none, and the
+    position's is only the travel's spread), as stored (float32): counted block by block, then
+    resolved by `medians` with one pass over the run's columns (`Float32Median`), so that the
+    figures are exact in constant memory.
 
     Parameters
     ----------
@@ -278,18 +280,19 @@ class UncertaintyWatch:
 
     def add(self, start: int, signal: SignalBlock | None, out: TrackerBlock) -> None:
         """Count one block's uncertainties outside flagged moves (a pipeline sink)."""
-        still = ~out.motion
+        kept = ~out.motion & np.isfinite(as_stored("frequency_std_hz", out.frequency_std_hz))
         for figure, column, field_name in self._watched:
-            values = as_stored(column, getattr(out, field_name)[still])
+            values = as_stored(column, getattr(out, field_name)[kept])
             self._medians[figure].count(values[np.isfinite(values)])
 
     def medians(self, columns: Columns) -> dict[str, float | None]:
         """The figures, from a second pass over `columns` (the run's stored outputs)."""
         if columns.samples:
             for begin, end in slices(columns.samples):
-                still = ~columns.read(MOVE_FLAG, begin, end)
+                kept = (~columns.read(MOVE_FLAG, begin, end)
+                        & np.isfinite(columns.read("frequency_std_hz", begin, end)))
                 for figure, column, _ in self._watched:
-                    values = columns.read(column, begin, end)[still]
+                    values = columns.read(column, begin, end)[kept]
                     self._medians[figure].recount(values[np.isfinite(values)])
         found = {figure: m.value() for figure, m in self._medians.items()}
         return {figure: value if math.isfinite(value) else None

@@ -18,7 +18,7 @@ def test_the_spread_is_the_rms_distance_to_a_point_anywhere_on_the_travel(v):
     assert 2 * _spread_on(v, lo, hi) >= far * (1 - 1e-12)  # the 2-sigma band reaches it
 
 
-def test_twice_the_spread_just_reaches_the_farther_end_a_quarter_of_the_way_along():
+def test_twice_the_spread_just_reaches_the_farther_end_a_third_of_the_way_along():
     # 4 r^2 = far^2 where the near end is half as far as the far one: the bound is tight
     assert 2 * _spread_on(1.0 / 3.0, 0.0, 1.0) == pytest.approx(2.0 / 3.0, rel=1e-12)
 
@@ -33,3 +33,19 @@ def test_the_output_stage_knows_the_travel_from_the_maps_inverse():
     o = tracking_tables(rig.setup, settings, 5000.0, None).parameter_array()
     lo, hi = rig.position_map().position_range_m
     assert (o[T_TRAVEL_LO], o[T_TRAVEL_HI]) == pytest.approx((lo, hi), abs=1e-9)
+
+
+@pytest.mark.parametrize("falling", [False, True])
+def test_the_travel_comes_from_either_branch_of_a_map(falling):
+    import highrate
+    from estimator.tracking import TrackingTables
+    from maps import PositionMap
+
+    m = highrate.load_rig("dropbear-ds8").position_map()
+    if falling:  # frequency falling with position: the inverse's ends swap
+        m = PositionMap(m.pin_position_m, m.frequency_hz[::-1].copy(), m.k_n_m, m.m_kg,
+                        m.c_ns_m)
+    knots, coefficients = m.inverse_pieces()
+    o = TrackingTables(fs_hz=5000.0, w0_squared=1.0, fixed_frequency_hz=30.0,
+                       map_knots_hz=knots, map_coefficients=coefficients).parameter_array()
+    assert (o[T_TRAVEL_LO], o[T_TRAVEL_HI]) == pytest.approx(m.position_range_m, abs=1e-12)

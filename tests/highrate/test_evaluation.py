@@ -150,7 +150,7 @@ def test_dwells_are_found_when_the_roller_moves_most_of_the_time(ramp_s: float,
 def test_a_roller_that_never_stops_has_no_dwells_and_one_that_never_moves_one(noise) -> None:
     # a continuous sweep (0.25 Hz, 2 V peak to peak): no sample stands, so the speeds behind
     # the stationary noise estimate are all motion, whose six deviations exceed the fastest
-    # speed; without the fastest-move rule the whole record read as one "still" stretch
+    # speed; the speed is smooth, so only the fastest-move term counts and nothing is still
     rng = np.random.default_rng(8)
     t = np.arange(int(20 * FS)) / FS
     sweep = 2.0 + np.sin(2 * np.pi * 0.25 * t) + noise * rng.standard_normal(t.size)
@@ -163,6 +163,19 @@ def test_a_roller_that_never_stops_has_no_dwells_and_one_that_never_moves_one(no
     turns = np.clip(1.1 * np.sin(2 * np.pi * 0.25 * t), -1.0, 1.0)
     stops = detect_dwells_reference(2.0 + turns + noise * rng.standard_normal(t.size), FS)
     assert len(stops) == 10 and all(0.4 < d.duration_s < 0.6 for d in stops)
+
+
+@pytest.mark.parametrize(("fs", "seconds", "drift"), [(5000.0, 20.0, 0.002),
+                                                    (1000.0, 30.0, 0.001),
+                                                    (5000.0, 60.0, 0.001)])
+def test_a_still_transducer_that_drifts_stays_one_still_stretch(fs, seconds, drift) -> None:
+    # 2 mV of white noise and a slow linear drift of 1-2 mV over the record (about 0.06 mm on
+    # DS8's PinLoc): the speed is noise, not a smooth motion, and the record stays still
+    rng = np.random.default_rng(9)
+    n = int(seconds * fs)
+    p = 2.0 + 0.002 * rng.standard_normal(n) + drift * np.arange(n) / n
+    [whole] = detect_dwells_reference(p, fs, include_initial=True)
+    assert whole.start < 0.05 * fs and whole.stop > n - 0.05 * fs
 
 
 def test_a_still_quantised_transducer_has_no_dwells() -> None:

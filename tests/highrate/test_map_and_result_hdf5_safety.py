@@ -46,7 +46,7 @@ def _with(honest: Path, path: Path, name: str, build) -> Path:
 
 @pytest.mark.parametrize("case", sorted(HOSTILE))
 def test_a_map_pointing_at_another_file_is_refused_in_one_line(tmp_path, honest_map, capsys,
-                                                               case) -> None:
+                                                               shipped_recording, case) -> None:
     build, words = HOSTILE[case]
     secret = tmp_path / "id_rsa"
     secret.write_bytes(SECRET)
@@ -65,11 +65,10 @@ def test_a_map_pointing_at_another_file_is_refused_in_one_line(tmp_path, honest_
     message = str(caught.value)
     assert message.startswith(f"{path}: /c_ns_m {words} "), message
     assert "\n" not in message and "SECRET" not in message
-    recording = "/work/shared/data/dropbear-ds8/steps10_test0.txt"
-    if Path(recording).is_file():
-        assert main(["estimate", recording, "--map", str(path), "--json"]) == 2
-        out = capsys.readouterr()
-        assert words in out.out and "SECRET" not in out.out + out.err
+    recording = str(shipped_recording("steps10_test0"))
+    assert main(["estimate", recording, "--map", str(path), "--json"]) == 2
+    out = capsys.readouterr()
+    assert words in out.out and "SECRET" not in out.out + out.err
 
 
 @pytest.mark.parametrize(("name", "values", "words"), [

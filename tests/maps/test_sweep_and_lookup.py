@@ -143,3 +143,14 @@ def test_pin_on_the_sensor_has_a_frequency_but_no_single_dof_model(steel_rig):
     with pytest.raises(MapError, match="on the sensor"):
         m.model_at(s)
     assert m.model_at(s - 0.05).k_n_m > 0
+
+
+def test_a_damping_that_stops_the_first_mode_ringing_is_named(steel_rig):
+    from fem.rig import DampingSpec
+
+    # zeta_1 = pi f1 alpha: alpha = 0.05 s takes a first mode of a few hertz past 1
+    heavy = dataclasses.replace(steel_rig, damping=DampingSpec(stiffness_proportional_s=0.05))
+    with pytest.raises(MapError, match=r"'\[damping\] stiffness_proportional_s' = 0\.05 s gives"):
+        build_position_map(heavy, 0.3, 0.6, count=5)
+    light = dataclasses.replace(steel_rig, damping=DampingSpec(stiffness_proportional_s=1e-4))
+    assert build_position_map(light, 0.3, 0.6, count=5).frequency_hz.size == 5

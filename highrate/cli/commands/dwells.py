@@ -67,7 +67,8 @@ def run(args: argparse.Namespace) -> int:
     if not rows and still:
         raise UserError(f"the position shows {still} dwell(s), but in none of them has the "
                         "acceleration a spectral peak (a channel that reads zeros or a "
-                        "constant?): no frequency to tabulate")
+                        "constant, or a first mode below --min-search-hz?): no frequency to "
+                        "tabulate")
     if not rows:
         raise UserError("no dwell found in any recording (the transducer never stands still "
                         "after a move for 0.3 s)")

@@ -56,18 +56,22 @@ def summary_lines(data: str, result: EstimateResult,
     theta = ", ".join(f"{t:.4g}" for t in s["final_theta"])
     line = (f"  final theta {theta} ({', '.join(s['parameters'])}), frequency "
             + ("-" if s["final_frequency_hz"] is None else f"{s['final_frequency_hz']:.3f}"))
+    spread = False  # whether a +- is shown
     if s["final_frequency_hz"] is not None:
         if s["final_frequency_std_hz"] is not None:
-            line += f" +- {s['final_frequency_std_hz']:.3f} Hz (1 sigma)"
-        else:
-            line += " Hz"
+            line += f" +- {s['final_frequency_std_hz']:.3f}"
+            spread = True
+        line += " Hz"
     if s.get("final_position_m") is not None:
         line += f", position {1e3 * s['final_position_m']:.1f}"
         if s.get("final_position_std_m") is not None:
             line += f" +- {1e3 * s['final_position_std_m']:.1f}"
+            spread = True
         line += " mm"
-        if s.get("final_in_range") is False:
-            line += " (the frequency lies beyond the map's range: the travel's end)"
+    if spread:
+        line += " (+- 1 sigma)"
+    if s.get("final_position_m") is not None and s.get("final_in_range") is False:
+        line += " (the frequency lies beyond the map's range: the travel's end)"
     line += "" if s["final_converged"] else ", not converged"
     skipped = s["skipped"]
     out = [
