@@ -52,6 +52,9 @@ def check_outputs(
     """
     from highrate_common.files import OutputError, check_output_path
 
+    for option, value in outputs.items():
+        if value is not None and not str(value).strip():
+            raise UserError(f"{option}: the path is empty: give a file name")
     given = {k: Path(v) for k, v in outputs.items() if v}
     for option, path in given.items():
         try:

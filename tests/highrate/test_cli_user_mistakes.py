@@ -114,6 +114,19 @@ def test_a_figure_extension_for_a_data_output_is_refused(shipped_recording, tmp_
     assert not (tmp_path / "r.png").exists()
 
 
+@pytest.mark.parametrize(("command", "option"), [
+    (["estimate", "DATA", "--rig", "dropbear-ds8"], "--out"),
+    (["estimate", "DATA", "--rig", "dropbear-ds8"], "--plot"),
+    (["simulate", "dropbear-ds8", "--duration", "1"], "--out"),
+])
+def test_an_empty_output_path_is_refused_not_skipped(shipped_recording, tmp_path, capsys,
+                                                     command, option):
+    data = _head(shipped_recording, tmp_path, 9 + 100)
+    args = [str(data) if a == "DATA" else a for a in command]
+    assert main([*args, option, ""]) == 2
+    assert f"{option}: the path is empty: give a file name" in _one_line_error(capsys)
+
+
 def test_a_range_over_the_peak_names_the_rig_key(tmp_path, capsys):
     rig = tmp_path / "range.toml"
     rig.write_text(builtin_rig_text("dropbear-ds8").replace("range_m = [0.05, 0.20]",
