@@ -48,6 +48,8 @@ MEMORY_GROWTH = 0.5
 MOVE_MEMORY_PERIODS = 0.25
 #: Longest memory, in periods of the lowest first-mode frequency.
 MEMORY_PERIODS = 12.5
+#: The longest memory a history holds (s): a minute of samples.
+MAX_MEMORY_S = 60.0
 #: The move change without a map: a 2.5 % change of the frequency.
 DEFAULT_MOVE_CHANGE = 0.025
 
@@ -63,7 +65,7 @@ class HistorySettings:
     memory_s: float | None = knob(None, "Longest memory of the exponential history and of RLS, "
                                   "reached in a long dwell (derived: 12.5 periods of the lowest "
                                   "f1); longer averages more, but lags a drift.", unit="s",
-                                  above=0.0, maximum=60.0)
+                                  above=0.0, maximum=MAX_MEMORY_S)
     move_memory_s: float | None = knob(None, "Memory while a roller move is flagged (derived: "
                                        "a quarter period of the lowest f1; at the move's end "
                                        "the memory restarts from twice it); longer is steadier "
@@ -190,6 +192,13 @@ class EstimatorSettings:
         h = self.history
         period = 1.0 / lowest_frequency_hz
         memory = h.memory_s if h.memory_s is not None else MEMORY_PERIODS * period
+        if h.memory_s is None and memory > MAX_MEMORY_S:
+            raise SettingsError(
+                f"estimator: the rig's lowest first mode, {lowest_frequency_hz:.3g} Hz, gives a "
+                f"derived memory of {MEMORY_PERIODS:g} periods = {memory:.3g} s, more than the "
+                f"{MAX_MEMORY_S:g} s the history holds: a beam this slow is far from the rigs "
+                "the estimator is for (check the rig's masses and stiffness), or set "
+                "[estimator.history] memory_s")
         move = h.move_memory_s if h.move_memory_s is not None else min(
             MOVE_MEMORY_PERIODS * period, memory)
         change = h.move_change if h.move_change is not None else move_change

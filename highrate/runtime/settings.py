@@ -63,9 +63,11 @@ def resolve_settings(
     """
     run = layered_settings(setup.sections, override_document, method, base_source,
                            override_source)
-    return RunSettings(method=run.method,
-                       estimator=run.estimator.resolved(setup.modes.f1_min, setup.move_change),
-                       conditioning=run.conditioning)
+    try:
+        estimator = run.estimator.resolved(setup.modes.f1_min, setup.move_change)
+    except SettingsError as exc:
+        raise SettingsError(f"{base_source}: {exc}" if base_source else str(exc)) from None
+    return RunSettings(method=run.method, estimator=estimator, conditioning=run.conditioning)
 
 
 def layered_settings(

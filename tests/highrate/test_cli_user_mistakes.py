@@ -268,3 +268,21 @@ def test_the_shipped_dwell_table_is_named_by_its_rig_from_any_folder(tmp_path, c
     by_path = json.loads(capsys.readouterr().out)
     assert by_name["parameters"] == by_path["parameters"]
     assert by_name["residuals_percent"] == by_path["residuals_percent"]
+
+
+def test_a_beam_too_slow_for_the_derived_memory_names_the_rig_and_the_knob(tmp_path, capsys):
+    # a 100 t tip on a 0.6 m steel beam: f1 about 0.04 Hz, 12.5 periods = about 300 s of memory
+    rig = tmp_path / "slow.toml"
+    rig.write_text('name = "slow"\n[beam]\nlength_m = 0.6\nwidth_m = 0.04\nthickness_m = 0.008\n'
+                   'youngs_modulus_pa = 200e9\ndensity_kg_m3 = 7850\n[tip]\nmass_kg = 100000\n'
+                   '[pin]\nstiffness_n_m = "rigid"\nrange_m = [0.08, 0.3]\n[sensor]\n'
+                   'position_m = 0.55\n[mesh]\nelements = 40\n')
+    assert main(["modes", str(rig)]) == 0  # the rig itself is legal
+    capsys.readouterr()
+    assert main(["simulate", str(rig), "--duration", "1", "--fs", "1000",
+                 "--out", str(tmp_path / "s.h5")]) == 0
+    capsys.readouterr()
+    assert main(["estimate", str(tmp_path / "s.h5"), "--rig", str(rig)]) == 2
+    message = _one_line_error(capsys)
+    assert f"{rig}: estimator: the rig's lowest first mode" in message
+    assert "[estimator.history] memory_s" in message
