@@ -161,8 +161,9 @@ def sweep_first_mode(
         previous = eigenvalue
     else:
         raise MapError(
-            f"first-mode sweep did not converge in {max_iterations} iterations "
-            f"(largest relative change of lambda_1 in the last one: {change:.2e})"
+            f"{rig.source}: the first-mode sweep did not converge in {max_iterations} iterations "
+            f"(largest relative change of lambda_1 in the last one: {change:.2e}): is the clamp "
+            "or the pin so soft that the beam nearly moves as a rigid body?"
         )
     sensor = rig.sensor.position_m if sensor_position_m is None else float(sensor_position_m)
     phi_s = np.abs(np.asarray(model.probe_rows(sensor) @ u).ravel())
