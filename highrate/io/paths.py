@@ -21,10 +21,15 @@ def _same_file(a: Path, b: Path) -> bool:
         return False
 
 
+#: Extensions of text formats: an HDF5 output named so would be taken for text.
+TEXT_EXTENSIONS = ("csv", "tsv", "txt", "dat", "json", "toml")
+
+
 def check_outputs(
     outputs: Mapping[str, str | None],
     inputs: Mapping[str, str | None] | None = None,
     plots: tuple[str, ...] = ("--plot",),
+    hdf5: tuple[str, ...] = (),
 ) -> list[str]:
     """Refuse, before any work, outputs that cannot be written or would destroy another file.
 
@@ -39,6 +44,9 @@ def check_outputs(
         Which of the outputs are figures: their extension must be a format matplotlib writes.
         The others are data files and must not have a figure's extension (``--out r.png`` is
         ``--out`` and ``--plot`` swapped).
+    hdf5
+        Which of the outputs are HDF5 files: their extension must not be a text format's
+        (`TEXT_EXTENSIONS`: ``--out r.csv`` would hold HDF5 under a CSV name).
 
     Returns
     -------
@@ -79,6 +87,11 @@ def check_outputs(
                 f"{option} {path}: a plot needs one of the extensions "
                 f"{', '.join('.' + e for e in PLOT_EXTENSIONS[:4])}, ... (got "
                 f"{'.' + ext if ext else 'none'})"
+            )
+        if option in hdf5 and ext in TEXT_EXTENSIONS:
+            raise UserError(
+                f"{option} {path}: {option} writes an HDF5 file, which a .{ext} name would pass "
+                "off as text: name it .h5"
             )
         if option not in plots and ext in PLOT_EXTENSIONS:
             raise UserError(

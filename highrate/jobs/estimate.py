@@ -166,6 +166,7 @@ def run_estimate_job(request: EstimateRequest, cancelled: Callable[[], bool] | N
         {"--out": request.out, "--plot": request.plot},
         {"DATA": request.data, "--config": request.config, "--map": request.map,
          "--rig": request.rig},
+        hdf5=("--out",),
     )
     config = load_settings_file(request.config)
     if setup is None:

@@ -127,6 +127,20 @@ def test_an_empty_output_path_is_refused_not_skipped(shipped_recording, tmp_path
     assert f"{option}: the path is empty: give a file name" in _one_line_error(capsys)
 
 
+@pytest.mark.parametrize(("command", "name"), [
+    (["estimate", "DATA", "--rig", "dropbear-ds8"], "r.csv"),
+    (["map", "dropbear-ds8"], "m.txt"),
+    (["simulate", "dropbear-ds8", "--duration", "1"], "s.json"),
+])
+def test_an_hdf5_output_with_a_text_extension_is_refused(shipped_recording, tmp_path, capsys,
+                                                         command, name):
+    data = _head(shipped_recording, tmp_path, 9 + 100)
+    args = [str(data) if a == "DATA" else a for a in command]
+    assert main([*args, "--out", str(tmp_path / name)]) == 2
+    assert "--out writes an HDF5 file, which a" in _one_line_error(capsys)
+    assert not (tmp_path / name).exists()
+
+
 def test_a_range_over_the_peak_names_the_rig_key(tmp_path, capsys):
     rig = tmp_path / "range.toml"
     rig.write_text(builtin_rig_text("dropbear-ds8").replace("range_m = [0.05, 0.20]",

@@ -50,6 +50,7 @@ def run(args: argparse.Namespace) -> int:
     replaced = check_outputs(  # fail before the work, not after it
         {"--out": args.out, "--plot": args.plot},
         {"RIG": args.rig},
+        hdf5=("--out",),
     )
     rig = load_rig(args.rig)
     started = time.perf_counter()

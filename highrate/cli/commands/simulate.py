@@ -55,7 +55,8 @@ def run(args: argparse.Namespace) -> int:
 
     named = args.schedule in NAMED_SCHEDULES
     replaced = check_outputs({"--out": args.out},
-                             {"RIG": args.rig, "--schedule": None if named else args.schedule})
+                             {"RIG": args.rig, "--schedule": None if named else args.schedule},
+                             hdf5=("--out",))
     rig = load_rig(args.rig)
     started = time.perf_counter()
     rec = simulate(rig, args.schedule, args.duration, args.fs, args.seed, out=args.out)
