@@ -299,14 +299,12 @@ class TrackingTables:
         head[T_CAL_N] = cal_x.size
         head[T_CAL_AT] = N_SCALARS + gd.size + knots.size + coef.size
         head[T_RING] = max(int(self.ring_samples), 2)
+        o = np.concatenate([head, gd, knots, coef, cal_x, cal_s])
         if knots.size >= 2:
-            # the map's ends: the first piece at its knot, the last one at the last knot
-            pieces = coef.reshape(-1, 4)
-            d = knots[-1] - knots[-2]
-            ends = (pieces[0, 3], ((pieces[-1, 0] * d + pieces[-1, 1]) * d + pieces[-1, 2]) * d
-                    + pieces[-1, 3])
-            head[T_TRAVEL_LO], head[T_TRAVEL_HI] = min(ends), max(ends)
-        return np.concatenate([head, gd, knots, coef, cal_x, cal_s])
+            # the travel: the map's inverse at its lowest and highest frequencies
+            ends = (_inverse_map(o, knots[0])[0], _inverse_map(o, knots[-1])[0])
+            o[T_TRAVEL_LO], o[T_TRAVEL_HI] = min(ends), max(ends)
+        return o
 
     def initial_state(self) -> np.ndarray:
         """The kernel's state at the start: nothing known yet, an empty ring buffer."""

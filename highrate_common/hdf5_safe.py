@@ -152,7 +152,13 @@ def read_dataset(file: h5py.File, path: str) -> h5py.Dataset:
     item = open_path(file, path)
     if not isinstance(item, h5py.Dataset):
         raise Missing(f"{shown(path)} is not a dataset")
-    problem = storage_problem(item, shown(path))
+    return stored_here(item, path)
+
+
+def stored_here(dataset: h5py.Dataset, path: str) -> h5py.Dataset:
+    """``dataset`` (at ``path``) if its samples are stored in its file (`storage_problem`),
+    else `Unreachable`, saying why. Reads no sample."""
+    problem = storage_problem(dataset, shown(path))
     if problem:
         raise Unreachable(problem)
-    return item
+    return dataset

@@ -10,7 +10,7 @@ import numpy as np
 
 from fem import BeamModel, Rig, assemble_beam
 from maps.errors import MapError
-from maps.lookup import PositionMap, monotone_prefix
+from maps.lookup import PositionMap, damping_ratio, monotone_prefix
 from maps.store import SCHEMA_VERSION
 from maps.sweep import sweep_first_mode
 
@@ -117,15 +117,14 @@ def build_position_map(
         "elements": int(model.basis.mesh.t.shape[1]),
         "sensor_position_m": float(rig.sensor.position_m),
     }
-    defined = np.isfinite(sweep.k_n_m) & np.isfinite(sweep.m_kg) & np.isfinite(sweep.c_ns_m)
-    zeta = sweep.c_ns_m[defined] / (2.0 * np.sqrt(sweep.k_n_m[defined] * sweep.m_kg[defined]))
-    if zeta.size and np.max(zeta) >= 1.0:
+    zeta = damping_ratio(sweep.k_n_m, sweep.m_kg, sweep.c_ns_m)
+    if np.any(zeta >= 1.0):
         # the rig's own damping, not its range: say which key
-        worst = int(np.flatnonzero(defined)[np.argmax(zeta)])
+        worst = int(np.nanargmax(zeta))
         raise MapError(
             f"{rig.source}: '[damping] stiffness_proportional_s' = "
             f"{rig.damping.stiffness_proportional_s:g} s gives the first mode a damping ratio of "
-            f"{np.max(zeta):.3g} with the pin at {positions[worst]:g} m: it does not ring, and "
+            f"{zeta[worst]:.3g} with the pin at {positions[worst]:g} m: it does not ring, and "
             "has no frequency to track (zeta = pi f1 alpha; below 1 / (pi f1) it rings)"
         )
     try:

@@ -36,6 +36,13 @@ def monotone_prefix(values: np.ndarray) -> int:
     return v.size if broken.size == 0 else int(broken[0]) + 1
 
 
+def damping_ratio(k_n_m: np.ndarray, m_kg: np.ndarray, c_ns_m: np.ndarray) -> np.ndarray:
+    """The single-DOF models' damping ratios c / (2 sqrt(k m)); NaN where any of the three is."""
+    with np.errstate(invalid="ignore"):
+        return np.asarray(c_ns_m, float) / (2.0 * np.sqrt(np.asarray(k_n_m, float)
+                                                          * np.asarray(m_kg, float)))
+
+
 @dataclass(frozen=True)
 class PositionLookup:
     """Estimated positions with a flag for frequencies outside the table (clamped to its ends)."""
@@ -88,14 +95,13 @@ class PositionMap:
                 raise MapError(f"map column '{name}' must be positive where it is defined")
         if np.any(self.c_ns_m[np.isfinite(self.c_ns_m)] < 0.0):
             raise MapError("map column 'c_ns_m' must not be negative")
-        defined = np.isfinite(self.k_n_m) & np.isfinite(self.m_kg) & np.isfinite(self.c_ns_m)
-        if np.count_nonzero(defined) < 2:
+        zeta = damping_ratio(self.k_n_m, self.m_kg, self.c_ns_m)
+        if np.count_nonzero(np.isfinite(zeta)) < 2:
             raise MapError("map columns 'k_n_m', 'm_kg', 'c_ns_m' must be defined at two pin "
                            "positions at least (NaN only where the pin sits on the sensor)")
-        zeta = self.c_ns_m[defined] / (2.0 * np.sqrt(self.k_n_m[defined] * self.m_kg[defined]))
-        if np.any(zeta >= 1.0):
-            raise MapError(f"map damping ratio c / (2 sqrt(k m)) reaches {zeta.max():.3g}: a "
-                           "first mode that rings has one below 1")
+        if np.nanmax(zeta) >= 1.0:
+            raise MapError(f"map damping ratio c / (2 sqrt(k m)) reaches {np.nanmax(zeta):.3g}: "
+                           "a first mode that rings has one below 1")
         n = monotone_prefix(self.frequency_hz)
         if n < self.frequency_hz.size:
             raise MapError(

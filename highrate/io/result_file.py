@@ -353,7 +353,7 @@ def read_result(path: str | Path) -> dict[str, Any]:
     """
     import h5py
 
-    from highrate_common.hdf5_safe import Unreachable, open_path, storage_problem
+    from highrate_common.hdf5_safe import Unreachable, open_path, stored_here
 
     path = Path(path)
     try:
@@ -372,10 +372,7 @@ def read_result(path: str | Path) -> dict[str, Any]:
             for name in h5:
                 item = open_path(h5, "/" + name)
                 if isinstance(item, h5py.Dataset):
-                    problem = storage_problem(item, "/" + name)
-                    if problem:
-                        raise Unreachable(problem)
-                    datasets[name] = np.asarray(item[()])
+                    datasets[name] = np.asarray(stored_here(item, "/" + name)[()])
             attributes = {k: _attribute(v) for k, v in h5.attrs.items()}
             groups = {name: _read_group(h5, name) for name in GROUPS}
         except Unreachable as exc:
