@@ -65,7 +65,8 @@ def _finish(proc: subprocess.Popen) -> None:
         proc.stdin.close()
     code = proc.wait(timeout=600)
     rest = proc.stderr.read().decode()
-    if code != 0 or rest:
+    errors = [line for line in rest.splitlines() if not line.startswith("highrate stream: note:")]
+    if code != 0 or errors:  # notes on the signal (a latency run never converges) are fine
         raise SystemExit(f"highrate stream failed ({code}): {rest}")
 
 

@@ -4,8 +4,11 @@ they are due.
 `prepare_stream` does everything that comes before the first sample (the rig, the settings, the
 compiled chain loaded and run once), so that the stream answers at once when samples come;
 `run_stream` then reads, runs the chain on whatever has arrived and writes the rows that are
-due. The tracker is built as `highrate estimate` builds it (`highrate.jobs.estimate`), so the
-rows hold the numbers `highrate estimate` gives for the same samples, to the bit.
+due; when the input ends (or the stream is stopped) it tells the notes `highrate estimate`
+would tell on the same samples about the signal (samples beyond the input limit, a constant or
+clipped channel, stretches without a usable signal, an estimate that never converged). The
+tracker is built as `highrate estimate` builds it (`highrate.jobs.estimate`), so the rows hold
+the numbers `highrate estimate` gives for the same samples, to the bit.
 """
 
 from __future__ import annotations
@@ -17,6 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from highrate.errors import UserError
+from highrate.io.recording import SignalBlock
 from highrate.io.sample_stream import (
     HEADER,
     WHERE,
@@ -32,7 +36,9 @@ from highrate.jobs.estimate import (
     resolve_setup,
 )
 from highrate.runtime.estimate import warm_up
-from highrate.runtime.tracker import Tracker
+from highrate.runtime.notes import SILENCE_NOTE_S, signal_notes
+from highrate.runtime.tracker import Tracker, TrackerBlock
+from highrate.runtime.watch import InputWatch, OutputWatch
 
 
 @dataclass(frozen=True)
@@ -94,7 +100,8 @@ def prepare_stream(request: StreamRequest) -> StreamJob:
 
 
 def run_stream(job: StreamJob, read: Callable[[], bytes], write: Callable[[bytes], None],
-               ready: Callable[[], None] | None = None) -> int:
+               ready: Callable[[], None] | None = None,
+               note: Callable[[str], None] | None = None) -> int:
     """Write the header, then the rows of the samples ``read`` gives, until it gives no bytes.
 
     Parameters
@@ -107,6 +114,10 @@ def run_stream(job: StreamJob, read: Callable[[], bytes], write: Callable[[bytes
         Takes the bytes of whole lines: the header, then the rows of each read.
     ready
         Called once the header is written, before the first read.
+    note
+        Called with each note on the samples read (`highrate.runtime.notes.signal_notes`) once
+        the stream ends at the input's end or by an interrupt (not at a bad sample, whose
+        error is the one line to read, nor when the reader of the rows has gone away).
 
     Returns
     -------
@@ -119,6 +130,18 @@ def run_stream(job: StreamJob, read: Callable[[], bytes], write: Callable[[bytes
         A bad text line, or a partial sample at the end (after the rows of every sample
         before it).
     """
+    watches = _Watches.of(job.tracker)
+    try:
+        done = _stream(job, read, write, ready, watches)
+    except KeyboardInterrupt:  # SIGINT or SIGTERM, the usual end of a live stream
+        _tell(watches, note)
+        raise
+    _tell(watches, note)
+    return done
+
+
+def _stream(job: StreamJob, read: Callable[[], bytes], write: Callable[[bytes], None],
+            ready: Callable[[], None] | None, watches: _Watches) -> int:
     write(HEADER.encode("ascii"))
     if ready is not None:
         ready()
@@ -126,19 +149,52 @@ def run_stream(job: StreamJob, read: Callable[[], bytes], write: Callable[[bytes
     done = 0
     while data := read():
         samples, error = decoder.feed(data)
-        done = _process(job, samples, done, write)
+        done = _process(job, samples, done, write, watches)
         if error is not None:
             raise error
-    return _process(job, decoder.finish(), done, write)
+    return _process(job, decoder.finish(), done, write, watches)
+
+
+def _tell(watches: _Watches, note: Callable[[str], None] | None) -> None:
+    if note is not None:
+        for text in watches.notes():
+            note(text)
+
+
+@dataclass(frozen=True)
+class _Watches:
+    """What the stream's samples and rows show, for the notes at its end."""
+
+    inputs: InputWatch
+    outputs: OutputWatch
+
+    @classmethod
+    def of(cls, tracker: Tracker) -> _Watches:
+        params = tracker.conditioner.parameters if tracker.conditioner is not None else None
+        limit = params.input_limit_m_s2 if params is not None else math.inf
+        return cls(InputWatch(tracker.fs_hz, limit),
+                   OutputWatch(tracker.fs_hz, tracker.estimator.settings.initial_theta,
+                               SILENCE_NOTE_S))
+
+    def add(self, start: int, acceleration_m_s2: np.ndarray, block: TrackerBlock) -> None:
+        self.inputs.add(start, SignalBlock(acceleration_m_s2))
+        self.outputs.add(start, None, block)
+
+    def notes(self) -> list[str]:
+        self.inputs.close()
+        self.outputs.close()
+        return signal_notes(self.inputs, self.outputs)
 
 
 def _process(job: StreamJob, samples: np.ndarray, done: int,
-             write: Callable[[bytes], None]) -> int:
+             write: Callable[[bytes], None], watches: _Watches) -> int:
     """Run the chain on the samples after the first ``done``; write their due rows."""
     if samples.size == 0:
         return done
     request = job.request
-    block = job.tracker.process(to_m_s2(samples, request.unit, job.v_per_m_s2))
+    acceleration = to_m_s2(samples, request.unit, job.v_per_m_s2)
+    block = job.tracker.process(acceleration)
+    watches.add(done, acceleration, block)  # before the rows: a reader may stop it after them
     rows = due_rows(done, samples.size, request.every)
     if rows.size:
         write(format_rows((done + rows) / job.tracker.fs_hz, block.frequency_hz[rows],

@@ -112,6 +112,14 @@ def silence_note(watch: OutputWatch) -> str | None:
             "and it is not converged")
 
 
+def signal_notes(inputs: InputWatch, outputs: OutputWatch) -> list[str]:
+    """The notes on the acceleration and on where it held no usable signal, then on the
+    estimate's course (`course_notes`): what `highrate estimate` and `highrate stream` both
+    tell."""
+    return present(beyond_limit_note(inputs), constant_signal_note(inputs),
+                   clipped_channel_note(inputs), silence_note(outputs)) + course_notes(outputs)
+
+
 def course_notes(watch: OutputWatch) -> list[str]:
     """Notes on the estimate's own course: never informed, never converged."""
     if not watch.samples:

@@ -10,6 +10,7 @@ subprocess tests run the command itself (each loads the compiled chain: a few se
 from __future__ import annotations
 
 import queue
+import re
 import signal
 import subprocess
 import sys
@@ -82,12 +83,15 @@ def _odd_pieces(data: bytes, seed: int = 0) -> list[bytes]:
     return [data[a:b] for a, b in zip(cuts, cuts[1:], strict=False)]
 
 
-def _streamed(job: StreamJob, pieces: list[bytes]) -> tuple[str, UserError | None]:
-    """What `run_stream` writes for reads of `pieces`, and the error it ends with."""
+def _streamed(job: StreamJob, pieces: list[bytes], notes: list[str] | None = None
+              ) -> tuple[str, UserError | None]:
+    """What `run_stream` writes for reads of `pieces`, and the error it ends with; the notes
+    it tells go to `notes`."""
     reads = iter(pieces)
     out: list[bytes] = []
     try:
-        run_stream(job, lambda: next(reads, b""), out.append)
+        run_stream(job, lambda: next(reads, b""), out.append,
+                   note=None if notes is None else notes.append)
     except UserError as exc:
         return b"".join(out).decode(), exc
     return b"".join(out).decode(), None
@@ -151,6 +155,34 @@ def test_a_partial_sample_at_the_end_comes_after_the_rows_of_the_whole_ones(ds8)
     text, error = _streamed(_job(ds8, sample_format="f32le"), _odd_pieces(data))
     assert "the input ends inside a sample: 2 byte(s) left at byte offset 100" in str(error)
     _check_rows(text, _whole(ds8, samples.astype("<f4").astype(float)), 1, 25)
+
+
+def test_at_its_end_the_stream_tells_the_signal_notes_highrate_estimate_gives(
+        ds8, signal_m_s2, tmp_path):
+    samples = signal_m_s2.copy()
+    samples[4000:6000] = 0.0  # 0.4 s of a dead channel
+    samples[7000] = 1e30  # a corrupt value, beyond twice the accelerometer's +-5 g
+    notes: list[str] = []
+    text, error = _streamed(_job(ds8, sample_format="f64le"),
+                            _odd_pieces(samples.astype("<f8").tobytes()), notes)
+    assert error is None
+    path = write_time_series(tmp_path / "rec.h5", {"acceleration": samples}, FS,
+                             {"acceleration": "m/s^2"})
+    estimate = run_estimate_job(EstimateRequest(data=str(path), rig=RIG,
+                                                out=str(tmp_path / "r.h5")))
+    assert len(notes) == 2, notes
+    assert notes[0].startswith("1 sample(s) beyond +-98.06 m/s^2")
+    assert "at sample 7000 (t = 1.4000 s, 1e+30 m/s^2)" in notes[0]
+    span = re.search(r"no usable signal for \S+ s \((\S+)-(\S+) s\)", notes[1])
+    assert span and 0.8 <= float(span[1]) < 0.9 and 1.2 <= float(span[2]) < 1.3, notes[1]
+    assert set(notes) <= set(estimate.notes)  # the same words for the same samples
+
+
+def test_a_bad_sample_ends_the_stream_with_its_error_and_no_notes(ds8):
+    notes: list[str] = []
+    text, error = _streamed(_job(ds8), [b"0.0\n" * 10 + b"abc\n"], notes)
+    assert str(error) == "stdin: line 11 is not numeric: 'abc'"
+    assert notes == []
 
 
 def test_empty_input_writes_just_the_header(ds8):
@@ -286,6 +318,9 @@ def test_sigint_ends_the_stream_with_130_and_no_traceback():
     run.proc.send_signal(signal.SIGINT)
     stderr = run.proc.stderr.read().decode()
     assert run.proc.wait(timeout=TIMEOUT_S) == 130
-    assert stderr.splitlines() == ["highrate stream: interrupted"]
+    assert stderr.splitlines() == [  # the notes on the samples read, then why it ended
+        "highrate stream: note: no excitation: the estimator never had information, so theta "
+        "is still its initial value and the frequency and position are the nominal ones",
+        "highrate stream: interrupted"]
     run.proc.stdin.close()
 

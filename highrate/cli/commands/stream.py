@@ -30,8 +30,11 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         "pin_position_std_m, converged, move (after a header line). The numbers are those "
         "highrate estimate gives for the same samples. Once the chain is loaded (the first "
         "run compiles it: a minute or two) it says 'highrate stream: ready' on standard "
-        "error; start the acquisition then. Ends at the end of the input, or quietly when "
-        "the reader of its output goes away (docs/howto/live.md).",
+        "error; start the acquisition then. Ends at the end of the input (or at Ctrl-C), "
+        "then tells on standard error what highrate estimate would note on the same samples "
+        "(values beyond the accelerometer's range, taken as missing; a constant or clipped "
+        "channel; stretches without a usable signal), or quietly when the reader of its "
+        "output goes away (docs/howto/live.md).",
     )
     add_model_options(p)
     p.add_argument("--fs", type=float, required=True, metavar="HZ",
@@ -89,7 +92,8 @@ def run(args: argparse.Namespace) -> int:
     stdin, stdout = 0, 1
     try:
         run_stream(job, lambda: os.read(stdin, READ_BYTES),
-                   lambda data: _write_all(stdout, data), ready)
+                   lambda data: _write_all(stdout, data), ready,
+                   lambda note: print(f"highrate stream: note: {note}", file=sys.stderr))
     except BrokenPipeError:  # the reader went away (`| head`): the stream has no one to serve
         pass
     return 0
