@@ -659,7 +659,7 @@ def simulate(rig: Rig | str | Path, schedule: str | Path = "random",
     from highrate.simulation.recording import schedule_from_spec, simulate_recording
 
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-        raise UserError(f"--seed must be a whole number >= 0, got {seed}")
+        raise UserError(f"seed: must be a whole number >= 0, got {seed!r}")
     spec = _rig(rig).spec
     recording = simulate_recording(spec, schedule_from_spec(str(schedule), spec), duration_s,
                                    fs_hz, seed)

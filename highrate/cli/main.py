@@ -28,12 +28,36 @@ class _HelpFormatter(argparse.HelpFormatter):
         return textwrap.wrap(" ".join(text.split()), width, break_on_hyphens=False)
 
 
+class _StoreOnce(argparse._StoreAction):
+    """An option's value, refused when the option comes again with another value: of
+    ``--rig a.toml --rig b.toml`` argparse would keep the last without a word."""
+
+    def __call__(self, parser: argparse.ArgumentParser, namespace: argparse.Namespace,
+                 values: object, option_string: str | None = None) -> None:
+        given = namespace.__dict__.setdefault(GIVEN, {})
+        if self.dest in given and given[self.dest] != values:
+            parser.error(f"{option_string} given twice ({given[self.dest]}, {values}): give "
+                         "it once")
+        given[self.dest] = values
+        super().__call__(parser, namespace, values, option_string)
+
+
+#: The namespace's record of the options given (`_StoreOnce`); `main` removes it.
+GIVEN = "_options_given"
+
+
 class _Parser(argparse.ArgumentParser):
-    """An argument parser whose usage errors are also one JSON object when ``--json`` was given.
+    """An argument parser whose usage errors are also one JSON object when ``--json`` was given,
+    and whose options refuse a second, different value (`_StoreOnce`).
 
     `main` sets ``json_errors`` and ``command`` (the sub-command named on the command line, None
     if none was) on the parser and on every sub-command's parser.
     """
+
+    def __init__(self, *args: object, **kwargs: object) -> None:
+        super().__init__(*args, **kwargs)  # type: ignore[arg-type]
+        self.register("action", None, _StoreOnce)
+        self.register("action", "store", _StoreOnce)
 
     json_errors = False
     command: str | None = None
@@ -164,6 +188,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.command_parser = None if any(a.startswith("-") for a in before) else (
         subcommands.get(named))
     args = parser.parse_args(arguments)
+    vars(args).pop(GIVEN, None)
     if not getattr(args, "func", None):
         parser.print_help()
         return 2

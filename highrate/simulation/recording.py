@@ -177,21 +177,26 @@ def simulated_modes(rig: Rig, travel_m: tuple[float, float], fs_hz: float,
     keep = int(np.count_nonzero(highest < limit))
     if keep == 0:
         raise UserError(
-            f"--fs {fs_hz:g} Hz is too low for {rig.name}: mode 1 reaches {highest[0]:.4g} Hz "
+            f"a sample rate of {fs_hz:g} Hz is too low for {rig.name}: mode 1 reaches "
+            f"{highest[0]:.4g} Hz "
             f"over the travel, above {NYQUIST_FRACTION:g} fs = {limit:.4g} Hz "
             f"(give at least {highest[0] / NYQUIST_FRACTION:.4g} Hz)"
         )
     return table.truncated(keep), keep == MAX_MODES and bound > MAX_MODES
 
 
-def _check_samples(duration_s: float, fs_hz: float) -> int:
-    """The number of samples of a recording, refused outside [2, `MAX_SAMPLES`]."""
+def _check_samples(duration_s: float, fs_hz: float, given: bool = True) -> int:
+    """The number of samples of a recording, refused outside [2, `MAX_SAMPLES`]; `given`:
+    the duration was asked for (else it is the schedule's own length)."""
     samples = int(round(duration_s * fs_hz))
+    what = (f"a duration of {duration_s:g} s" if given else
+            f"the schedule's own length, {duration_s:g} s (its last waypoint's time),")
     if samples < 2:
-        raise UserError(f"--duration {duration_s:g} s at {fs_hz:g} Hz gives fewer than 2 samples")
+        hint = "" if given else ": give waypoints over a longer time, or a duration"
+        raise UserError(f"{what} at {fs_hz:g} Hz gives fewer than 2 samples{hint}")
     if samples > MAX_SAMPLES:
-        raise UserError(f"--duration {duration_s:g} s at --fs {fs_hz:g} Hz is {samples:,} samples, "
-                        f"more than the {MAX_SAMPLES:,} one recording may hold")
+        raise UserError(f"{what} at {fs_hz:g} Hz is {samples:,} samples, more than the "
+                        f"{MAX_SAMPLES:,} one recording may hold")
     return samples
 
 
@@ -235,16 +240,17 @@ def simulate_recording(
     """
     excitation = excitation or Excitation()
     if not (math.isfinite(fs_hz) and fs_hz > 0.0):
-        raise UserError(f"--fs must be a positive number of Hz, got {fs_hz!r}")
+        raise UserError(f"fs_hz: the sample rate must be a positive number of Hz, got {fs_hz!r}")
     if duration_s is not None and not (math.isfinite(duration_s) and duration_s > 0.0):
-        raise UserError(f"--duration must be a positive number of seconds, got {duration_s!r}")
+        raise UserError(f"duration_s: the duration must be a positive number of seconds, got "
+                        f"{duration_s!r}")
     streams = random_streams(seed)
     if duration_s is not None:
         _check_samples(duration_s, fs_hz)
     if isinstance(schedule, str):
         schedule = named_schedule(schedule, rig, duration_s, streams["schedule"])
     duration = schedule.end_s if duration_s is None else float(duration_s)
-    samples = _check_samples(duration, fs_hz)
+    samples = _check_samples(duration, fs_hz, given=duration_s is not None)
     travel = schedule.range_m
     table, capped = simulated_modes(rig, travel, fs_hz, mode_count)
     motion = sample_motion(schedule, fs_hz, samples)
@@ -286,7 +292,7 @@ def schedule_from_spec(spec: str, rig: Rig) -> RollerSchedule | str:
         return spec
     path = Path(spec)
     if path.suffix.lower() != ".csv" and not path.exists():
-        raise UserError(f"--schedule {spec!r}: not {', '.join(NAMED_SCHEDULES)} "
+        raise UserError(f"schedule {spec!r}: not {', '.join(NAMED_SCHEDULES)} "
                         "and no such CSV file")
     try:
         text = path.read_text(encoding="utf-8-sig")

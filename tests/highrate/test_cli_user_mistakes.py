@@ -300,3 +300,28 @@ def test_a_beam_too_slow_for_the_derived_memory_names_the_rig_and_the_knob(tmp_p
     message = _one_line_error(capsys)
     assert f"{rig}: estimator: the rig's lowest first mode" in message
     assert "[estimator.history] memory_s" in message
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["estimate", "rec.h5", "--rig", "a.toml", "--rig", "b.toml"],
+     "highrate estimate: error: --rig given twice (a.toml, b.toml): give it once"),
+    (["simulate", "dropbear-ds8", "--out", "a.h5", "--fs", "5000", "--out", "b.h5"],
+     "highrate simulate: error: --out given twice (a.h5, b.h5): give it once"),
+    (["stream", "--rig", "dropbear-ds8", "--fs", "5000", "--fs=25600"],
+     "highrate stream: error: --fs given twice (5000.0, 25600.0): give it once"),
+])
+def test_an_option_given_twice_with_two_values_is_refused(tmp_path, capsys, monkeypatch, argv,
+                                                          message):
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(SystemExit) as exit_info:
+        main(argv)
+    assert exit_info.value.code == 2
+    assert capsys.readouterr().err.splitlines()[0] == message
+    assert not any(tmp_path.iterdir())  # nothing written
+
+
+def test_an_option_given_twice_with_one_value_is_taken(shipped_recording, tmp_path, capsys):
+    path = shipped_recording("steps10_test0")
+    assert main(["dwells", str(path), "--out", str(tmp_path / "d.csv"),
+                 "--out", str(tmp_path / "d.csv")]) == 0
+    assert (tmp_path / "d.csv").exists()

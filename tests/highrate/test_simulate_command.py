@@ -9,7 +9,9 @@ import h5py
 import numpy as np
 import pytest
 
+import highrate
 from highrate.cli import main
+from highrate.errors import UserError
 from highrate.io.readers import read_time_series
 from highrate.rigs import resolve_rig
 from highrate.simulation import simulate_recording
@@ -45,8 +47,8 @@ def test_sample_rates_from_2_5_to_51_2_ks(ds8, fs_hz, seconds):
 
 
 def test_a_sample_rate_below_mode_1_is_refused(ds8):
-    with pytest.raises(ValueError, match=r"--fs 80 Hz is too low for dropbear-ds8: mode 1 "
-                                         r"reaches 4\d\.\d+ Hz over the travel"):
+    with pytest.raises(ValueError, match=r"a sample rate of 80 Hz is too low for dropbear-ds8: "
+                                         r"mode 1 reaches 4\d\.\d+ Hz over the travel"):
         simulate_recording(ds8, "random", 1.0, 80.0, 0)
 
 
@@ -97,11 +99,11 @@ def test_summary_line_and_csv_schedule(tmp_path, capsys):
     "extra, message",
     [
         (["--fs", "0"], "--fs must be a positive number of Hz"),
-        (["--fs", "50"], "--fs 50 Hz is too low"),
+        (["--fs", "50"], "a sample rate of 50 Hz is too low for dropbear-ds8"),
         (["--duration", "-1"], "--duration must be a positive number"),
         (["--duration", "1e6"], f"more than the {MAX_SAMPLES:,}"),
         (["--seed", "-2"], "--seed must be a whole number >= 0"),
-        (["--schedule", "zigzag"], "--schedule 'zigzag': not random, steps and no such CSV"),
+        (["--schedule", "zigzag"], "schedule 'zigzag': not random, steps and no such CSV"),
         (["--schedule", "missing.csv"], "missing.csv: no such schedule file"),
     ],
 )
@@ -111,6 +113,24 @@ def test_bad_input_is_one_line_and_exit_2(tmp_path, capsys, monkeypatch, extra, 
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and message in err[0], err
     assert not (tmp_path / "rec.h5").exists()
+
+
+def test_the_python_front_door_names_its_own_parameters(tmp_path):
+    one_waypoint = tmp_path / "one.csv"
+    one_waypoint.write_text("time_s,position_m\n0,0.1\n")
+    for kwargs, message in (
+            ({"fs_hz": -1.0}, "fs_hz: the sample rate must be a positive number of Hz, got -1.0"),
+            ({"duration_s": 0.0}, "duration_s: the duration must be a positive number"),
+            ({"seed": -1}, "seed: must be a whole number >= 0, got -1"),
+            ({"seed": 1.5}, "seed: must be a whole number >= 0, got 1.5"),
+            ({"duration_s": 1e-5}, "a duration of 1e-05 s at 25600 Hz gives fewer than 2"),
+            ({"schedule": one_waypoint}, "the schedule's own length, 0 s (its last waypoint's "
+             "time), at 25600 Hz gives fewer than 2 samples: give waypoints over a longer "
+             "time, or a duration")):
+        with pytest.raises(UserError) as error:
+            highrate.simulate("dropbear-ds8", **kwargs)
+        assert str(error.value).startswith(message), error.value
+        assert "--" not in str(error.value)  # no command-line option in a Python error
 
 
 def test_bad_csv_and_bad_out_name_the_file(tmp_path, capsys):

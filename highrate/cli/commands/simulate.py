@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 
 
@@ -42,8 +43,21 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
+def _check_options(args: argparse.Namespace) -> None:
+    """--fs, --duration and --seed in their ranges, named by their options (`UserError`)."""
+    from highrate.errors import UserError
+
+    if not (math.isfinite(args.fs) and args.fs > 0.0):
+        raise UserError(f"--fs must be a positive number of Hz, got {args.fs!r}")
+    if args.duration is not None and not (math.isfinite(args.duration) and args.duration > 0.0):
+        raise UserError(f"--duration must be a positive number of seconds, got {args.duration!r}")
+    if args.seed < 0:
+        raise UserError(f"--seed must be a whole number >= 0, got {args.seed}")
+
+
 def run(args: argparse.Namespace) -> int:
     """Carry out `highrate simulate` as parsed; return the exit code (errors raise)."""
+    _check_options(args)
     import time
 
     import numpy as np
