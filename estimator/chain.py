@@ -273,6 +273,10 @@ class Chain:
         """The rest of `process`: conditioned samples (`condition`, in their order) in, the
         N x `width` output columns out. `condition` may run a block ahead on another thread:
         the two parts share no state."""
+        if (conditioned.ndim != 2 or conditioned.shape[1] != CK.N_OUT
+                or conditioned.dtype != np.float64 or not conditioned.flags.c_contiguous):
+            raise ValueError(f"conditioned: expected a C-contiguous N x {CK.N_OUT} float64 "
+                             f"block from condition, got {conditioned.shape} {conditioned.dtype}")
         out = np.empty((self.width, conditioned.shape[0]))
         estimate_block(conditioned, *self.estimator.arrays, self.o, self.z, self._scratch, out)
         return out.T

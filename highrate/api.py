@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import numbers
 import os
 from collections.abc import Callable, Mapping, Sequence
 from functools import cached_property
@@ -40,6 +41,11 @@ from highrate.runtime.tracker import Tracker as _Tracker
 #: The rig whose ``[instrumentation]`` reads a DROPBEAR text file when no rig is given: the
 #: DROPBEAR Dataset-8 channels (accelerometer conditioned to 2 V/g, PinLoc in volts).
 DROPBEAR_TEXT_RIG = "dropbear-ds8"
+#: The tables a `config` mapping may hold over a rig's settings.
+SETTINGS_SECTIONS = ("estimator", "conditioning")
+#: The highest sample rate taken (Hz): far above any accelerometer's, low enough that the
+#: memories in samples stay whole numbers a machine holds.
+MAX_SAMPLE_RATE_HZ = 1e8
 
 if TYPE_CHECKING:
     import fem
@@ -137,6 +143,9 @@ class Rig:
         """
         from fem import apply_pin, assemble_beam, solve_modes
 
+        pin_position_m = _number(pin_position_m, "pin_position_m", optional=True)
+        count = _whole(count, "count")
+        elements = None if elements is None else _whole(elements, "elements")
         model = apply_pin(assemble_beam(self.spec, elements), pin_position_m)
         return np.asarray(solve_modes(model, count).frequencies_hz)
 
@@ -173,7 +182,9 @@ class Rig:
         """
         from reduction import reduce_at_sensor
 
-        return reduce_at_sensor(self.spec, pin_position_m, sensor_position_m=sensor_position_m)
+        return reduce_at_sensor(
+            self.spec, _number(pin_position_m, "pin_position_m"),
+            sensor_position_m=_number(sensor_position_m, "sensor_position_m", optional=True))
 
     def position_map(self, start_m: float | None = None, stop_m: float | None = None,
                      count: int | None = None,
@@ -214,6 +225,13 @@ class Rig:
         >>> round(float(pmap.position_at(30.0).position_m), 4)
         0.0983
         """
+        from highrate.errors import UserError
+
+        start_m = _number(start_m, "start_m", optional=True)
+        stop_m = _number(stop_m, "stop_m", optional=True)
+        count = None if count is None else _whole(count, "count")
+        if progress is not None and not callable(progress):
+            raise UserError(f"progress: expected a function or None, got {_shown(progress)}")
         if start_m is None and stop_m is None and count is None:
             return self._default_map
         from maps import build_position_map
@@ -272,9 +290,14 @@ class Rig:
         from highrate.runtime.settings import resolve_settings
 
         if config is not None and not isinstance(config, Mapping):
-            raise UserError("config: expected a mapping of tables, as in a --config file "
+            raise UserError("config: expected a mapping of tables, as in a settings file "
                             "({'estimator': {...}, 'conditioning': {...}}), got "
                             f"{_shown(config)}")
+        unknown = sorted(str(k) for k in (config or {}) if k not in SETTINGS_SECTIONS)
+        if unknown:
+            raise UserError(f"config: unknown section(s) {', '.join(map(repr, unknown))} (the "
+                            f"settings over a rig are {' and '.join(map(repr, SETTINGS_SECTIONS))};"
+                            " the model comes from the rig)")
         return resolve_settings(self.setup, config, method, base_source=self.source,
                                 override_source="config" if config else None)
 
@@ -368,6 +391,8 @@ def read_recording(path: str | Path, rig: Rig | str | Path | None = None, *,
 
     notes: tuple[str, ...] = ()
     spec = _rig(rig).spec if rig is not None else None
+    path = _path(path, "path", optional=False)
+    fs_hz = None if fs_hz is None else _sample_rate(fs_hz)
     series = read_time_series(path, fs_hz=fs_hz)  # a missing or unreadable file: UserError
     if spec is not None:
         instrumentation = spec.instrumentation
@@ -413,7 +438,8 @@ def estimate(acceleration_m_s2: np.ndarray, fs_hz: float, rig: Rig | str | Path,
     HighrateError
         An acceleration that is not a 1-D array of numbers, is empty or holds an infinite
         value, a `fs_hz` that is not a finite number > 0, a `true_position_m` of another
-        length (`UserError`, naming the argument); a bad rig, method or `config`.
+        length or off the beam (`UserError`, naming the argument or the sample); a bad rig,
+        method or `config`.
 
     Examples
     --------
@@ -429,15 +455,9 @@ def estimate(acceleration_m_s2: np.ndarray, fs_hz: float, rig: Rig | str | Path,
 
     acceleration = _samples(acceleration_m_s2, "acceleration_m_s2")
     rate = _sample_rate(fs_hz)
-    truth = None
-    if true_position_m is not None:
-        truth = _samples(true_position_m, "true_position_m")
-        if truth.size != acceleration.size:
-            from highrate.errors import UserError
-
-            raise UserError(f"true_position_m: {truth.size} samples, but acceleration_m_s2 has "
-                            f"{acceleration.size}; give one position per acceleration sample")
     rig = _rig(rig)
+    truth = (None if true_position_m is None
+             else _truth(true_position_m, acceleration.size, rig))
     signals = MeasuredSignals(acceleration, rate, "<memory>", "acceleration",
                               true_position_m=truth)
     return estimate_signals(signals, rig.setup, rig.settings(method, config))
@@ -508,13 +528,36 @@ def estimate_file(data: str | Path, rig: Rig | str | Path | None = None, *,
     """
     from highrate.jobs.estimate import EstimateRequest, run_estimate_job
 
+    _check_model_arguments(rig, map, config)
+    if progress is not None and not callable(progress):
+        from highrate.errors import UserError
+
+        raise UserError(f"progress: expected a function or None, got {_shown(progress)}")
     request = EstimateRequest(
-        data=str(data), rig=_rig_name(rig), map=_text(map), config=_text(config),
-        method=method, channel=channel, position_channel=position_channel, fs_hz=fs_hz,
-        out=_text(out), plot=_text(plot))
+        data=_path(data, "data", optional=False), rig=_rig_name(rig), map=_path(map, "map"),
+        config=_path(config, "config"), method=method, channel=channel,
+        position_channel=position_channel,
+        fs_hz=None if fs_hz is None else _sample_rate(fs_hz), out=_path(out, "out"),
+        plot=_path(plot, "plot"))
     # a Rig object runs as it is (it may have been changed in code), not as its file reads
     setup = rig.setup if isinstance(rig, Rig) and map is None else None
     return run_estimate_job(request, progress=progress, setup=setup)
+
+
+def _check_model_arguments(rig: Any, map: Any, config: Any) -> None:
+    """Where a file run's model comes from: a rig or a map, not both; a rig of a type that
+    names one; a settings file's path for `config` (a mapping is for `estimate`)."""
+    from highrate.errors import UserError
+
+    if rig is not None and map is not None:
+        raise UserError("rig and map: give one of them (a map holds the rig's model and its "
+                        "positions)")
+    if rig is not None and not isinstance(rig, Rig | str | os.PathLike):
+        raise UserError(f"rig: expected a Rig, a built-in rig's name or a rig file's path, got "
+                        f"{_shown(rig)}")
+    if isinstance(config, Mapping):
+        raise UserError("config: expected a settings file's path here; a mapping of settings "
+                        "goes to estimate or Tracker (or write it to a TOML file)")
 
 
 def _check_rig_reads_as_its_source(rig: Rig) -> None:
@@ -558,7 +601,65 @@ def _sample_rate(fs_hz: Any) -> float:
         raise UserError(f"fs_hz: expected a sample rate in Hz (a number), got {_shown(fs_hz)}")
     if not (math.isfinite(rate) and rate > 0.0):
         raise UserError(f"fs_hz: the sample rate must be a finite number of Hz > 0, got {rate:g}")
+    if rate > MAX_SAMPLE_RATE_HZ:
+        raise UserError(f"fs_hz: {rate:g} Hz is above {MAX_SAMPLE_RATE_HZ:g} Hz, no "
+                        "accelerometer's sample rate (Hz, not kHz or samples per period?)")
     return rate
+
+
+def _path(value: Any, name: str, *, optional: bool = True) -> str | None:
+    """`value` as a path's text (None stays None where `optional`), or a `UserError` naming
+    the argument: a str or an os.PathLike, not a number, a bool or a mapping."""
+    from highrate.errors import UserError
+
+    if value is None and optional:
+        return None
+    if isinstance(value, str | os.PathLike):
+        text = os.fspath(value)
+        if isinstance(text, str) and text.strip():
+            return text
+        raise UserError(f"{name}: expected a file or folder's path, got an empty one")
+    raise UserError(f"{name}: expected a path (str or pathlib.Path), got {_shown(value)}")
+
+
+def _number(value: Any, name: str, *, optional: bool = False) -> float | None:
+    """`value` as a float (None stays None where `optional`), or a `UserError` naming the
+    argument: a real number, not a bool or a string."""
+    from highrate.errors import UserError
+
+    if value is None and optional:
+        return None
+    if isinstance(value, bool | str | bytes) or not isinstance(value, numbers.Real):
+        raise UserError(f"{name}: expected a number, got {_shown(value)}")
+    return float(value)
+
+
+def _whole(value: Any, name: str) -> int:
+    """`value` as an int, or a `UserError` naming the argument: a whole number, not a bool, a
+    float or a string."""
+    from highrate.errors import UserError
+
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+        raise UserError(f"{name}: expected a whole number, got {_shown(value)}")
+    return int(value)
+
+
+def _truth(values: Any, length: int, rig: Rig) -> np.ndarray:
+    """The true positions, one per sample and each on the beam (NaN: unknown), or a
+    `UserError` naming the first that is not: metres from the clamp."""
+    from highrate.errors import UserError
+
+    truth = _samples(values, "true_position_m")
+    if truth.size != length:
+        raise UserError(f"true_position_m: {truth.size} samples, but acceleration_m_s2 has "
+                        f"{length}; give one position per acceleration sample")
+    beam = rig.spec.beam.length_m
+    off = np.flatnonzero((truth < 0.0) | (truth > beam))
+    if off.size:
+        i = int(off[0])
+        raise UserError(f"true_position_m: sample {i} is {truth[i]:g} m, off the {beam:g} m "
+                        "beam: positions are metres from the clamp")
+    return truth
 
 
 #: What an array of a dtype kind other than numbers holds, for the message.
@@ -658,11 +759,17 @@ def simulate(rig: Rig | str | Path, schedule: str | Path = "random",
     from highrate.errors import UserError
     from highrate.simulation.recording import schedule_from_spec, simulate_recording
 
-    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+    if isinstance(seed, bool) or not isinstance(seed, numbers.Integral) or seed < 0:
         raise UserError(f"seed: must be a whole number >= 0, got {seed!r}")
+    rate = _sample_rate(fs_hz)
+    duration = _number(duration_s, "duration_s", optional=True)
+    if not isinstance(schedule, str | os.PathLike):
+        raise UserError("schedule: expected 'random', 'steps' or a CSV file's path, got "
+                        f"{_shown(schedule)}")
+    out = _path(out, "out")
     spec = _rig(rig).spec
-    recording = simulate_recording(spec, schedule_from_spec(str(schedule), spec), duration_s,
-                                   fs_hz, seed)
+    recording = simulate_recording(spec, schedule_from_spec(os.fspath(schedule), spec),
+                                   duration, rate, int(seed))
     if out is not None:
         from highrate.io.timeseries import write_simulated_recording
 
@@ -730,16 +837,30 @@ def batch(data: str | Path | Sequence[str | Path], out: str | Path,
     >>> result.pooled["ok"], sorted(p.name for p in Path("results").iterdir())
     (1, ['sim.h5', 'summary.csv', 'summary.json'])
     """
+    from highrate.errors import UserError
     from highrate.jobs.batch import BatchSpec, plan_batch, run_plan
 
+    _check_model_arguments(rig, map, config)
     if isinstance(rig, Rig):
         _check_rig_reads_as_its_source(rig)
     if isinstance(data, str | os.PathLike):
         data = [data]  # one recording, folder or pattern: not a sequence of its characters
+    if not isinstance(data, Sequence):
+        raise UserError(f"data: expected recordings, folders or patterns (a path or a list "
+                        f"of them), got {_shown(data)}")
+    if jobs is not None and (isinstance(jobs, bool) or not isinstance(jobs, numbers.Integral)):
+        raise UserError(f"jobs: expected a whole number of processes or None, got "
+                        f"{_shown(jobs)}")
+    for name, hook in (("on_start", on_start), ("on_row", on_row)):
+        if hook is not None and not callable(hook):
+            raise UserError(f"{name}: expected a function or None, got {_shown(hook)}")
     plan = plan_batch(BatchSpec(
-        data=tuple(str(d) for d in data), out=str(out), rig=_rig_name(rig), map=_text(map),
-        config=_text(config), method=method, channel=channel,
-        position_channel=position_channel, fs_hz=fs_hz, jobs=jobs, scheduler=scheduler))
+        data=tuple(_path(d, "data", optional=False) for d in data),
+        out=_path(out, "out", optional=False), rig=_rig_name(rig), map=_path(map, "map"),
+        config=_path(config, "config"), method=method, channel=channel,
+        position_channel=position_channel,
+        fs_hz=None if fs_hz is None else _sample_rate(fs_hz),
+        jobs=None if jobs is None else int(jobs), scheduler=scheduler))
     if on_start is not None:
         on_start(len(plan.tasks))
     return run_plan(plan, on_row=on_row)
@@ -846,6 +967,35 @@ class Tracker(_Tracker):
         """
         return super().condition(_samples(acceleration, "acceleration", at_least_one=False))
 
+    def estimate(self, conditioned: np.ndarray) -> TrackerBlock:
+        """The rest of `process`, on the blocks `condition` gave, in their order.
+
+        Parameters
+        ----------
+        conditioned : numpy.ndarray
+            A block from `condition` (N x 6, float64), unchanged.
+
+        Returns
+        -------
+        TrackerBlock
+            As `process` gives for the block's raw samples.
+
+        Raises
+        ------
+        HighrateError
+            Anything but an N x 6 float64 array (`UserError`).
+        """
+        from estimator.conditioning.kernel import N_OUT as width
+        from highrate.errors import UserError
+
+        if not (isinstance(conditioned, np.ndarray) and conditioned.ndim == 2
+                and conditioned.shape[1] == width and conditioned.dtype == np.float64):
+            shown = (f"an array of shape {conditioned.shape} ({conditioned.dtype})"
+                     if isinstance(conditioned, np.ndarray) else _shown(conditioned))
+            raise UserError(f"conditioned: expected a block from condition (N x {width}, "
+                            f"float64), got {shown}")
+        return super().estimate(np.ascontiguousarray(conditioned))
+
 
 def read_result(path: str | Path) -> dict[str, Any]:
     """A result file of ``highrate estimate`` (any schema version) as arrays and attributes.
@@ -881,4 +1031,4 @@ def read_result(path: str | Path) -> dict[str, Any]:
     """
     from highrate.io.result_file import read_result as read
 
-    return read(path)
+    return read(_path(path, "path", optional=False))

@@ -356,11 +356,18 @@ def read_result(path: str | Path) -> dict[str, Any]:
     from highrate_common.hdf5_safe import Unreachable, open_path, stored_here
 
     path = Path(path)
+    if path.is_dir():
+        raise UserError(f"{path}: is a folder, not a result file")
+    if not path.exists():
+        raise UserError(f"{path}: no such result file")
     try:
         h5 = h5py.File(path, "r")
     except OSError as exc:
         raise UserError(f"{path}: not a readable HDF5 file ({exc})") from None
     with h5:
+        if "time_s" not in h5 and "rig_toml" in h5.attrs:
+            raise UserError(f"{path}: this is a position map (highrate map), not a result file "
+                            "(maps.load_map reads it)")
         if "frequency_hz" not in h5 or "schema_version" not in h5.attrs:
             raise UserError(f"{path}: not a highrate result file")
         version = int(np.asarray(h5.attrs["schema_version"]).item())

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field, fields
 
 import numpy as np
 
@@ -161,12 +161,21 @@ def _tell(watches: _Watches, note: Callable[[str], None] | None) -> None:
             note(text)
 
 
-@dataclass(frozen=True)
+#: Samples the watches gather before they look at them: a read of one sample then costs a list
+#: append, not the watches' dozen array calls (the notes come only at the end).
+WATCH_BLOCK = 4096
+
+
+@dataclass
 class _Watches:
-    """What the stream's samples and rows show, for the notes at its end."""
+    """What the stream's samples and rows show, for the notes at its end; the blocks are
+    looked at `WATCH_BLOCK` samples at a time."""
 
     inputs: InputWatch
     outputs: OutputWatch
+    pending: list[tuple[np.ndarray, TrackerBlock]] = field(default_factory=list)
+    pending_samples: int = 0
+    start: int = 0
 
     @classmethod
     def of(cls, tracker: Tracker) -> _Watches:
@@ -176,11 +185,27 @@ class _Watches:
                    OutputWatch(tracker.fs_hz, tracker.estimator.settings.initial_theta,
                                SILENCE_NOTE_S))
 
-    def add(self, start: int, acceleration_m_s2: np.ndarray, block: TrackerBlock) -> None:
-        self.inputs.add(start, SignalBlock(acceleration_m_s2))
-        self.outputs.add(start, None, block)
+    def add(self, acceleration_m_s2: np.ndarray, block: TrackerBlock) -> None:
+        self.pending.append((acceleration_m_s2, block))
+        self.pending_samples += acceleration_m_s2.size
+        if self.pending_samples >= WATCH_BLOCK:
+            self._look()
+
+    def _look(self) -> None:
+        if not self.pending:
+            return
+        signal = np.concatenate([a for a, _ in self.pending])
+        blocks = [b for _, b in self.pending]
+        joined = TrackerBlock(**{f.name: np.concatenate([getattr(b, f.name) for b in blocks])
+                                 for f in fields(TrackerBlock)})
+        self.inputs.add(self.start, SignalBlock(signal))
+        self.outputs.add(self.start, None, joined)
+        self.start += signal.size
+        self.pending.clear()
+        self.pending_samples = 0
 
     def notes(self) -> list[str]:
+        self._look()
         self.inputs.close()
         self.outputs.close()
         return signal_notes(self.inputs, self.outputs)
@@ -194,7 +219,7 @@ def _process(job: StreamJob, samples: np.ndarray, done: int,
     request = job.request
     acceleration = to_m_s2(samples, request.unit, job.v_per_m_s2)
     block = job.tracker.process(acceleration)
-    watches.add(done, acceleration, block)  # before the rows: a reader may stop it after them
+    watches.add(acceleration, block)  # before the rows: a reader may stop the stream after them
     rows = due_rows(done, samples.size, request.every)
     if rows.size:
         write(format_rows((done + rows) / job.tracker.fs_hz, block.frequency_hz[rows],

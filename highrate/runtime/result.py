@@ -7,12 +7,14 @@ well the estimate did (`highrate.evaluation`).
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from highrate.errors import UserError
 from highrate.runtime.settings import RunSettings
 from reduction.model import ReducedModel
 
@@ -144,8 +146,10 @@ class EstimateResult:
         >>> import highrate, tempfile, pathlib                                # doctest: +SKIP
         >>> res.save(pathlib.Path(tempfile.mkdtemp()) / "r.h5")               # doctest: +SKIP
         """
+        from highrate.io.paths import check_outputs
         from highrate.io.result_file import write_result
 
+        check_outputs({"path": _output_path(path)}, plots=(), hdf5=("path",))
         return write_result(path, self)
 
     def plot(self, path: str | Path) -> Path:
@@ -156,11 +160,14 @@ class EstimateResult:
         from highrate.io.paths import check_outputs
         from highrate.plots import plot_estimate
 
-        check_outputs({"path": path}, plots=("path",))
+        check_outputs({"path": _output_path(path)}, plots=("path",))
         return plot_estimate(path, self)
 
     def summary(self) -> dict[str, Any]:
-        """The figures of the run as one JSON-ready mapping (``highrate estimate --json``)."""
+        """The figures of the run as one JSON-ready mapping (``highrate estimate --json``):
+        numbers, strings, lists and mappings, a figure that is not finite as None."""
+        from highrate.io.json_values import jsonable
+
         values: dict[str, Any] = {
             "source": self.source, "channel": self.channel, "fs_hz": self.fs_hz,
             "samples": self.samples, "method": self.method, "model": self.model,
@@ -178,4 +185,12 @@ class EstimateResult:
             values["oracles"] = {name: o.as_dict() for name, o in self.oracles.items()}
         if self.file is not None:
             values["file"] = str(self.file)
-        return values
+        return jsonable(values)
+
+
+def _output_path(path: Any) -> str:
+    """An output's path as text, or a `UserError`: a str or an os.PathLike."""
+    if not isinstance(path, str | os.PathLike):
+        raise UserError(f"path: expected a file's path (str or pathlib.Path), got "
+                        f"{type(path).__name__} {path!r}")
+    return os.fspath(path)

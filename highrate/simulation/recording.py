@@ -301,4 +301,6 @@ def schedule_from_spec(spec: str, rig: Rig) -> RollerSchedule | str:
                         "time_s,position_m)") from None
     except FileNotFoundError:
         raise UserError(f"{path}: no such schedule file") from None
+    except IsADirectoryError:
+        raise UserError(f"{path}: is a folder, not a schedule file") from None
     return waypoint_schedule(*parse_waypoints_csv(text, str(path), travel_range_m(rig)))

@@ -88,6 +88,8 @@ def test_a_bad_sample_rate_is_refused_naming_fs_hz(rig, fs_hz, what):
                   "sample"),
     (np.zeros((10, 1)), r"expected a 1-D array of samples, got shape \(10, 1\)"),
     (np.full(10, np.inf), r"sample 0 is infinite"),
+    (np.full(10, 105.0), r"sample 0 is 105 m, off the 0.501 m beam: positions are metres"),
+    (np.r_[np.full(9, 0.1), -0.01], r"sample 9 is -0.01 m, off the 0.501 m beam"),
 ])
 def test_a_bad_true_position_is_refused_naming_it(rig, truth, what):
     with pytest.raises(highrate.HighrateError, match=f"^true_position_m: {what}") as excinfo:
@@ -199,3 +201,125 @@ def test_the_runtime_tracker_the_commands_run_is_unchanged():
         np.array([0.0, np.nan, 0.0, np.nan]))
     np.testing.assert_array_equal(out.frequency_raw_hz, reference.frequency_raw_hz)
     assert runtime.step(math.inf) is not None
+
+
+def test_tracker_estimate_takes_only_a_block_from_condition(tracker):
+    conditioned = tracker.condition(np.zeros(10))
+    before = tracker.state_dict()
+    for bad, shown in ((conditioned[:, :3], r"an array of shape \(10, 3\) \(float64\)"),
+                       (conditioned.T, r"an array of shape \(6, 10\)"),
+                       (conditioned.astype(np.float32), r"an array of shape \(10, 6\) \(float32\)"),
+                       (conditioned.tolist(), "list"), (None, "NoneType None")):
+        with pytest.raises(highrate.HighrateError, match=r"^conditioned: expected a block from "
+                           r"condition \(N x 6, float64\), got " + shown) as excinfo:
+            tracker.estimate(bad)
+        _error(excinfo)
+    for key, value in tracker.state_dict().items():  # nothing ran
+        np.testing.assert_array_equal(value, before[key], err_msg=key)
+    # a view that is not contiguous (every second row) runs as its copy does
+    twice = tracker.condition(np.zeros(20))
+    other = highrate.Tracker(tracker.rig, fs_hz=FS)
+    other.load_state(tracker.state_dict())
+    np.testing.assert_array_equal(tracker.estimate(twice[::2]).frequency_hz,
+                                  other.estimate(twice[::2].copy()).frequency_hz)
+
+
+def test_the_chain_refuses_a_block_of_another_layout_before_reading_it(tracker):
+    chain = tracker.chain
+    with pytest.raises(ValueError, match="expected a C-contiguous N x 6 float64 block"):
+        chain.estimate(np.zeros((10, 3)))
+    with pytest.raises(ValueError, match="C-contiguous"):
+        chain.estimate(np.zeros((6, 10)).T)
+
+
+@pytest.mark.parametrize(("call", "message"), [
+    (lambda r: r.settings(config={"estimater": {"history": {"memory_s": 0.1}}}),
+     "config: unknown section(s) 'estimater' (the settings over a rig are 'estimator' and "
+     "'conditioning'; the model comes from the rig)"),
+    (lambda r: r.settings(config={"nominal": {}}), "config: unknown section(s) 'nominal'"),
+    (lambda r: highrate.Tracker(r, FS, config={"Conditioning": {}}),
+     "config: unknown section(s) 'Conditioning'"),
+    (lambda r: r.modes("0.1"), "pin_position_m: expected a number, got str '0.1'"),
+    (lambda r: r.modes(count=True), "count: expected a whole number, got bool True"),
+    (lambda r: r.modes(elements=2.5), "elements: expected a whole number, got float 2.5"),
+    (lambda r: r.reduce(0.1, sensor_position_m="0.3"),
+     "sensor_position_m: expected a number, got str '0.3'"),
+    (lambda r: r.position_map(start_m="0.05", count=5), "start_m: expected a number"),
+    (lambda r: r.position_map(progress=5), "progress: expected a function or None, got int 5"),
+    (lambda r: highrate.estimate(np.zeros(10), 1e300, r), "fs_hz: 1e+300 Hz is above 1e+08 Hz"),
+    (lambda r: highrate.simulate(r, fs_hz="5000"),
+     "fs_hz: expected a sample rate in Hz (a number), got str '5000'"),
+    (lambda r: highrate.simulate(r, fs_hz=True), "fs_hz: expected a sample rate in Hz"),
+    (lambda r: highrate.simulate(r, duration_s=True), "duration_s: expected a number, got bool"),
+    (lambda r: highrate.simulate(r, schedule=None),
+     "schedule: expected 'random', 'steps' or a CSV file's path, got NoneType None"),
+    (lambda r: highrate.simulate(r, schedule="."), ".: is a folder, not a schedule file"),
+    (lambda r: highrate.read_recording(None), "path: expected a path (str or pathlib.Path)"),
+    (lambda r: highrate.read_result(5), "path: expected a path (str or pathlib.Path), got int"),
+    (lambda r: highrate.read_result("."), ".: is a folder, not a result file"),
+    (lambda r: highrate.read_result("missing.h5"), "missing.h5: no such result file"),
+])
+def test_a_bad_argument_is_refused_naming_it(rig, tmp_path, monkeypatch, call, message):
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(highrate.HighrateError) as excinfo:
+        call(rig)
+    assert str(_error(excinfo)).startswith(message), excinfo.value
+    assert "--" not in str(excinfo.value)  # a Python call is told Python names
+    assert not any(tmp_path.iterdir())  # nothing written
+
+
+@pytest.fixture(scope="module")
+def recording(tmp_path_factory, rig):
+    path = tmp_path_factory.mktemp("rec") / "sim.h5"
+    highrate.simulate(rig, schedule="steps", duration_s=1.0, fs_hz=FS, out=path)
+    return path
+
+
+@pytest.mark.parametrize(("call", "message"), [
+    (lambda r, d: highrate.estimate_file(d, r, out=True),
+     "out: expected a path (str or pathlib.Path), got bool True"),
+    (lambda r, d: highrate.estimate_file(d, r, out=5), "out: expected a path"),
+    (lambda r, d: highrate.estimate_file(d, r, map="m.h5"), "rig and map: give one of them"),
+    (lambda r, d: highrate.estimate_file(d, 5), "rig: expected a Rig, a built-in rig's name"),
+    (lambda r, d: highrate.estimate_file(d, r, config={"estimator": {}}),
+     "config: expected a settings file's path here; a mapping of settings goes to estimate"),
+    (lambda r, d: highrate.estimate_file(d, r, progress=3), "progress: expected a function"),
+    (lambda r, d: highrate.estimate_file(d, r, fs_hz="5000"), "fs_hz: expected a sample rate"),
+    (lambda r, d: highrate.batch([d], out=None, rig=r, jobs=1), "out: expected a path"),
+    (lambda r, d: highrate.batch(None, out="o", rig=r), "data: expected recordings, folders"),
+    (lambda r, d: highrate.batch([d], out="o", rig=r, jobs="2"),
+     "jobs: expected a whole number of processes or None, got str '2'"),
+    (lambda r, d: highrate.batch([d], out="o", rig=r, jobs=True), "jobs: expected a whole"),
+    (lambda r, d: highrate.batch([d], out="o", rig=r, on_row=3),
+     "on_row: expected a function or None, got int 3"),
+])
+def test_a_bad_file_job_argument_is_refused_before_any_work(rig, recording, tmp_path,
+                                                            monkeypatch, call, message):
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(highrate.HighrateError) as excinfo:
+        call(rig, recording)
+    assert str(_error(excinfo)).startswith(message), excinfo.value
+    assert not any(tmp_path.iterdir())  # no file named True, 5 or None, no folder 'o'
+
+
+def test_a_map_is_not_read_as_a_result(rig, tmp_path):
+    from maps import save_map
+
+    path = save_map(rig.position_map(), tmp_path / "m.h5")
+    with pytest.raises(highrate.HighrateError, match="m.h5: this is a position map"):
+        highrate.read_result(path)
+
+
+def test_a_result_saves_to_an_hdf5_name_only_and_its_summary_is_strict_json(rig, tmp_path):
+    import json
+
+    result = highrate.estimate(np.zeros(50), FS, rig)
+    for name in ("r.png", "r.txt", "r.csv"):
+        with pytest.raises(highrate.HighrateError):
+            result.save(tmp_path / name)
+    with pytest.raises(highrate.HighrateError, match="path: expected a file's path"):
+        result.save(None)
+    assert not any(tmp_path.iterdir())
+    summary = result.summary()
+    json.dumps(summary, allow_nan=False)  # no NaN: a figure that is not finite is None
+    assert summary["final_frequency_hz"] is None or math.isfinite(summary["final_frequency_hz"])
