@@ -83,7 +83,23 @@ CHANGE_TEST_GATE = 3.0
 
 
 def method_spec(name: str) -> MethodSpec:
-    """The registry entry for a method name; SettingsError naming the known ones otherwise."""
+    """The registry entry for a method name.
+
+    Parameters
+    ----------
+    name : str
+        The method's name (a key of `METHODS`).
+
+    Returns
+    -------
+    MethodSpec
+        Its name, description, whether it is RLS and the stack kind it forces.
+
+    Raises
+    ------
+    SettingsError
+        An unknown name (the message lists the known ones).
+    """
     try:
         return METHODS[name]
     except KeyError:
@@ -520,5 +536,29 @@ def estimate(a: np.ndarray, v: np.ndarray, x: np.ndarray, dt: float,
 
 def run_method(name: str, a: np.ndarray, v: np.ndarray, x: np.ndarray, dt: float,
                settings: EstimatorSettings, nominal: ReducedModel) -> EstimationResult:
-    """`estimate` with the method named first (for registries and command lines)."""
+    """`estimate` with the method named first (for registries and command lines).
+
+    Parameters
+    ----------
+    name : str
+        The method (`METHODS`: ``"cl"``, ``"rls"``, ``"cl-forget"``, ...).
+    a, v, x : numpy.ndarray
+        Acceleration, velocity and displacement of the single-DOF response, one per sample.
+    dt : float
+        Sample period (s).
+    settings : EstimatorSettings
+        The estimator's settings.
+    nominal : ReducedModel
+        The nominal single-DOF model theta scales.
+
+    Returns
+    -------
+    EstimationResult
+        theta, the frequency and the fit's statistics per sample.
+
+    Raises
+    ------
+    SettingsError
+        An unknown method or settings it cannot run with.
+    """
     return estimate(a, v, x, dt, settings, nominal, method=name)

@@ -71,12 +71,6 @@ class Regression:
             f = np.sqrt(np.where(omega2 > 0.0, omega2, np.nan)) / (2.0 * math.pi)
         return f
 
-    def frequency_hz_scalar(self, theta: Sequence[float]) -> float:
-        """`frequency_hz` for one theta, with plain floats (a per-sample real-time loop)."""
-        tk = float(theta[self.unknown.index("stiffness")]) if "stiffness" in self.unknown else 1.0
-        omega2 = tk * (self.k0_n_m / self.m0_kg)
-        return math.sqrt(omega2) / (2.0 * math.pi) if omega2 > 0.0 else math.nan
-
     def model_for(self, theta: Sequence[float]) -> ReducedModel:
         """The reduced model (k, m0, c) that theta describes (mass held at the nominal m0)."""
 
@@ -102,6 +96,18 @@ def damping_is_estimable(nominal: ReducedModel, unknown: Sequence[str]) -> bool:
 
 def regression_for(nominal: ReducedModel, unknown: Sequence[str]) -> Regression:
     """The regression for a nominal model and a list of unknowns (see the module docstring).
+
+    Parameters
+    ----------
+    nominal : ReducedModel
+        The nominal single-DOF model (k0, m0, c0).
+    unknown : sequence of str
+        ``"stiffness"`` and/or ``"damping"``, in the order of theta.
+
+    Returns
+    -------
+    Regression
+        The basis a = theta^T sigma + kappa, with sigma = bx x + bv v and kappa = kx x + kv v.
 
     Raises
     ------

@@ -100,8 +100,9 @@ class MrasSettings:
     lyapunov_q: tuple[float, ...] = knob((1.0, 1.0), "Diagonal of Q in A_L^T P + P A_L + Q = 0.",
                                          above=0.0, length=2)
     learning_rate: tuple[float, ...] | None = knob(None, "Diagonal of Gamma, one per unknown "
-                                                   "(default: the paper's 100 for stiffness, "
-                                                   "1e4 for damping).", above=0.0,
+                                                   "(default: the preset's; 1 for each with "
+                                                   "'rig', the paper's 100 for stiffness and "
+                                                   "1e4 for damping with 'paper').", above=0.0,
                                                    length="n_parameters")
     cl_gain: float = knob(100.0, "gamma, the weight of concurrent learning (0: off); a large "
                           "gain makes theta follow the history's least-squares fit without "
@@ -284,6 +285,18 @@ def _validate(s: EstimatorSettings) -> None:
 
 def nominal_from_mapping(mapping: Mapping[str, Any], source: str | None = None) -> ReducedModel:
     """A nominal single-DOF model from a ``[nominal]`` table (k_n_m, m_kg, c_ns_m, all required).
+
+    Parameters
+    ----------
+    mapping : mapping
+        The table: ``{"k_n_m": ..., "m_kg": ..., "c_ns_m": ...}`` (N/m, kg, N s/m).
+    source : str or None, optional
+        Where the table comes from, for the messages.
+
+    Returns
+    -------
+    ReducedModel
+        The model, with the table as its provenance.
 
     Raises
     ------

@@ -71,6 +71,18 @@ def solve_modes(system: PinnedSystem, count: int = 3) -> Modes:
     `_polished_eigenvalues`). Shapes are returned on the free DOFs, mass-normalised, with a
     deterministic sign (largest ``|deflection DOF|`` positive).
 
+    Parameters
+    ----------
+    system : PinnedSystem
+        The assembled beam with its pin (`apply_pin`).
+    count : int, optional
+        How many of the lowest modes (default 3).
+
+    Returns
+    -------
+    Modes
+        Their frequencies (Hz, ascending) and mass-normalised shapes.
+
     Raises
     ------
     RigError

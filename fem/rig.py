@@ -467,7 +467,24 @@ def rig_from_toml(text: str, source: str = "<string>") -> Rig:
 
 
 def load_rig_file(path: str | Path) -> Rig:
-    """Read and validate a rig file. Raises `RigError` naming the file on any problem."""
+    """Read and validate a rig file.
+
+    Parameters
+    ----------
+    path : str or Path
+        A rig TOML file (``highrate init`` writes a template).
+
+    Returns
+    -------
+    Rig
+        The rig, every value checked.
+
+    Raises
+    ------
+    RigError
+        A missing or unreadable file, an HDF5 file, bad TOML or a bad value, naming the file
+        and the key.
+    """
     path = Path(path)
     try:
         text = path.read_text(encoding="utf-8")

@@ -27,7 +27,20 @@ UNITS = {"pin_position_m": "m", "frequency_hz": "Hz", "k_n_m": "N/m", "m_kg": "k
 
 
 def save_map(position_map: PositionMap, path: str | Path) -> Path:
-    """Write a map to HDF5 (atomically)."""
+    """Write a map to HDF5 (atomically: the file appears whole or not at all).
+
+    Parameters
+    ----------
+    position_map : PositionMap
+        The map: its columns and its provenance (rig, versions, time).
+    path : str or Path
+        The file to write (replaced when it exists).
+
+    Returns
+    -------
+    Path
+        The file written.
+    """
 
     def write(h5: h5py.File) -> None:
         for name in _COLUMNS:
@@ -43,6 +56,16 @@ def save_map(position_map: PositionMap, path: str | Path) -> Path:
 
 def load_map(path: str | Path) -> PositionMap:
     """Read and check a map file.
+
+    Parameters
+    ----------
+    path : str or Path
+        A file from `save_map` (``highrate map --out``).
+
+    Returns
+    -------
+    PositionMap
+        The map, checked as `PositionMap` checks one made in memory.
 
     Raises
     ------

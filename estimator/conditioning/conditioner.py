@@ -313,6 +313,18 @@ def unwarp_frequency_hz(frequency_hz: np.ndarray | float, fs_hz: float) -> np.nd
     The trapezoidal integrator is the bilinear map: a sinusoid at f integrates to an amplitude
     ``(w dt/2) / tan(w dt/2)`` times the exact one, so the regression on (a', v', x') returns
     ``f_est = (fs / pi) tan(pi f / fs)`` (0.02 % high at 40 Hz and 5 kS/s). This inverts it.
+
+    Parameters
+    ----------
+    frequency_hz : array_like or float
+        Frequencies the regression returned (Hz).
+    fs_hz : float
+        The sample rate (Hz).
+
+    Returns
+    -------
+    numpy.ndarray
+        The unwarped frequencies, ``(fs / pi) arctan(pi f / fs)``.
     """
     f = np.asarray(frequency_hz, dtype=float)
     return fs_hz / math.pi * np.arctan(math.pi * f / fs_hz)
@@ -320,7 +332,24 @@ def unwarp_frequency_hz(frequency_hz: np.ndarray | float, fs_hz: float) -> np.nd
 
 def condition(acceleration: np.ndarray, fs_hz: float, modes: ModalRange,
               settings: ConditioningSettings | None = None) -> ConditionedSignals:
-    """Condition a whole signal in one call (a fresh `Conditioner` for the rig's modes)."""
+    """Condition a whole signal in one call (a fresh `Conditioner` for the rig's modes).
+
+    Parameters
+    ----------
+    acceleration : numpy.ndarray
+        The raw acceleration (m/s^2), one per sample; NaN is a missing sample.
+    fs_hz : float
+        The sample rate (Hz).
+    modes : ModalRange
+        The rig's first- and second-mode ranges over the travel, which set every corner.
+    settings : ConditioningSettings or None, optional
+        The ``[conditioning]`` settings (default: all derived).
+
+    Returns
+    -------
+    ConditionedSignals
+        a', v', x', the scale, the move flags and the weights, one per sample.
+    """
     if settings is None:
         settings = ConditioningSettings()
     return Conditioner.for_rig(settings, modes, fs_hz).process(acceleration)

@@ -89,8 +89,9 @@ class ConditioningSettings:
                                              "range and mode 2).", unit="Hz", above=0.0,
                                              length=2)
     tilt: bool = knob(False, "Fit the differentiated equation (a high-pass at 10 f_c, unit "
-                      "gain at f_c): a component below mode 1 pulls the fit (f2/f1)^2 less, "
-                      "one above it more; for rigs whose contamination lies below the mode.")
+                      "gain at f_c): a component at f_s below mode 1 pulls the fit (f1/f_s)^2 "
+                      "less, one above it more; for rigs whose contamination lies below the "
+                      "mode.")
     motion: MotionSettings = group(MotionSettings, "Roller moves.")
     source: str | None = field(default=None, compare=False)
 
@@ -192,11 +193,6 @@ class ConditioningParameters:
         if not self.follows_estimate:
             return np.full(f.shape, self.lowpass_hz)
         return np.clip(self.lowpass_follow_ratio * f, self.lowpass_min_hz, self.lowpass_hz)
-
-    @property
-    def band_width_hz(self) -> float:
-        """Width of the band-pass between its corners."""
-        return self.lowpass_hz - self.highpass_hz
 
     def residual_correlation_samples(self, lowpass_hz: float | None = None) -> float:
         """Samples per independent residual of the band-limited signals: fs / (2 x band width)

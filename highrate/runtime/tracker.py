@@ -196,7 +196,18 @@ class Tracker:
 
     def process_measured(self, acceleration: np.ndarray, velocity: np.ndarray,
                          displacement: np.ndarray) -> TrackerBlock:
-        """Run measured acceleration, velocity and displacement (`measured_states`)."""
+        """Run measured acceleration, velocity and displacement (`measured_states`).
+
+        Parameters
+        ----------
+        acceleration, velocity, displacement : numpy.ndarray
+            The block's measured states (m/s^2, m/s, m), one per sample each.
+
+        Returns
+        -------
+        TrackerBlock
+            The outputs, arrays of the block's length.
+        """
         return TrackerBlock.from_columns(
             self.chain.process_measured(acceleration, velocity, displacement),
             self.estimator.settings.n_parameters)

@@ -106,8 +106,8 @@ def test_section_4_2_resetting_svmax_stack_tracks_all_three_segments(sim_4_2):
 
 
 def test_section_4_2_exponential_history_tracks_with_a_short_memory(sim_4_2):
-    # G and c forget with T = 10 ms: measured 35/64, 35/77, 90/110 ms. With T = 67 ms (the
-    # real-data setting) the old segment's data bias theta_2 for longer than segment 2 lasts.
+    # G and c forget with T = 10 ms: 35/64, 35/77, 90/110 ms. With a memory of 67 ms the old
+    # segment's data bias theta_2 for longer than segment 2 lasts.
     case = case_4_2(stack="exponential")
     short = case.settings.with_history(memory_s=0.01, move_memory_s=0.01)
     res = estimate(sim_4_2.a, sim_4_2.v, sim_4_2.x, sim_4_2.dt, short, case.nominal, "cl-exp")

@@ -34,6 +34,15 @@ def test_one_unknown_keeps_damping_known():
     assert np.allclose(sigma[:, 0] * 0.8 + kappa, a, rtol=1e-13)
 
 
+def test_the_model_theta_describes():
+    # theta = (2, 3) on k0 = 500 N/m, m0 = 1 kg, c0 = 1 N s/m: k = 1000, c = 3, the mass held
+    model = regression_for(NOMINAL, ("stiffness", "damping")).model_for([2.0, 3.0])
+    assert (model.k_n_m, model.m_kg, model.c_ns_m) == (1000.0, 1.0, 3.0)
+    assert math.isclose(model.frequency_hz, math.sqrt(1000.0) / (2 * math.pi), rel_tol=1e-14)
+    stiffness_only = regression_for(NOMINAL, ("stiffness",)).model_for([0.8])
+    assert (stiffness_only.k_n_m, stiffness_only.c_ns_m) == (400.0, 1.0)  # damping nominal
+
+
 def test_frequency_from_theta():
     reg = regression_for(NOMINAL, ("stiffness", "damping"))
     f = reg.frequency_hz(np.array([[1.0, 3.0], [0.8, 1.0], [0.0, 1.0], [-0.5, 1.0]]))

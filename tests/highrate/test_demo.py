@@ -45,10 +45,10 @@ def test_steps_trial_meets_every_target(demo):
 
 
 def test_random_dwell_trial_stays_near_its_measured_figures(demo):
-    # measured 0.203 % / 1.96 % / 17 ms / 1 dwell never settled / 1.24 mm over 8 dwells
-    # (docs/validation.md). With 8 dwells the p90 is 0.3 of the way from the 7th to the worst:
-    # the near-home dwell at 7.93 s (4.4 %), whose whole-dwell FFT splits into two peaks 5 Hz
-    # apart. The guard leaves room for the one dwell that moves the median.
+    # docs/validation.md gives this trial's figures. With 8 dwells the p90 is 0.3 of the way
+    # from the 7th to the worst, the near-home dwell at 7.93 s, where a roller-coupled
+    # component about 2 Hz below mode 1 dominates the first 0.2 s. The guard leaves room for
+    # the one dwell that moves the median.
     acc = _figures(demo, "randdwell_set0_test0", "default")
     assert acc["p90_error"] <= 0.022 and acc["median_settle_s"] <= 0.150
     assert acc["median_error"] <= 0.0035 and acc["never_settled"] <= 1

@@ -1,7 +1,9 @@
-"""The whole-array scoring of commit 321d48c, frozen: the oracle of `test_scoring_streaming`.
+"""A whole-array implementation of the scoring, kept fixed: the oracle of
+`test_scoring_streaming`.
 
-Every function takes whole arrays and the detector runs on the full-rate true position. The
-arithmetic is that commit's; the docstrings are cut to their first lines.
+Every function takes whole arrays and the detector runs on the full-rate true position; the
+streaming scoring reads the same run a slice at a time and must give the same figures. The
+docstrings are cut to their first lines.
 """
 
 from __future__ import annotations
