@@ -493,7 +493,7 @@ def load_rig_file(path: str | Path) -> Rig:
     except UnicodeDecodeError as exc:
         if path.read_bytes()[:8] == b"\x89HDF\r\n\x1a\n":
             raise RigError(f"{path}: an HDF5 file, not a rig file (TOML text); a position map "
-                           "from `highrate map` goes to --map") from None
+                           "from `highrate map` goes to --map (map from Python)") from None
         raise RigError(f"{path}: cannot read rig file: not UTF-8 text ({exc})") from None
     except OSError as exc:
         raise RigError(f"{path}: cannot read rig file: {exc}") from None

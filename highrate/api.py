@@ -616,9 +616,8 @@ def _path(value: Any, name: str, *, optional: bool = True) -> str | None:
         return None
     if isinstance(value, str | os.PathLike):
         text = os.fspath(value)
-        if isinstance(text, str) and text.strip():
-            return text
-        raise UserError(f"{name}: expected a file or folder's path, got an empty one")
+        if isinstance(text, str):
+            return text  # an empty one is refused where the outputs are checked
     raise UserError(f"{name}: expected a path (str or pathlib.Path), got {_shown(value)}")
 
 
@@ -848,9 +847,12 @@ def batch(data: str | Path | Sequence[str | Path], out: str | Path,
     if not isinstance(data, Sequence):
         raise UserError(f"data: expected recordings, folders or patterns (a path or a list "
                         f"of them), got {_shown(data)}")
-    if jobs is not None and (isinstance(jobs, bool) or not isinstance(jobs, numbers.Integral)):
-        raise UserError(f"jobs: expected a whole number of processes or None, got "
+    if jobs is not None and (isinstance(jobs, bool) or not isinstance(jobs, numbers.Integral)
+                             or jobs < 1):
+        raise UserError(f"jobs: expected a whole number of processes >= 1 or None, got "
                         f"{_shown(jobs)}")
+    if jobs is not None and scheduler is not None:
+        raise UserError("jobs and scheduler: give one of them (a cluster has its workers)")
     for name, hook in (("on_start", on_start), ("on_row", on_row)):
         if hook is not None and not callable(hook):
             raise UserError(f"{name}: expected a function or None, got {_shown(hook)}")

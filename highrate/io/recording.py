@@ -238,7 +238,8 @@ def plan_signals(
         A named channel is missing, or the acceleration is in volts and no accelerometer
         sensitivity is known.
     """
-    channel = pick_channel(series, channel, ACCELERATION_CHANNELS, "acceleration", "--channel")
+    channel = pick_channel(series, channel, ACCELERATION_CHANNELS, "acceleration",
+                           "--channel (channel from Python)")
     notes: list[str] = []
     to_volts = volt_factor(_unit(series, channel))
     if to_volts is not None:
@@ -269,7 +270,8 @@ def plan_signals(
         if found is None:
             notes.append(
                 f"no position channel ({' or '.join(repr(c) for c in candidates)}): no ground "
-                "truth, so no accuracy figures (name one with --position-channel)"
+                "truth, so no accuracy figures (name one with --position-channel; "
+                "position_channel from Python)"
             )
     for name in candidates:
         if name not in series.channels:

@@ -100,7 +100,8 @@ def resolve_setup(request: EstimateRequest, config: dict[str, Any] | None) -> Mo
         return setup_from_nominal(
             nominal, f"[nominal] of {request.config}: k = {nominal.k_n_m:g} N/m, "
             f"m = {nominal.m_kg:g} kg, c = {nominal.c_ns_m:g} N s/m")
-    raise UserError("no model: give --rig RIG, --map MAP.h5, or a --config with [nominal]")
+    raise UserError("no model: give --rig RIG, --map MAP.h5, or a --config with [nominal] (rig, "
+                    "map or config from Python)")
 
 
 def request_settings(request: EstimateRequest, setup: ModelSetup,

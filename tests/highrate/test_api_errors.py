@@ -288,8 +288,11 @@ def recording(tmp_path_factory, rig):
     (lambda r, d: highrate.batch([d], out=None, rig=r, jobs=1), "out: expected a path"),
     (lambda r, d: highrate.batch(None, out="o", rig=r), "data: expected recordings, folders"),
     (lambda r, d: highrate.batch([d], out="o", rig=r, jobs="2"),
-     "jobs: expected a whole number of processes or None, got str '2'"),
+     "jobs: expected a whole number of processes >= 1 or None, got str '2'"),
     (lambda r, d: highrate.batch([d], out="o", rig=r, jobs=True), "jobs: expected a whole"),
+    (lambda r, d: highrate.batch([d], out="o", rig=r, jobs=0), "jobs: expected a whole"),
+    (lambda r, d: highrate.batch([d], out="o", rig=r, jobs=2, scheduler="tcp://127.0.0.1:1"),
+     "jobs and scheduler: give one of them"),
     (lambda r, d: highrate.batch([d], out="o", rig=r, on_row=3),
      "on_row: expected a function or None, got int 3"),
 ])

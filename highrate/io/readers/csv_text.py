@@ -57,7 +57,7 @@ def _begin(rows: TextPass, where: str, fs_hz: float | None) -> None:
         if fs_hz is None:
             raise UserError(
                 f"{where}: no time column ({', '.join(TIME_NAMES[:3])}); give the sample rate "
-                "with --fs HZ"
+                "(--fs HZ; fs_hz from Python)"
             )
         rows.begin(positive_rate(fs_hz, where))
         return

@@ -128,7 +128,7 @@ def _hdf5_channels(handle, where: str, fs_hz: float | None):
             if fs_hz is None:
                 raise UserError(f"{where}: {shown(key)} has no attribute 'fs' (sample "
                                 f"rate){_misplaced_rate(handle, name)}: add it, or give the "
-                                "rate (--fs)")
+                                "rate (--fs; fs_hz from Python)")
             # the caller's rate fills the gap
             rates[name] = positive_rate(fs_hz, f"{where}: --fs")
             from_caller.add(name)
