@@ -119,7 +119,7 @@ def test_the_python_front_door_names_its_own_parameters(tmp_path):
     one_waypoint = tmp_path / "one.csv"
     one_waypoint.write_text("time_s,position_m\n0,0.1\n")
     for kwargs, message in (
-            ({"fs_hz": -1.0}, "fs_hz: the sample rate must be a positive number of Hz, got -1.0"),
+            ({"fs_hz": -1.0}, "fs_hz: the sample rate must be a finite number of Hz > 0, got -1"),
             ({"duration_s": 0.0}, "duration_s: the duration must be a positive number"),
             ({"seed": -1}, "seed: must be a whole number >= 0, got -1"),
             ({"seed": 1.5}, "seed: must be a whole number >= 0, got 1.5"),
