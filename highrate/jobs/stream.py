@@ -194,10 +194,13 @@ class _Watches:
     def _look(self) -> None:
         if not self.pending:
             return
-        signal = np.concatenate([a for a, _ in self.pending])
-        blocks = [b for _, b in self.pending]
-        joined = TrackerBlock(**{f.name: np.concatenate([getattr(b, f.name) for b in blocks])
-                                 for f in fields(TrackerBlock)})
+        if len(self.pending) == 1:  # a read of WATCH_BLOCK samples or more
+            signal, joined = self.pending[0]
+        else:
+            signal = np.concatenate([a for a, _ in self.pending])
+            blocks = [b for _, b in self.pending]
+            joined = TrackerBlock(**{f.name: np.concatenate([getattr(b, f.name) for b in blocks])
+                                     for f in fields(TrackerBlock)})
         self.inputs.add(self.start, SignalBlock(signal))
         self.outputs.add(self.start, None, joined)
         self.start += signal.size

@@ -41,6 +41,9 @@ class RunFinder:
         """The runs that ended in this block (``offset`` is the block's first sample)."""
         if mask.size == 0:
             return []
+        if not mask.any():  # no run here (the common case): only an open one can end
+            ended, self.start = self.start, None
+            return [] if ended is None else [(ended, offset)]
         done: list[tuple[int, int]] = []
         carried = self.start
         self.start = None
@@ -82,14 +85,15 @@ class ExtremeRuns:
 
     def add(self, offset: int, block: np.ndarray) -> None:
         """Look at one block (NaN is never at an extreme)."""
-        finite = block[np.isfinite(block)]
-        if finite.size:
-            top = float(np.max(self.sign * finite))
+        if block.size:
+            # fmax / fmin skip NaN (NaN only when every sample is)
+            top = self.sign * float(np.fmax.reduce(block) if self.sign > 0
+                                    else np.fmin.reduce(block))
             if top > self.value:
                 self.value, self.count, self.longest = top, 0, (0, -1)
                 self.finder = RunFinder()
         if math.isfinite(self.value):
-            self._take(self.finder.add(offset, self.sign * block == self.value))
+            self._take(self.finder.add(offset, block == self.sign * self.value))
 
     def close(self, samples: int) -> None:
         """The signal has ended after `samples` samples."""
@@ -143,14 +147,19 @@ class InputWatch:
     def add(self, start: int, signal: SignalBlock, out: TrackerBlock | None = None) -> None:
         """Look at one block of acceleration (a pipeline sink)."""
         a = np.asarray(signal.acceleration_m_s2, dtype=float)
-        finite = a[np.isfinite(a)]
-        if finite.size:
+        is_finite = np.isfinite(a)
+        count = int(np.count_nonzero(is_finite))
+        if count:
             if self.finite == 0:
-                self.first_finite = float(finite[0])
-            self.varies = self.varies or bool(np.any(finite != self.first_finite))
-            self.finite += int(finite.size)
-        with np.errstate(invalid="ignore"):
-            beyond = np.flatnonzero(np.abs(a) > self.limit_m_s2)
+                self.first_finite = float(a[np.argmax(is_finite)])
+            if not self.varies:
+                self.varies = bool(np.any(a[is_finite] != self.first_finite))
+            self.finite += count
+        beyond = np.zeros(0, dtype=np.int64)
+        if a.size and not (np.fmax.reduce(a) <= self.limit_m_s2
+                           and np.fmin.reduce(a) >= -self.limit_m_s2):
+            with np.errstate(invalid="ignore"):
+                beyond = np.flatnonzero(np.abs(a) > self.limit_m_s2)
         if beyond.size:
             if self.first_beyond is None:
                 self.first_beyond = (start + int(beyond[0]), float(a[beyond[0]]))
