@@ -94,6 +94,11 @@ class Rig:
     """
 
     def __init__(self, spec: fem.Rig) -> None:
+        if not all(hasattr(spec, key) for key in ("beam", "pin", "sensor", "source")):
+            from highrate.errors import UserError
+
+            raise UserError(f"Rig: expected a fem.Rig, got {_shown(spec)}; a rig's name or "
+                            "file goes to highrate.load_rig")
         self.spec = spec
 
     @property

@@ -291,7 +291,8 @@ def write_result(path: str | Path, result: StoredRun, atomic: bool = True) -> Pa
 
     if result.outputs is None:
         if result.file is None:
-            raise ValueError("this result kept no per-sample outputs to write")
+            raise UserError("this result kept no per-sample outputs to write (a run over a file "
+                            "without out): give estimate_file an out, or use estimate")
         import shutil
 
         def write(target: str | Path) -> None:

@@ -46,7 +46,12 @@ def resolve_rig(spec: str | Path) -> Rig:
     The rig's ``[estimator]``, ``[conditioning]`` and ``[nominal]`` sections are validated here
     too, so that a typo fails at once, whatever the command, and never travels into a map file.
     """
+    if not str(spec).strip():
+        raise RigError("rig: the name or path is empty: give a built-in rig's name or a rig "
+                       "file")
     path = Path(spec)
+    if path.is_dir():
+        raise RigError(f"{path}: is a folder, not a rig file")
     if path.suffix == ".toml" or path.exists() or "/" in str(spec):
         rig = load_rig_file(path)
     else:

@@ -141,6 +141,12 @@ class EstimateResult:
     def save(self, path: str | Path) -> Path:
         """Write the result file (layout: docs/reference/files.md), atomically.
 
+        Raises
+        ------
+        HighrateError
+            A path that is not a str or os.PathLike, one with a figure's or a text extension,
+            or a run that kept no per-sample outputs (`UserError`).
+
         Examples
         --------
         >>> import highrate, tempfile, pathlib                                # doctest: +SKIP

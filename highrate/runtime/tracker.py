@@ -249,6 +249,9 @@ class Tracker:
         if self.conditioner is None:
             raise ValueError("step needs the conditioner: use process_measured with measured "
                              "states")
+        if (type(acceleration) is not float and isinstance(acceleration, numbers.Real)
+                and not isinstance(acceleration, bool | np.bool_)):
+            acceleration = float(acceleration)  # a numpy scalar, a Fraction, a long double
         try:
             return self.chain.step(acceleration)
         except TypingError:  # no compiled step for this type: not a number

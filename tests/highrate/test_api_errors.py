@@ -305,6 +305,22 @@ def test_a_bad_file_job_argument_is_refused_before_any_work(rig, recording, tmp_
     assert not any(tmp_path.iterdir())  # no file named True, 5 or None, no folder 'o'
 
 
+@pytest.mark.parametrize(("spec", "message"), [
+    ("", "rig: the name or path is empty: give a built-in rig's name or a rig file"),
+    (" ", "rig: the name or path is empty"), (".", ".: is a folder, not a rig file")])
+def test_an_empty_or_folder_rig_is_named(spec, message):
+    with pytest.raises(highrate.HighrateError) as excinfo:
+        highrate.load_rig(spec)
+    assert str(excinfo.value).startswith(message)
+
+
+def test_a_file_run_without_out_has_nothing_to_save(rig, recording, tmp_path):
+    result = highrate.estimate_file(recording, rig)
+    with pytest.raises(highrate.HighrateError, match="kept no per-sample outputs to write"):
+        result.save(tmp_path / "r.h5")
+    assert not any(tmp_path.iterdir())
+
+
 def test_a_map_is_not_read_as_a_result(rig, tmp_path):
     from maps import save_map
 
@@ -326,3 +342,22 @@ def test_a_result_saves_to_an_hdf5_name_only_and_its_summary_is_strict_json(rig,
     summary = result.summary()
     json.dumps(summary, allow_nan=False)  # no NaN: a figure that is not finite is None
     assert summary["final_frequency_hz"] is None or math.isfinite(summary["final_frequency_hz"])
+
+
+def test_tracker_step_takes_any_real_number_as_its_float(rig):
+    from fractions import Fraction
+
+    values = [Fraction(1, 10), np.longdouble(0.25), np.float16(-0.5), np.float32(0.3),
+              np.int64(1), 2]
+    stepped = highrate.Tracker(rig, fs_hz=FS)
+    block = highrate.Tracker(rig, fs_hz=FS).process([float(v) for v in values])
+    for i, value in enumerate(values):
+        sample = stepped.step(value)
+        assert sample.frequency_hz == block.frequency_hz[i], type(value)
+        assert sample.position_std_m == block.position_std_m[i]
+
+
+def test_a_rig_is_made_by_load_rig_not_from_a_name():
+    with pytest.raises(highrate.HighrateError, match="^Rig: expected a fem.Rig, got str "
+                       "'dropbear-ds8'; a rig's name or file goes to highrate.load_rig"):
+        highrate.Rig("dropbear-ds8")
