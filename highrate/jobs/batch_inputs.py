@@ -149,6 +149,12 @@ def find_recordings(data: Sequence[str], exclude: str | Path | None = None) -> F
     if not data:
         raise UserError("no recording named: give at least one file, folder or pattern")
     if not recordings:
+        outputs = [d for d in data if excluded is not None and os.path.isdir(d)
+                   and _real(d) == excluded]
+        if outputs:
+            raise UserError(f"DATA {outputs[0]}: is the output folder, which is never searched "
+                            "for recordings: give the recordings' folder and another output "
+                            "folder")
         shown = ", ".join(data[:3]) + (", ..." if len(data) > 3 else "")
         raise UserError(f"no recording in {shown}"
                         + (f" ({len(skipped)} files skipped: not recordings)" if skipped else ""))

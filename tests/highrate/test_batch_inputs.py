@@ -82,6 +82,16 @@ def test_the_output_folder_is_never_searched(tree):
     assert "z.csv" in names(find_recordings([str(tree)]))
 
 
+def test_data_that_is_the_output_folder_says_so(tree):
+    out = tree / "results"
+    out.mkdir()
+    (out / "z.csv").write_text(CSV_RECORDING)
+    for data in (out, out / "."):
+        with pytest.raises(UserError, match="is the output folder, which is never searched "
+                           "for recordings"):
+            find_recordings([str(data)], exclude=out)
+
+
 @pytest.mark.parametrize(("argument", "message"), [
     ("missing.txt", "DATA missing.txt: no such file or folder"),
     ("nothing-*.txt", "the pattern matches no file"),
