@@ -5,11 +5,12 @@ Rig i is drawn from its own seed (1000 + i): steel, aluminium, brass or titanium
 rigid pin travelling from 8-30 % of L over a further 20-45 % of L; the sensor at 60-97 % of L;
 stiffness-proportional damping 10^-5.5 to 10^-4.3 s; a sample rate of 2.5, 5, 10, 25.6 or
 51.2 kS/s; `highrate simulate`'s random or steps schedule. Drawn, not chosen, they test
-the settings the chain derives from a rig (no [estimator] or [conditioning] in the files). The script writes each rig file to --rigs-dir and prints, per
-rig, the first-mode range over the travel, the dwell figures (median and p90 of the per-dwell
-median error, settle time, dwells that never settle, position error), the tracking figures
-(RMSE while moving and over the recording, 2-sigma coverage all / in dwells, the median 2-sigma
-half-width in dwells) and the trailing FFT oracle's RMSE while moving beside them.
+the settings the chain derives from a rig (no [estimator] or [conditioning] in the files).
+The script writes each rig file to --rigs-dir and prints, per rig, the first-mode range over
+the travel, the dwell figures (median and p90 of the per-dwell median error, settle time,
+dwells that never settle, position error), the tracking figures (RMSE while moving and over
+the recording, 2-sigma coverage all / in dwells, the median 2-sigma half-width in dwells) and
+the trailing FFT oracle's RMSE while moving beside them.
 
     python bench/bench_random_rigs.py [--first 0] [--count 20] [--jobs 2] [--rigs-dir DIR]
 """

@@ -29,7 +29,7 @@ import dataclasses
 import math
 import numbers
 import os
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from functools import cached_property
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -41,8 +41,9 @@ from highrate.runtime.tracker import Tracker as _Tracker
 #: The rig whose ``[instrumentation]`` reads a DROPBEAR text file when no rig is given: the
 #: DROPBEAR Dataset-8 channels (accelerometer conditioned to 2 V/g, PinLoc in volts).
 DROPBEAR_TEXT_RIG = "dropbear-ds8"
-#: The tables a `config` mapping may hold over a rig's settings.
-SETTINGS_SECTIONS = ("estimator", "conditioning")
+#: The tables a `config` mapping may hold over a rig's settings (as a settings file: a
+#: ``nominal`` table there is for runs without a rig, and the rig's model stands).
+SETTINGS_SECTIONS = ("estimator", "conditioning", "nominal")
 #: The highest sample rate taken (Hz): far above any accelerometer's, low enough that the
 #: memories in samples stay whole numbers a machine holds.
 MAX_SAMPLE_RATE_HZ = 1e8
@@ -271,8 +272,9 @@ class Rig:
             ...); None (the default): ``"cl"``.
         config : mapping or None, optional
             Settings over the rig's ``[estimator]`` and ``[conditioning]`` tables, key by key,
-            as in a ``--config`` file: ``{"estimator": {...}, "conditioning": {...}}``. None
-            (the default): the rig's own.
+            as in a ``--config`` file: ``{"estimator": {...}, "conditioning": {...}}``; a
+            ``"nominal"`` table, which a settings file holds for runs without a rig, leaves the
+            rig's model as it is. None (the default): the rig's own.
 
         Returns
         -------
@@ -300,9 +302,8 @@ class Rig:
                             f"{_shown(config)}")
         unknown = sorted(str(k) for k in (config or {}) if k not in SETTINGS_SECTIONS)
         if unknown:
-            raise UserError(f"config: unknown section(s) {', '.join(map(repr, unknown))} (the "
-                            f"settings over a rig are {' and '.join(map(repr, SETTINGS_SECTIONS))};"
-                            " the model comes from the rig)")
+            raise UserError(f"config: unknown section(s) {', '.join(map(repr, unknown))} (a "
+                            f"settings file has {', '.join(map(repr, SETTINGS_SECTIONS))})")
         return resolve_settings(self.setup, config, method, base_source=self.source,
                                 override_source="config" if config else None)
 
@@ -585,7 +586,7 @@ def _rig_name(rig: Rig | str | Path | None) -> str | None:
     """A rig as the command line names it: a built-in name or a file path."""
     if isinstance(rig, Rig):
         return rig.source.removeprefix("builtin:")
-    return _text(rig)
+    return None if rig is None else os.fspath(rig)
 
 
 def _text(value: str | Path | None) -> str | None:
@@ -633,7 +634,9 @@ def _number(value: Any, name: str, *, optional: bool = False) -> float | None:
 
     if value is None and optional:
         return None
-    if isinstance(value, bool | str | bytes) or not isinstance(value, numbers.Real):
+    if isinstance(value, np.ndarray) and value.ndim == 0:
+        value = value[()]  # a numpy scalar
+    if isinstance(value, bool | np.bool_ | str | bytes) or not isinstance(value, numbers.Real):
         raise UserError(f"{name}: expected a number, got {_shown(value)}")
     return float(value)
 
@@ -648,9 +651,16 @@ def _whole(value: Any, name: str) -> int:
     return int(value)
 
 
+#: How far beyond the beam's ends a true position may lie, in beam lengths: a transducer's noise
+#: and calibration put a stop at the clamp a little below zero; a position in millimetres lies
+#: hundreds of lengths away.
+TRUTH_MARGIN = 0.1
+
+
 def _truth(values: Any, length: int, rig: Rig) -> np.ndarray:
-    """The true positions, one per sample and each on the beam (NaN: unknown), or a
-    `UserError` naming the first that is not: metres from the clamp."""
+    """The true positions, one per sample and each on the beam to within `TRUTH_MARGIN` of its
+    length (NaN: unknown), or a `UserError` naming the first that is not: metres from the
+    clamp."""
     from highrate.errors import UserError
 
     truth = _samples(values, "true_position_m")
@@ -658,7 +668,8 @@ def _truth(values: Any, length: int, rig: Rig) -> np.ndarray:
         raise UserError(f"true_position_m: {truth.size} samples, but acceleration_m_s2 has "
                         f"{length}; give one position per acceleration sample")
     beam = rig.spec.beam.length_m
-    off = np.flatnonzero((truth < 0.0) | (truth > beam))
+    margin = TRUTH_MARGIN * beam
+    off = np.flatnonzero((truth < -margin) | (truth > beam + margin))
     if off.size:
         i = int(off[0])
         raise UserError(f"true_position_m: sample {i} is {truth[i]:g} m, off the {beam:g} m "
@@ -849,7 +860,9 @@ def batch(data: str | Path | Sequence[str | Path], out: str | Path,
         _check_rig_reads_as_its_source(rig)
     if isinstance(data, str | os.PathLike):
         data = [data]  # one recording, folder or pattern: not a sequence of its characters
-    if not isinstance(data, Sequence):
+    elif isinstance(data, Iterable) and not isinstance(data, bytes | Mapping):
+        data = list(data)  # a generator (Path.glob), a set, an array of names
+    else:
         raise UserError(f"data: expected recordings, folders or patterns (a path or a list "
                         f"of them), got {_shown(data)}")
     if jobs is not None and (isinstance(jobs, bool) or not isinstance(jobs, numbers.Integral)

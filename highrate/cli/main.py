@@ -35,11 +35,16 @@ class _StoreOnce(argparse._StoreAction):
     def __call__(self, parser: argparse.ArgumentParser, namespace: argparse.Namespace,
                  values: object, option_string: str | None = None) -> None:
         given = namespace.__dict__.setdefault(GIVEN, {})
-        if self.dest in given and given[self.dest] != values:
+        if self.dest in given and not _same(given[self.dest], values):
             parser.error(f"{option_string} given twice ({given[self.dest]}, {values}): give "
                          "it once")
         given[self.dest] = values
         super().__call__(parser, namespace, values, option_string)
+
+
+def _same(a: object, b: object) -> bool:
+    """Two values of one option alike (NaN given twice is one value)."""
+    return a == b or (isinstance(a, float) and isinstance(b, float) and a != a and b != b)
 
 
 #: The namespace's record of the options given (`_StoreOnce`); `main` removes it.

@@ -366,7 +366,10 @@ def read_result(path: str | Path) -> dict[str, Any]:
     except OSError as exc:
         raise UserError(f"{path}: not a readable HDF5 file ({exc})") from None
     with h5:
-        if "time_s" not in h5 and "rig_toml" in h5.attrs:
+        if "channels" in h5:
+            raise UserError(f"{path}: this is a time-series recording, not a result file "
+                            "(highrate.read_recording reads it)")
+        if "time_s" not in h5 and "pin_position_m" in h5 and "rig_toml" in h5.attrs:
             raise UserError(f"{path}: this is a position map (highrate map), not a result file "
                             "(maps.load_map reads it)")
         if "frequency_hz" not in h5 or "schema_version" not in h5.attrs:

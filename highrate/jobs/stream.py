@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -37,8 +37,9 @@ from highrate.jobs.estimate import (
 )
 from highrate.runtime.estimate import warm_up
 from highrate.runtime.notes import SILENCE_NOTE_S, signal_notes
-from highrate.runtime.tracker import Tracker, TrackerBlock
+from highrate.runtime.tracker import Tracker
 from highrate.runtime.watch import InputWatch, OutputWatch
+from highrate_common.interrupts import signals_deferred
 
 
 @dataclass(frozen=True)
@@ -161,51 +162,60 @@ def _tell(watches: _Watches, note: Callable[[str], None] | None) -> None:
             note(text)
 
 
-#: Samples the watches gather before they look at them: a read of one sample then costs a list
-#: append, not the watches' dozen array calls (the notes come only at the end).
+#: Samples the watches gather before they look at them: a read of one sample then costs a copy
+#: into a buffer, not the watches' dozen array calls (their notes come only at the end).
 WATCH_BLOCK = 4096
 
 
 @dataclass
 class _Watches:
-    """What the stream's samples and rows show, for the notes at its end; the blocks are
-    looked at `WATCH_BLOCK` samples at a time."""
+    """What the stream's samples and rows show, for the notes at its end; reads shorter than
+    `WATCH_BLOCK` samples are gathered (the acceleration and the chain's output columns, two
+    copies a read) and looked at `WATCH_BLOCK` at a time."""
 
+    tracker: Tracker
     inputs: InputWatch
     outputs: OutputWatch
-    pending: list[tuple[np.ndarray, TrackerBlock]] = field(default_factory=list)
-    pending_samples: int = 0
+    acceleration: np.ndarray | None = None
+    columns: np.ndarray | None = None
+    filled: int = 0
     start: int = 0
 
     @classmethod
     def of(cls, tracker: Tracker) -> _Watches:
         params = tracker.conditioner.parameters if tracker.conditioner is not None else None
         limit = params.input_limit_m_s2 if params is not None else math.inf
-        return cls(InputWatch(tracker.fs_hz, limit),
+        return cls(tracker, InputWatch(tracker.fs_hz, limit),
                    OutputWatch(tracker.fs_hz, tracker.estimator.settings.initial_theta,
                                SILENCE_NOTE_S))
 
-    def add(self, acceleration_m_s2: np.ndarray, block: TrackerBlock) -> None:
-        self.pending.append((acceleration_m_s2, block))
-        self.pending_samples += acceleration_m_s2.size
-        if self.pending_samples >= WATCH_BLOCK:
+    def add(self, acceleration_m_s2: np.ndarray, columns: np.ndarray) -> None:
+        n = acceleration_m_s2.size
+        if self.filled + n > WATCH_BLOCK:
+            self._look()
+        if n >= WATCH_BLOCK:
+            self._see(acceleration_m_s2, columns)
+            return
+        if self.acceleration is None or self.columns is None:
+            self.acceleration = np.empty(WATCH_BLOCK)
+            self.columns = np.empty((WATCH_BLOCK, columns.shape[1]))
+        self.acceleration[self.filled:self.filled + n] = acceleration_m_s2
+        self.columns[self.filled:self.filled + n] = columns
+        self.filled += n
+        if self.filled == WATCH_BLOCK:
             self._look()
 
     def _look(self) -> None:
-        if not self.pending:
-            return
-        if len(self.pending) == 1:  # a read of WATCH_BLOCK samples or more
-            signal, joined = self.pending[0]
-        else:
-            signal = np.concatenate([a for a, _ in self.pending])
-            blocks = [b for _, b in self.pending]
-            joined = TrackerBlock(**{f.name: np.concatenate([getattr(b, f.name) for b in blocks])
-                                     for f in fields(TrackerBlock)})
-        self.inputs.add(self.start, SignalBlock(signal))
-        self.outputs.add(self.start, None, joined)
-        self.start += signal.size
-        self.pending.clear()
-        self.pending_samples = 0
+        """Look at the gathered samples (views of the buffers: the watches keep no arrays)."""
+        if self.filled and self.acceleration is not None and self.columns is not None:
+            n, self.filled = self.filled, 0
+            self._see(self.acceleration[:n], self.columns[:n])
+
+    def _see(self, acceleration_m_s2: np.ndarray, columns: np.ndarray) -> None:
+        with signals_deferred():  # an interrupt waits: a block is counted once or not at all
+            self.inputs.add(self.start, SignalBlock(acceleration_m_s2))
+            self.outputs.add(self.start, None, self.tracker.block(columns))
+            self.start += acceleration_m_s2.size
 
     def notes(self) -> list[str]:
         self._look()
@@ -221,8 +231,9 @@ def _process(job: StreamJob, samples: np.ndarray, done: int,
         return done
     request = job.request
     acceleration = to_m_s2(samples, request.unit, job.v_per_m_s2)
-    block = job.tracker.process(acceleration)
-    watches.add(acceleration, block)  # before the rows: a reader may stop the stream after them
+    columns = job.tracker.chain.process(acceleration)  # what Tracker.process names
+    block = job.tracker.block(columns)
+    watches.add(acceleration, columns)  # before the rows: a reader may stop the stream after them
     rows = due_rows(done, samples.size, request.every)
     if rows.size:
         write(format_rows((done + rows) / job.tracker.fs_hz, block.frequency_hz[rows],

@@ -89,12 +89,15 @@ def estimate_blocks(blocks: Iterable[SignalBlock], info: RecordingInfo, setup: M
         scores = _scores(columns, map_range, has_map)
     found = list(info.notes)
     if params is not None:
-        found += N.present(N.band_note((params.highpass_hz, params.lowpass_hz), map_range))
-    found += N.signal_notes(inputs, outputs)
-    found += N.present(N.calibration_note(bool(setup.calibration.position_std_m), has_map))
+        found += N.present(N.beyond_limit_note(inputs),
+                           N.band_note((params.highpass_hz, params.lowpass_hz), map_range))
+    found += N.present(N.constant_signal_note(inputs), N.clipped_channel_note(inputs),
+                       N.silence_note(outputs),
+                       N.calibration_note(bool(setup.calibration.position_std_m), has_map))
     if has_map:
         found += N.present(N.sensor_node_note(setup.position_map.pin_position_m,
                                               setup.position_map.m_kg))
+    found += N.course_notes(outputs)
     if scores is not None:
         found += _truth_notes(columns, scores, params is not None and params.motion, has_map)
     oracles = {}

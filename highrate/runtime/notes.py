@@ -113,9 +113,22 @@ def silence_note(watch: OutputWatch) -> str | None:
 
 
 def signal_notes(inputs: InputWatch, outputs: OutputWatch) -> list[str]:
-    """The notes on the acceleration and on where it held no usable signal, then on the
-    estimate's course (`course_notes`): what `highrate estimate` and `highrate stream` both
-    tell."""
+    """The notes a run without a recording's context can tell (`highrate stream`).
+
+    Parameters
+    ----------
+    inputs : InputWatch
+        What the acceleration showed (closed).
+    outputs : OutputWatch
+        What the tracker's outputs showed (closed).
+
+    Returns
+    -------
+    list of str
+        In the order `highrate estimate` gives them: samples beyond the input limit, a
+        constant or clipped channel, stretches without a usable signal, then the estimate's
+        course (never informed, never converged).
+    """
     return present(beyond_limit_note(inputs), constant_signal_note(inputs),
                    clipped_channel_note(inputs), silence_note(outputs)) + course_notes(outputs)
 

@@ -171,8 +171,12 @@ class Tracker:
         TrackerBlock
             The outputs, arrays of the block's length.
         """
-        return TrackerBlock.from_columns(self.chain.process(acceleration),
-                                         self.estimator.settings.n_parameters)
+        return self.block(self.chain.process(acceleration))
+
+    def block(self, columns: np.ndarray) -> TrackerBlock:
+        """The named arrays of the chain's output columns (`estimator.chain.Chain.process`:
+        N x width), as `process` gives them; views, no copies."""
+        return TrackerBlock.from_columns(columns, self.estimator.settings.n_parameters)
 
     @property
     def conditions_ahead(self) -> bool:

@@ -86,9 +86,13 @@ class ExtremeRuns:
     def add(self, offset: int, block: np.ndarray) -> None:
         """Look at one block (NaN is never at an extreme)."""
         if block.size:
-            # fmax / fmin skip NaN (NaN only when every sample is)
+            # fmax / fmin skip NaN (NaN only when every sample is); an infinite value is no
+            # sample (a missing one) and is left out as NaN is
             top = self.sign * float(np.fmax.reduce(block) if self.sign > 0
                                     else np.fmin.reduce(block))
+            if math.isinf(top):
+                finite = block[np.isfinite(block)]
+                top = float(np.max(self.sign * finite)) if finite.size else math.nan
             if top > self.value:
                 self.value, self.count, self.longest = top, 0, (0, -1)
                 self.finder = RunFinder()

@@ -89,7 +89,7 @@ def test_a_bad_sample_rate_is_refused_naming_fs_hz(rig, fs_hz, what):
     (np.zeros((10, 1)), r"expected a 1-D array of samples, got shape \(10, 1\)"),
     (np.full(10, np.inf), r"sample 0 is infinite"),
     (np.full(10, 105.0), r"sample 0 is 105 m, off the 0.501 m beam: positions are metres"),
-    (np.r_[np.full(9, 0.1), -0.01], r"sample 9 is -0.01 m, off the 0.501 m beam"),
+    (np.r_[np.full(9, 0.1), -0.06], r"sample 9 is -0.06 m, off the 0.501 m beam"),
 ])
 def test_a_bad_true_position_is_refused_naming_it(rig, truth, what):
     with pytest.raises(highrate.HighrateError, match=f"^true_position_m: {what}") as excinfo:
@@ -111,10 +111,14 @@ def test_good_input_of_every_kind_gives_the_same_numbers(rig):
     whole = highrate.Tracker(rig, fs_hz=FS).process(a)
     np.testing.assert_array_equal(whole.position_m, plain.position_m)
     assert highrate.estimate(np.zeros(10, dtype=int), fs_hz=int(FS), rig=rig).samples == 10
-    # a NaN true position is an unknown one, not an error
+    # a NaN true position is an unknown one, not an error, and a transducer's noise may put a
+    # stop at the clamp a little below zero
     truth = sim.pin_position_m.copy()
     truth[:10] = np.nan
+    truth[10] = -1e-4
     highrate.estimate(a, fs_hz=FS, rig=rig, true_position_m=truth)
+    # numpy scalars and 0-d arrays are numbers
+    assert rig.modes(np.array(0.1), count=np.int64(2)).shape == (2,)
 
 
 @pytest.mark.parametrize(("block", "what"), [
@@ -234,9 +238,8 @@ def test_the_chain_refuses_a_block_of_another_layout_before_reading_it(tracker):
 
 @pytest.mark.parametrize(("call", "message"), [
     (lambda r: r.settings(config={"estimater": {"history": {"memory_s": 0.1}}}),
-     "config: unknown section(s) 'estimater' (the settings over a rig are 'estimator' and "
-     "'conditioning'; the model comes from the rig)"),
-    (lambda r: r.settings(config={"nominal": {}}), "config: unknown section(s) 'nominal'"),
+     "config: unknown section(s) 'estimater' (a settings file has 'estimator', "
+     "'conditioning', 'nominal')"),
     (lambda r: highrate.Tracker(r, FS, config={"Conditioning": {}}),
      "config: unknown section(s) 'Conditioning'"),
     (lambda r: r.modes("0.1"), "pin_position_m: expected a number, got str '0.1'"),
@@ -321,12 +324,14 @@ def test_a_file_run_without_out_has_nothing_to_save(rig, recording, tmp_path):
     assert not any(tmp_path.iterdir())
 
 
-def test_a_map_is_not_read_as_a_result(rig, tmp_path):
+def test_a_map_or_a_recording_is_not_read_as_a_result(rig, recording, tmp_path):
     from maps import save_map
 
     path = save_map(rig.position_map(), tmp_path / "m.h5")
     with pytest.raises(highrate.HighrateError, match="m.h5: this is a position map"):
         highrate.read_result(path)
+    with pytest.raises(highrate.HighrateError, match="sim.h5: this is a time-series recording"):
+        highrate.read_result(recording)
 
 
 def test_a_result_saves_to_an_hdf5_name_only_and_its_summary_is_strict_json(rig, tmp_path):
@@ -361,3 +366,10 @@ def test_a_rig_is_made_by_load_rig_not_from_a_name():
     with pytest.raises(highrate.HighrateError, match="^Rig: expected a fem.Rig, got str "
                        "'dropbear-ds8'; a rig's name or file goes to highrate.load_rig"):
         highrate.Rig("dropbear-ds8")
+
+
+def test_batch_takes_any_iterable_of_recordings(rig, recording, tmp_path):
+    for i, data in enumerate((recording.parent.glob("*.h5"), {str(recording)},
+                              np.array([str(recording)]))):
+        result = highrate.batch(data, out=tmp_path / f"o{i}", rig=rig, jobs=1)
+        assert [row.status for row in result.rows] == ["ok"]

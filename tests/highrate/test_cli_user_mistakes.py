@@ -325,3 +325,8 @@ def test_an_option_given_twice_with_one_value_is_taken(shipped_recording, tmp_pa
     assert main(["dwells", str(path), "--out", str(tmp_path / "d.csv"),
                  "--out", str(tmp_path / "d.csv")]) == 0
     assert (tmp_path / "d.csv").exists()
+
+
+def test_nan_given_twice_is_one_value_and_refused_for_itself(capsys):
+    assert main(["stream", "--rig", "dropbear-ds8", "--fs", "nan", "--fs", "nan"]) == 2
+    assert "--fs must be a positive number of Hz, got nan" in _one_line_error(capsys)

@@ -319,6 +319,25 @@ def test_a_square_wave_holds_each_extreme_in_runs_of_its_own():
     assert note is not None and "in 40 run(s)" in note and "the longest 500 samples" in note
 
 
+@pytest.mark.parametrize("block", [1, 333, 20000])
+def test_an_infinite_sample_is_no_extreme(block):
+    # a stream passes an infinite value on as a missing sample: the clipped channel's note
+    # names the finite extremes and their runs, as without it
+    from highrate.io.recording import SignalBlock
+    from highrate.runtime.notes import clipped_channel_note
+    from highrate.runtime.watch import InputWatch
+
+    square = np.where((np.arange(20000) // 500) % 2 == 0, 1.0, -1.0)
+    spiked = square.copy()
+    spiked[[7250, 9250]] = [np.inf, -np.inf]  # inside a high and a low run
+    watch = InputWatch(5000.0)
+    for i in range(0, spiked.size, block):
+        watch.add(i, SignalBlock(spiked[i:i + block]))
+    watch.close()
+    note = clipped_channel_note(watch)
+    assert note.startswith("the acceleration holds its extreme values (-1 / 1 m/s^2) in 42 run(s)")
+
+
 @pytest.mark.parametrize("block", [1, 7, 499, 500, 501, 4096, 20000])
 def test_input_findings_do_not_depend_on_the_blocks(block):
     # a clipped square wave with NaN gaps, a spike beyond the limit and a later, larger

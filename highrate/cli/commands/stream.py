@@ -32,9 +32,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
         "run compiles it: a minute or two) it says 'highrate stream: ready' on standard "
         "error; start the acquisition then. Ends at the end of the input (or at Ctrl-C), "
         "then tells on standard error what highrate estimate would note on the same samples "
-        "(values beyond the accelerometer's range, taken as missing; a constant or clipped "
-        "channel; stretches without a usable signal), or quietly when the reader of its "
-        "output goes away (docs/howto/live.md).",
+        "(values beyond twice the accelerometer's range, taken as missing; a constant or "
+        "clipped channel; stretches without a usable signal; an estimate that never "
+        "converged), or quietly when the reader of its output goes away (docs/howto/live.md).",
     )
     add_model_options(p)
     p.add_argument("--fs", type=float, required=True, metavar="HZ",
