@@ -12,7 +12,8 @@ dwells that never settle, position error), the tracking figures (RMSE while movi
 the recording, 2-sigma coverage all / in dwells, the median 2-sigma half-width in dwells) and
 the trailing FFT oracle's RMSE while moving beside them.
 
-    python bench/bench_random_rigs.py [--first 0] [--count 20] [--jobs 2] [--rigs-dir DIR]
+    python bench/bench_random_rigs.py [--first 0] [--count 20] [--draw 0] [--jobs 2]
+                                      [--rigs-dir DIR]
 """
 
 from __future__ import annotations
@@ -41,8 +42,9 @@ class Case:
     schedule: str
 
 
-def draw_case(index: int, folder: Path) -> Case:
-    """Rig `index`: its file in `folder`, its sample rate, seed and schedule."""
+def draw_case(index: int, folder: Path, draw: int = 0) -> Case:
+    """Rig `index`: its file in `folder`, its sample rate, seed and schedule (draw 0: from the
+    rig's own seed after the rig; draw k > 0: from the seed pair (1000 + index, k))."""
     rng = np.random.default_rng(1000 + index)
     material = list(MATERIALS)[rng.integers(len(MATERIALS))]
     youngs, density = MATERIALS[material]
@@ -64,6 +66,8 @@ def draw_case(index: int, folder: Path) -> Case:
         f'[pin]\nstiffness_n_m = "rigid"\nrange_m = [{start:.4f}, {stop:.4f}]\n'
         f"[sensor]\nposition_m = {sensor:.4f}\n[damping]\n"
         f"stiffness_proportional_s = {damping:.3g}\n[mesh]\nelements = 100\n")
+    if draw:
+        rng = np.random.default_rng((1000 + index, draw))
     return Case(str(path), float(rng.choice(RATES_HZ)), int(rng.integers(100)),
                 str(rng.choice(["random", "steps"])))
 
@@ -96,13 +100,15 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--first", type=int, default=0, help="index of the first rig")
     parser.add_argument("--count", type=int, default=20, help="rigs to draw")
+    parser.add_argument("--draw", type=int, default=0, help="which draw of each rig's sample "
+                        "rate, seed and schedule (0, 1, ...)")
     parser.add_argument("--jobs", type=int, default=2, help="processes")
     parser.add_argument("--rigs-dir", default=None, help="where the rig files go (default: a "
                         "temporary folder)")
     args = parser.parse_args()
     folder = Path(args.rigs_dir or tempfile.mkdtemp(prefix="random-rigs-"))
     folder.mkdir(parents=True, exist_ok=True)
-    cases = [draw_case(i, folder) for i in range(args.first, args.first + args.count)]
+    cases = [draw_case(i, folder, args.draw) for i in range(args.first, args.first + args.count)]
     print(f"rig files in {folder}")
     print(f"{'rig':38s} {'fs':>6s} {'sched':6s} {'sd':>3s} {'f1 (Hz)':>11s} | "
           "  med%   p90% settle never pos_mm | moving    all  cov  covd  hw_mm | trailing")

@@ -532,6 +532,17 @@ def estimate_file(data: str | Path, rig: Rig | str | Path | None = None, *,
     >>> res.file, res.samples
     (PosixPath('r.h5'), 10000)
     """
+    from highrate.jobs.estimate import PYTHON_NAMES
+
+    return _estimate_file(data, rig, map, out, plot, method, config, channel,
+                          position_channel, fs_hz, progress, PYTHON_NAMES)
+
+
+def _estimate_file(data: Any, rig: Any, map: Any, out: Any, plot: Any, method: str | None,
+                   config: Any, channel: str | None, position_channel: str | None,
+                   fs_hz: Any, progress: Any, names: Mapping[str, str]) -> EstimateResult:
+    """`estimate_file`, its messages naming the paths and the rate by `names` (the Python
+    parameters, or the command line's options for ``highrate estimate``)."""
     from highrate.jobs.estimate import EstimateRequest, run_estimate_job
 
     _check_model_arguments(rig, map, config)
@@ -540,11 +551,11 @@ def estimate_file(data: str | Path, rig: Rig | str | Path | None = None, *,
 
         raise UserError(f"progress: expected a function or None, got {_shown(progress)}")
     request = EstimateRequest(
-        data=_path(data, "data", optional=False), rig=_rig_name(rig), map=_path(map, "map"),
-        config=_path(config, "config"), method=method, channel=channel,
-        position_channel=position_channel,
-        fs_hz=None if fs_hz is None else _sample_rate(fs_hz), out=_path(out, "out"),
-        plot=_path(plot, "plot"))
+        data=_path(data, names["data"], optional=False), rig=_rig_name(rig),
+        map=_path(map, names["map"]), config=_path(config, names["config"]), method=method,
+        channel=channel, position_channel=position_channel,
+        fs_hz=None if fs_hz is None else _sample_rate(fs_hz, names["fs_hz"]),
+        out=_path(out, names["out"]), plot=_path(plot, names["plot"]), names=names)
     # a Rig object runs as it is (it may have been changed in code), not as its file reads
     setup = rig.setup if isinstance(rig, Rig) and map is None else None
     return run_estimate_job(request, progress=progress, setup=setup)
@@ -593,8 +604,8 @@ def _text(value: str | Path | None) -> str | None:
     return None if value is None else str(value)
 
 
-def _sample_rate(fs_hz: Any) -> float:
-    """`fs_hz` as a float, or a `UserError` naming it: a finite number of Hz > 0."""
+def _sample_rate(fs_hz: Any, name: str = "fs_hz") -> float:
+    """`fs_hz` as a float, or a `UserError` naming it (`name`): a finite number of Hz > 0."""
     from highrate.errors import UserError
 
     rate = None
@@ -604,11 +615,11 @@ def _sample_rate(fs_hz: Any) -> float:
         except (TypeError, ValueError):
             pass
     if rate is None:
-        raise UserError(f"fs_hz: expected a sample rate in Hz (a number), got {_shown(fs_hz)}")
+        raise UserError(f"{name}: expected a sample rate in Hz (a number), got {_shown(fs_hz)}")
     if not (math.isfinite(rate) and rate > 0.0):
-        raise UserError(f"fs_hz: the sample rate must be a finite number of Hz > 0, got {rate:g}")
+        raise UserError(f"{name}: the sample rate must be a finite number of Hz > 0, got {rate:g}")
     if rate > MAX_SAMPLE_RATE_HZ:
-        raise UserError(f"fs_hz: {rate:g} Hz is above {MAX_SAMPLE_RATE_HZ:g} Hz, no "
+        raise UserError(f"{name}: {rate:g} Hz is above {MAX_SAMPLE_RATE_HZ:g} Hz, no "
                         "accelerometer's sample rate (Hz, not kHz or samples per period?)")
     return rate
 

@@ -7,9 +7,9 @@ run it too, and the Python API's `highrate.estimate_file` is this function.
 from __future__ import annotations
 
 import tomllib
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Mapping
 from contextlib import contextmanager
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -28,9 +28,17 @@ from highrate.runtime.setup import (
 CONFIG_SECTIONS = frozenset({"nominal", "estimator", "conditioning"})
 
 
+#: How the command line names a request's paths in its messages ...
+CLI_NAMES = {"data": "DATA", "rig": "--rig", "map": "--map", "config": "--config",
+             "out": "--out", "plot": "--plot", "fs_hz": "--fs"}
+#: ... and how the Python front door names them (its parameters).
+PYTHON_NAMES = {key: key for key in CLI_NAMES}
+
+
 @dataclass(frozen=True)
 class EstimateRequest:
-    """What `highrate estimate` was asked to do (paths and names, as typed)."""
+    """What `highrate estimate` was asked to do (paths and names, as typed); `names` says how
+    the messages name the paths (`CLI_NAMES`, or `PYTHON_NAMES` for a call from Python)."""
 
     data: str
     rig: str | None = None
@@ -42,6 +50,7 @@ class EstimateRequest:
     fs_hz: float | None = None
     out: str | None = None
     plot: str | None = None
+    names: Mapping[str, str] = field(default_factory=lambda: dict(CLI_NAMES), compare=False)
 
 
 def load_settings_file(path: str | None) -> dict[str, Any] | None:
@@ -163,11 +172,12 @@ def run_estimate_job(request: EstimateRequest, cancelled: Callable[[], bool] | N
     from highrate_common.files import StagedOutputs, h5_file_for_writing
     from highrate_common.interrupts import signals_at_checkpoints
 
+    names = request.names
     replaced = check_outputs(  # fail before the work, not after it
-        {"--out": request.out, "--plot": request.plot},
-        {"DATA": request.data, "--config": request.config, "--map": request.map,
-         "--rig": request.rig},
-        hdf5=("--out",),
+        {names["out"]: request.out, names["plot"]: request.plot},
+        {names["data"]: request.data, names["config"]: request.config,
+         names["map"]: request.map, names["rig"]: request.rig},
+        plots=(names["plot"],), hdf5=(names["out"],),
     )
     config = load_settings_file(request.config)
     if setup is None:

@@ -288,6 +288,9 @@ def recording(tmp_path_factory, rig):
      "config: expected a settings file's path here; a mapping of settings goes to estimate"),
     (lambda r, d: highrate.estimate_file(d, r, progress=3), "progress: expected a function"),
     (lambda r, d: highrate.estimate_file(d, r, fs_hz="5000"), "fs_hz: expected a sample rate"),
+    (lambda r, d: highrate.estimate_file(d, r, out="r.png"),
+     "out r.png: that is a figure's extension, but out writes a data file"),
+    (lambda r, d: highrate.estimate_file(d, r, plot="r.h5"), "plot r.h5: a plot needs one of"),
     (lambda r, d: highrate.batch([d], out=None, rig=r, jobs=1), "out: expected a path"),
     (lambda r, d: highrate.batch(None, out="o", rig=r), "data: expected recordings, folders"),
     (lambda r, d: highrate.batch([d], out="o", rig=r, jobs="2"),
@@ -373,3 +376,11 @@ def test_batch_takes_any_iterable_of_recordings(rig, recording, tmp_path):
                               np.array([str(recording)]))):
         result = highrate.batch(data, out=tmp_path / f"o{i}", rig=rig, jobs=1)
         assert [row.status for row in result.rows] == ["ok"]
+
+
+def test_estimate_file_names_its_own_parameters_where_an_output_would_replace_an_input(
+        rig, recording):
+    with pytest.raises(highrate.HighrateError) as excinfo:
+        highrate.estimate_file(recording, rig, out=recording)
+    assert str(_error(excinfo)) == (f"out {recording} is the input data: writing it would "
+                                    "destroy the input")

@@ -256,6 +256,10 @@ def test_default_channels_match_despite_case_and_spacing(shipped_recording, tmp_
       "--out", "x.toml"], "--fit 'thicknes': unknown parameter(s) thicknes; choose from"),
     (["stream", "--rig", "dropbear-ds8", "--fs", "-5000", "--format", "f32le"],
      "--fs must be a positive number of Hz, got -5000.0"),
+    (["batch", "data", "--rig", "dropbear-ds8", "--out", "o", "--fs", "-5"],
+     "--fs must be a positive number of Hz, got -5.0"),
+    (["estimate", "rec.csv", "--rig", "dropbear-ds8", "--fs", "-5"],
+     "--fs: the sample rate must be a finite number of Hz > 0, got -5"),
 ])
 def test_a_bad_option_value_is_named_by_its_option(tmp_path, capsys, monkeypatch, argv, message):
     monkeypatch.chdir(tmp_path)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 
 from highrate.cli.options import add_channel_options, add_model_options, positive_int
@@ -60,7 +61,10 @@ def run(args: argparse.Namespace) -> int:
 
     from highrate.api import batch
     from highrate.cli.output import print_json
+    from highrate.errors import UserError
 
+    if args.fs is not None and not (math.isfinite(args.fs) and args.fs > 0.0):
+        raise UserError(f"--fs must be a positive number of Hz, got {args.fs!r}")
     show = args.progress or sys.stderr.isatty()
     with tqdm(total=None, unit="rec", desc="highrate batch", file=sys.stderr,
               disable=not show, dynamic_ncols=True) as bar:

@@ -33,14 +33,14 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Carry out `highrate estimate` as parsed; return the exit code (errors raise)."""
-    from highrate.api import estimate_file
+    from highrate.api import _estimate_file  # the front door's, naming the options
     from highrate.cli.output import print_json, progress_bar
+    from highrate.jobs.estimate import CLI_NAMES
 
     with progress_bar("highrate estimate", "sample", args.progress) as update:
-        result = estimate_file(args.data, args.rig, map=args.map, out=args.out, plot=args.plot,
-                               method=args.method, config=args.config, channel=args.channel,
-                               position_channel=args.position_channel, fs_hz=args.fs,
-                               progress=update)
+        result = _estimate_file(args.data, args.rig, args.map, args.out, args.plot, args.method,
+                                args.config, args.channel, args.position_channel, args.fs,
+                                update, CLI_NAMES)
     if args.json:
         print_json({"data": args.data, "out": args.out, "plot": args.plot, **result.summary()})
     else:
