@@ -36,6 +36,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from highrate.errors import UserError
 from highrate.runtime.tracker import Tracker as _Tracker
 
 #: The rig whose ``[instrumentation]`` reads a DROPBEAR text file when no rig is given: the
@@ -96,8 +97,6 @@ class Rig:
 
     def __init__(self, spec: fem.Rig) -> None:
         if not all(hasattr(spec, key) for key in ("beam", "pin", "sensor", "source")):
-            from highrate.errors import UserError
-
             raise UserError(f"Rig: expected a fem.Rig, got {_shown(spec)}; a rig's name or "
                             "file goes to highrate.load_rig")
         self.spec = spec
@@ -231,13 +230,10 @@ class Rig:
         >>> round(float(pmap.position_at(30.0).position_m), 4)
         0.0983
         """
-        from highrate.errors import UserError
-
         start_m = _number(start_m, "start_m", optional=True)
         stop_m = _number(stop_m, "stop_m", optional=True)
         count = None if count is None else _whole(count, "count")
-        if progress is not None and not callable(progress):
-            raise UserError(f"progress: expected a function or None, got {_shown(progress)}")
+        _callable(progress, "progress")
         if start_m is None and stop_m is None and count is None:
             return self._default_map
         from maps import build_position_map
@@ -293,7 +289,6 @@ class Rig:
         >>> load_rig("dropbear-ds8").settings(method="rls").method
         'rls'
         """
-        from highrate.errors import UserError
         from highrate.runtime.settings import resolve_settings
 
         if config is not None and not isinstance(config, Mapping):
@@ -335,7 +330,6 @@ def load_rig(spec: str | Path) -> Rig:
     >>> load_rig("dropbear").name
     'dropbear'
     """
-    from highrate.errors import UserError
     from highrate.rigs import resolve_rig
 
     if not isinstance(spec, str | os.PathLike):
@@ -546,10 +540,7 @@ def _estimate_file(data: Any, rig: Any, map: Any, out: Any, plot: Any, method: s
     from highrate.jobs.estimate import EstimateRequest, run_estimate_job
 
     _check_model_arguments(rig, map, config)
-    if progress is not None and not callable(progress):
-        from highrate.errors import UserError
-
-        raise UserError(f"progress: expected a function or None, got {_shown(progress)}")
+    _callable(progress, "progress")
     request = EstimateRequest(
         data=_path(data, names["data"], optional=False), rig=_rig_name(rig),
         map=_path(map, names["map"]), config=_path(config, names["config"]), method=method,
@@ -564,8 +555,6 @@ def _estimate_file(data: Any, rig: Any, map: Any, out: Any, plot: Any, method: s
 def _check_model_arguments(rig: Any, map: Any, config: Any) -> None:
     """Where a file run's model comes from: a rig or a map, not both; a rig of a type that
     names one; a settings file's path for `config` (a mapping is for `estimate`)."""
-    from highrate.errors import UserError
-
     if rig is not None and map is not None:
         raise UserError("rig and map: give one of them (a map holds the rig's model and its "
                         "positions)")
@@ -600,14 +589,8 @@ def _rig_name(rig: Rig | str | Path | None) -> str | None:
     return None if rig is None else os.fspath(rig)
 
 
-def _text(value: str | Path | None) -> str | None:
-    return None if value is None else str(value)
-
-
 def _sample_rate(fs_hz: Any, name: str = "fs_hz") -> float:
     """`fs_hz` as a float, or a `UserError` naming it (`name`): a finite number of Hz > 0."""
-    from highrate.errors import UserError
-
     rate = None
     if not isinstance(fs_hz, bool | str | bytes | complex | np.complexfloating):
         try:
@@ -627,8 +610,6 @@ def _sample_rate(fs_hz: Any, name: str = "fs_hz") -> float:
 def _path(value: Any, name: str, *, optional: bool = True) -> str | None:
     """`value` as a path's text (None stays None where `optional`), or a `UserError` naming
     the argument: a str or an os.PathLike, not a number, a bool or a mapping."""
-    from highrate.errors import UserError
-
     if value is None and optional:
         return None
     if isinstance(value, str | os.PathLike):
@@ -641,8 +622,6 @@ def _path(value: Any, name: str, *, optional: bool = True) -> str | None:
 def _number(value: Any, name: str, *, optional: bool = False) -> float | None:
     """`value` as a float (None stays None where `optional`), or a `UserError` naming the
     argument: a real number, not a bool or a string."""
-    from highrate.errors import UserError
-
     if value is None and optional:
         return None
     if isinstance(value, np.ndarray) and value.ndim == 0:
@@ -655,8 +634,6 @@ def _number(value: Any, name: str, *, optional: bool = False) -> float | None:
 def _whole(value: Any, name: str) -> int:
     """`value` as an int, or a `UserError` naming the argument: a whole number, not a bool, a
     float or a string."""
-    from highrate.errors import UserError
-
     if isinstance(value, bool) or not isinstance(value, numbers.Integral):
         raise UserError(f"{name}: expected a whole number, got {_shown(value)}")
     return int(value)
@@ -668,12 +645,16 @@ def _whole(value: Any, name: str) -> int:
 TRUTH_MARGIN = 0.1
 
 
+def _callable(value: Any, name: str) -> None:
+    """A `UserError` naming the argument unless `value` is None or a function."""
+    if value is not None and not callable(value):
+        raise UserError(f"{name}: expected a function or None, got {_shown(value)}")
+
+
 def _truth(values: Any, length: int, rig: Rig) -> np.ndarray:
     """The true positions, one per sample and each on the beam to within `TRUTH_MARGIN` of its
     length (NaN: unknown), or a `UserError` naming the first that is not: metres from the
     clamp."""
-    from highrate.errors import UserError
-
     truth = _samples(values, "true_position_m")
     if truth.size != length:
         raise UserError(f"true_position_m: {truth.size} samples, but acceleration_m_s2 has "
@@ -696,8 +677,6 @@ _KINDS = {"b": "booleans", "c": "complex numbers", "U": "strings", "S": "bytes",
 def _samples(values: Any, name: str, *, at_least_one: bool = True) -> np.ndarray:
     """`values` as a 1-D float64 array of samples, each finite or NaN (a missing sample), or a
     `UserError` naming the argument `name` and what is wrong."""
-    from highrate.errors import UserError
-
     try:
         array = np.asarray(values)
     except ValueError as exc:  # a ragged sequence
@@ -782,7 +761,6 @@ def simulate(rig: Rig | str | Path, schedule: str | Path = "random",
     >>> sim.samples, sim.fs_hz, round(float(sim.pin_position_m[0]), 3)
     (10000, 5000.0, 0.05)
     """
-    from highrate.errors import UserError
     from highrate.simulation.recording import schedule_from_spec, simulate_recording
 
     if isinstance(seed, bool) or not isinstance(seed, numbers.Integral) or seed < 0:
@@ -863,7 +841,6 @@ def batch(data: str | Path | Sequence[str | Path], out: str | Path,
     >>> result.pooled["ok"], sorted(p.name for p in Path("results").iterdir())
     (1, ['sim.h5', 'summary.csv', 'summary.json'])
     """
-    from highrate.errors import UserError
     from highrate.jobs.batch import BatchSpec, plan_batch, run_plan
 
     _check_model_arguments(rig, map, config)
@@ -882,9 +859,8 @@ def batch(data: str | Path | Sequence[str | Path], out: str | Path,
                         f"{_shown(jobs)}")
     if jobs is not None and scheduler is not None:
         raise UserError("jobs and scheduler: give one of them (a cluster has its workers)")
-    for name, hook in (("on_start", on_start), ("on_row", on_row)):
-        if hook is not None and not callable(hook):
-            raise UserError(f"{name}: expected a function or None, got {_shown(hook)}")
+    _callable(on_start, "on_start")
+    _callable(on_row, "on_row")
     plan = plan_batch(BatchSpec(
         data=tuple(_path(d, "data", optional=False) for d in data),
         out=_path(out, "out", optional=False), rig=_rig_name(rig), map=_path(map, "map"),
@@ -1017,8 +993,6 @@ class Tracker(_Tracker):
             Anything but an N x 6 float64 array (`UserError`).
         """
         from estimator.conditioning.kernel import N_OUT as width
-        from highrate.errors import UserError
-
         if not (isinstance(conditioned, np.ndarray) and conditioned.ndim == 2
                 and conditioned.shape[1] == width and conditioned.dtype == np.float64):
             shown = (f"an array of shape {conditioned.shape} ({conditioned.dtype})"

@@ -183,11 +183,8 @@ class _Watches:
 
     @classmethod
     def of(cls, tracker: Tracker) -> _Watches:
-        params = tracker.conditioner.parameters if tracker.conditioner is not None else None
-        limit = params.input_limit_m_s2 if params is not None else math.inf
-        return cls(tracker, InputWatch(tracker.fs_hz, limit),
-                   OutputWatch(tracker.fs_hz, tracker.estimator.settings.initial_theta,
-                               SILENCE_NOTE_S))
+        return cls(tracker, InputWatch.for_tracker(tracker),
+                   OutputWatch.for_tracker(tracker, SILENCE_NOTE_S))
 
     def add(self, acceleration_m_s2: np.ndarray, columns: np.ndarray) -> None:
         n = acceleration_m_s2.size

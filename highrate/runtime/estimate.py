@@ -10,7 +10,6 @@ recording held in memory.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable, Iterable
 from typing import Any, Protocol
 
@@ -73,8 +72,8 @@ def estimate_blocks(blocks: Iterable[SignalBlock], info: RecordingInfo, setup: M
     warm_up(setup, settings, fs, info.measured_states)
     tracker = Tracker(setup, settings, fs, measured_states=info.measured_states)
     params = tracker.conditioner.parameters if tracker.conditioner is not None else None
-    inputs = InputWatch(fs, params.input_limit_m_s2 if params is not None else math.inf)
-    outputs = OutputWatch(fs, settings.estimator.initial_theta, N.SILENCE_NOTE_S)
+    inputs = InputWatch.for_tracker(tracker)
+    outputs = OutputWatch.for_tracker(tracker, N.SILENCE_NOTE_S)
     traces = PlotTraces(fs)
     uncertainties = UncertaintyWatch(setup.position_map is not None)
     timing = run_tracker(tracker, blocks, [store, inputs, outputs, traces, uncertainties, *sinks],

@@ -18,7 +18,7 @@ import numpy as np
 from highrate.evaluation.columns import MOVE_FLAG, Columns, as_stored, slices
 from highrate.evaluation.streaming import Float32Median
 from highrate.io.recording import SignalBlock
-from highrate.runtime.tracker import TrackerBlock
+from highrate.runtime.tracker import Tracker, TrackerBlock
 
 
 def _edges(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -140,6 +140,13 @@ class InputWatch:
         self.low = ExtremeRuns(-1.0, shortest=shortest)
 
     @classmethod
+    def for_tracker(cls, tracker: Tracker) -> InputWatch:
+        """A watch at the tracker's rate and its conditioner's input limit (none without a
+        conditioner: measured states)."""
+        params = tracker.conditioner.parameters if tracker.conditioner is not None else None
+        return cls(tracker.fs_hz, params.input_limit_m_s2 if params is not None else math.inf)
+
+    @classmethod
     def of(cls, acceleration: np.ndarray, fs_hz: float,
            limit_m_s2: float = math.inf) -> InputWatch:
         """The findings on a whole signal at once."""
@@ -211,6 +218,11 @@ class OutputWatch:
         self.last: dict[str, float | bool | list[float]] = {}
         self.last_finite_frequency_hz = math.nan
         self.last_finite_position_m = math.nan
+
+    @classmethod
+    def for_tracker(cls, tracker: Tracker, shortest_s: float) -> OutputWatch:
+        """A watch at the tracker's rate, against its estimator's initial theta."""
+        return cls(tracker.fs_hz, tracker.estimator.settings.initial_theta, shortest_s)
 
     def add(self, start: int, signal: SignalBlock | None, out: TrackerBlock) -> None:
         """Look at one block of outputs (a pipeline sink)."""
