@@ -841,6 +841,18 @@ def batch(data: str | Path | Sequence[str | Path], out: str | Path,
     >>> result.pooled["ok"], sorted(p.name for p in Path("results").iterdir())
     (1, ['sim.h5', 'summary.csv', 'summary.json'])
     """
+    from highrate.jobs.batch import PYTHON_NAMES
+
+    return _batch(data, out, rig, map, config, method, channel, position_channel, fs_hz, jobs,
+                  scheduler, on_start, on_row, PYTHON_NAMES)
+
+
+def _batch(data: Any, out: Any, rig: Any, map: Any, config: Any, method: str | None,
+           channel: str | None, position_channel: str | None, fs_hz: Any, jobs: Any,
+           scheduler: str | None, on_start: Any, on_row: Any,
+           names: Mapping[str, str]) -> BatchResult:
+    """`batch`, its messages naming the arguments by `names` (the Python parameters, or the
+    command line's options for ``highrate batch``)."""
     from highrate.jobs.batch import BatchSpec, plan_batch, run_plan
 
     _check_model_arguments(rig, map, config)
@@ -851,23 +863,24 @@ def batch(data: str | Path | Sequence[str | Path], out: str | Path,
     elif isinstance(data, Iterable) and not isinstance(data, bytes | Mapping):
         data = list(data)  # a generator (Path.glob), a set, an array of names
     else:
-        raise UserError(f"data: expected recordings, folders or patterns (a path or a list "
-                        f"of them), got {_shown(data)}")
+        raise UserError(f"{names['data']}: expected recordings, folders or patterns (a path "
+                        f"or a list of them), got {_shown(data)}")
     if jobs is not None and (isinstance(jobs, bool) or not isinstance(jobs, numbers.Integral)
                              or jobs < 1):
-        raise UserError(f"jobs: expected a whole number of processes >= 1 or None, got "
-                        f"{_shown(jobs)}")
+        raise UserError(f"{names['jobs']}: expected a whole number of processes >= 1 or None, "
+                        f"got {_shown(jobs)}")
     if jobs is not None and scheduler is not None:
-        raise UserError("jobs and scheduler: give one of them (a cluster has its workers)")
+        raise UserError(f"{names['jobs']} and {names['scheduler']}: give one of them (a "
+                        "cluster has its workers)")
     _callable(on_start, "on_start")
     _callable(on_row, "on_row")
     plan = plan_batch(BatchSpec(
-        data=tuple(_path(d, "data", optional=False) for d in data),
-        out=_path(out, "out", optional=False), rig=_rig_name(rig), map=_path(map, "map"),
-        config=_path(config, "config"), method=method, channel=channel,
-        position_channel=position_channel,
-        fs_hz=None if fs_hz is None else _sample_rate(fs_hz),
-        jobs=None if jobs is None else int(jobs), scheduler=scheduler))
+        data=tuple(_path(d, names["data"], optional=False) for d in data),
+        out=_path(out, names["out"], optional=False), rig=_rig_name(rig),
+        map=_path(map, names["map"]), config=_path(config, names["config"]), method=method,
+        channel=channel, position_channel=position_channel,
+        fs_hz=None if fs_hz is None else _sample_rate(fs_hz, names["fs_hz"]),
+        jobs=None if jobs is None else int(jobs), scheduler=scheduler, names=names))
     if on_start is not None:
         on_start(len(plan.tasks))
     return run_plan(plan, on_row=on_row)

@@ -16,8 +16,8 @@ from __future__ import annotations
 import json
 import os
 import time
-from collections.abc import Callable
-from dataclasses import dataclass, replace
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from highrate.errors import UserError
@@ -40,6 +40,13 @@ __all__ = ["BatchPlan", "BatchResult", "BatchRow", "BatchSpec", "plan_batch",
 SUMMARY_CSV = "summary.csv"
 SUMMARY_JSON = "summary.json"
 
+#: How the command line names a batch's arguments in its messages ...
+CLI_NAMES = {"data": "DATA", "out": "--out", "jobs": "--jobs", "scheduler": "--scheduler",
+             "rig": "--rig", "map": "--map", "config": "--config", "plot": "--plot",
+             "fs_hz": "--fs"}
+#: ... and how the Python front door names them (its parameters).
+PYTHON_NAMES = {key: key for key in CLI_NAMES}
+
 
 @dataclass(frozen=True)
 class BatchSpec:
@@ -47,7 +54,8 @@ class BatchSpec:
 
     ``jobs`` (processes on this machine; None: one per core) and ``scheduler`` (a Dask
     scheduler's address) exclude each other. The estimate options are those of
-    `highrate.jobs.estimate.EstimateRequest`, the same for every recording.
+    `highrate.jobs.estimate.EstimateRequest`, the same for every recording. `names` says how
+    the messages name the arguments (`CLI_NAMES`, or `PYTHON_NAMES` for a call from Python).
     """
 
     data: tuple[str, ...]
@@ -61,6 +69,7 @@ class BatchSpec:
     fs_hz: float | None = None
     jobs: int | None = None
     scheduler: str | None = None
+    names: Mapping[str, str] = field(default_factory=lambda: dict(CLI_NAMES), compare=False)
 
 
 @dataclass(frozen=True)
@@ -93,19 +102,22 @@ def plan_batch(spec: BatchSpec) -> BatchPlan:
         stem, a result that would replace a recording, a model or settings that do not load,
         an output folder that cannot be written.
     """
+    names = spec.names
     if spec.jobs is not None and spec.scheduler:
-        raise UserError("--jobs and --scheduler exclude each other: a cluster has its workers")
+        raise UserError(f"{names['jobs']} and {names['scheduler']} exclude each other: a "
+                        "cluster has its workers")
     if spec.jobs is not None and spec.jobs < 1:
-        raise UserError(f"--jobs {spec.jobs}: give a number of processes of 1 or more")
+        raise UserError(f"{names['jobs']} {spec.jobs}: give a number of processes of 1 or more")
     out = Path(spec.out)
     if out.exists() and not out.is_dir():
-        raise UserError(f"--out {out}: exists and is not a folder; --out takes a folder")
-    found = find_recordings(spec.data, exclude=out)
+        raise UserError(f"{names['out']} {out}: exists and is not a folder; {names['out']} "
+                        "takes a folder")
+    found = find_recordings(spec.data, exclude=out, name=names["data"])
     check_unique_stems(found.recordings)
-    _check_results_are_not_inputs(found.recordings, out)
+    _check_results_are_not_inputs(found.recordings, out, names["out"])
     method = check_model(spec)
     out.mkdir(parents=True, exist_ok=True)
-    _check_writable(out)
+    _check_writable(out, names["out"])
     tasks = tuple(_task(spec, recording, remote=bool(spec.scheduler))
                   for recording in found.recordings)
     if spec.scheduler:
@@ -131,32 +143,40 @@ def check_model(spec: BatchSpec) -> str:
 
     config = load_settings_file(spec.config)
     request = EstimateRequest(data="", rig=spec.rig, map=spec.map, config=spec.config,
-                              method=spec.method)
+                              method=spec.method, names=_request_names(spec))
     return request_settings(request, resolve_setup(request, config), config).method
 
 
-def _check_results_are_not_inputs(recordings: tuple[Recording, ...], out: Path) -> None:
+def _request_names(spec: BatchSpec) -> dict[str, str]:
+    """How a recording's estimate names its paths: as the batch names them."""
+    from highrate.jobs.estimate import CLI_NAMES as ESTIMATE_NAMES
+
+    return {key: spec.names.get(key, key) for key in ESTIMATE_NAMES}
+
+
+def _check_results_are_not_inputs(recordings: tuple[Recording, ...], out: Path,
+                                  out_name: str) -> None:
     inputs = {os.path.realpath(r.path): r.path for r in recordings}
     for recording in recordings:
         target = os.path.realpath(out / f"{recording.stem}.h5")
         if target in inputs:
             raise UserError(f"the result of {recording.path} would replace the recording "
-                            f"{inputs[target]}: give --out another folder")
+                            f"{inputs[target]}: give {out_name} another folder")
     for name in (SUMMARY_CSV, SUMMARY_JSON):
         target = os.path.realpath(out / name)
         if target in inputs:
             raise UserError(f"the batch's {name} would replace the recording "
-                            f"{inputs[target]}: give --out another folder")
+                            f"{inputs[target]}: give {out_name} another folder")
 
 
-def _check_writable(out: Path) -> None:
+def _check_writable(out: Path, out_name: str) -> None:
     from highrate_common.files import OutputError, check_output_path
 
     for name in (SUMMARY_CSV, SUMMARY_JSON):
         try:
             check_output_path(out / name)
         except OutputError as exc:
-            raise UserError(f"--out {exc}") from None
+            raise UserError(f"{out_name} {exc}") from None
 
 
 def _task(spec: BatchSpec, recording: Recording, remote: bool) -> RecordingTask:
@@ -178,6 +198,7 @@ def _task(spec: BatchSpec, recording: Recording, remote: bool) -> RecordingTask:
         channel=spec.channel,
         position_channel=spec.position_channel,
         fs_hz=spec.fs_hz,
+        names=_request_names(spec),
     ))
 
 
@@ -201,7 +222,8 @@ def run_plan(plan: BatchPlan, on_row: Callable[[BatchRow], None] | None = None) 
     spec = plan.spec
     started, since = time.perf_counter(), time.time()
     if spec.scheduler:
-        runner = batch_pools.run_on_dask(plan.tasks, spec.scheduler, os.path.abspath(spec.out))
+        runner = batch_pools.run_on_dask(plan.tasks, spec.scheduler, os.path.abspath(spec.out),
+                                         spec.names["scheduler"])
     elif plan.jobs == 1:
         runner = batch_pools.run_in_process(plan.tasks)
     else:

@@ -93,7 +93,8 @@ def check_unique_stems(recordings: Sequence[Recording]) -> None:
         seen[key] = recording
 
 
-def find_recordings(data: Sequence[str], exclude: str | Path | None = None) -> FoundRecordings:
+def find_recordings(data: Sequence[str], exclude: str | Path | None = None,
+                    name: str = "DATA") -> FoundRecordings:
     """The recordings the DATA arguments name, each once, in the order they are named.
 
     Parameters
@@ -104,6 +105,8 @@ def find_recordings(data: Sequence[str], exclude: str | Path | None = None) -> F
         dot). A pattern is expanded here too (``**`` included), for shells that do not.
     exclude
         A folder never searched (the batch's output folder: its results are no input).
+    name
+        How the messages name the arguments (``DATA``, or ``data`` for a call from Python).
 
     Raises
     ------
@@ -137,7 +140,7 @@ def find_recordings(data: Sequence[str], exclude: str | Path | None = None) -> F
         elif GLOB_CHARACTERS & set(argument):
             matches = sorted(glob.glob(argument, recursive=True))
             if not matches:
-                raise UserError(f"DATA {argument}: the pattern matches no file")
+                raise UserError(f"{name} {argument}: the pattern matches no file")
             for match in matches:
                 if os.path.isdir(match):
                     for path in _walk(match, excluded):
@@ -145,14 +148,14 @@ def find_recordings(data: Sequence[str], exclude: str | Path | None = None) -> F
                 else:
                     add(match, explicit=False)
         else:
-            raise UserError(f"DATA {argument}: no such file or folder")
+            raise UserError(f"{name} {argument}: no such file or folder")
     if not data:
         raise UserError("no recording named: give at least one file, folder or pattern")
     if not recordings:
         outputs = [d for d in data if excluded is not None and os.path.isdir(d)
                    and _real(d) == excluded]
         if outputs:
-            raise UserError(f"DATA {outputs[0]}: is the output folder, which is never searched "
+            raise UserError(f"{name} {outputs[0]}: is the output folder, which is never searched "
                             "for recordings: give the recordings' folder and another output "
                             "folder")
         shown = ", ".join(data[:3]) + (", ..." if len(data) > 3 else "")

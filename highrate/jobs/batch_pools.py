@@ -17,8 +17,7 @@ from highrate.jobs.batch_results import BatchRow, failed_row
 from highrate.jobs.batch_task import RecordingTask, run_task
 
 #: What a missing Dask says, with what to install.
-DASK_MISSING = ("--scheduler needs Dask distributed, which is not installed: "
-                "pip install 'highrate[dask]'")
+DASK_MISSING = "{name} needs Dask distributed, which is not installed: pip install 'highrate[dask]'"
 #: How long to wait for the scheduler to answer, and for a first worker.
 CONNECT_TIMEOUT_S = 10
 WORKER_WAIT_S = 30
@@ -54,14 +53,15 @@ def _indexed(index: int, task: RecordingTask) -> tuple[int, BatchRow]:
     return index, run_task(task)
 
 
-def run_on_dask(tasks: Sequence[RecordingTask], scheduler: str,
-                out_dir: str) -> Iterator[tuple[int, BatchRow]]:
+def run_on_dask(tasks: Sequence[RecordingTask], scheduler: str, out_dir: str,
+                name: str = "--scheduler") -> Iterator[tuple[int, BatchRow]]:
     """The tasks on the workers of the Dask scheduler at `scheduler`, as they finish.
 
     The workers open the tasks' paths themselves and write the result files into `out_dir`:
     both must be the same paths on every worker (a shared file system). Before any task,
     every worker is asked whether it runs this version of highrate and sees the recordings
-    and `out_dir`; the first that does not is named.
+    and `out_dir`; the first that does not is named. The messages name the address as `name`
+    (the command line's option, or the Python parameter).
 
     Raises
     ------
@@ -72,11 +72,11 @@ def run_on_dask(tasks: Sequence[RecordingTask], scheduler: str,
     try:
         from distributed import Client, as_completed
     except ImportError:
-        raise UserError(DASK_MISSING) from None
-    client = _connect(Client, scheduler)
+        raise UserError(DASK_MISSING.format(name=name)) from None
+    client = _connect(Client, scheduler, name)
     futures = []
     try:
-        _check_workers(client, scheduler, tasks, out_dir)
+        _check_workers(client, scheduler, name, tasks, out_dir)
         token = secrets.token_hex(4)  # a batch's keys are its own on a shared scheduler
         keys = [f"highrate-batch-{token}-{index}-{task.stem}" for index, task in enumerate(tasks)]
         futures = client.map(run_task, tasks, key=keys, pure=False, retries=0)
@@ -95,16 +95,16 @@ def run_on_dask(tasks: Sequence[RecordingTask], scheduler: str,
         client.close()
 
 
-def _connect(client_class, scheduler: str):
+def _connect(client_class, scheduler: str, name: str):
     try:
         return client_class(scheduler, timeout=f"{CONNECT_TIMEOUT_S}s", set_as_default=False)
     except (OSError, ValueError, TypeError) as exc:
         reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-        raise UserError(f"--scheduler {scheduler}: cannot reach a Dask scheduler there "
+        raise UserError(f"{name} {scheduler}: cannot reach a Dask scheduler there "
                         f"({reason})") from None
 
 
-def _check_workers(client, scheduler: str, tasks: Sequence[RecordingTask],
+def _check_workers(client, scheduler: str, name: str, tasks: Sequence[RecordingTask],
                    out_dir: str) -> None:
     """Every worker runs this highrate and sees the recordings and the output folder."""
     from highrate import __version__
@@ -112,7 +112,7 @@ def _check_workers(client, scheduler: str, tasks: Sequence[RecordingTask],
     try:
         client.wait_for_workers(1, timeout=WORKER_WAIT_S)
     except (TimeoutError, OSError):
-        raise UserError(f"--scheduler {scheduler}: no worker joined the scheduler within "
+        raise UserError(f"{name} {scheduler}: no worker joined the scheduler within "
                         f"{WORKER_WAIT_S} s (start some: dask worker {scheduler})") from None
     first = tasks[0].request
     settings = [p for p in (first.map, first.config, first.rig) if p and os.path.isabs(p)]
@@ -120,11 +120,11 @@ def _check_workers(client, scheduler: str, tasks: Sequence[RecordingTask],
     try:
         answers = client.run(worker_problem, __version__, paths, out_dir)
     except ImportError as exc:
-        raise UserError(f"--scheduler {scheduler}: a worker cannot import highrate ({exc}); "
+        raise UserError(f"{name} {scheduler}: a worker cannot import highrate ({exc}); "
                         "install the same highrate on every worker") from None
     for worker, problem in sorted(answers.items()):
         if problem:
-            raise UserError(f"--scheduler {scheduler}: worker {worker} {problem}")
+            raise UserError(f"{name} {scheduler}: worker {worker} {problem}")
 
 
 def worker_problem(version: str, paths: Sequence[str], out_dir: str) -> str | None:

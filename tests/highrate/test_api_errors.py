@@ -5,6 +5,7 @@ of every accepted kind gives the same numbers."""
 from __future__ import annotations
 
 import math
+import sys
 
 import numpy as np
 import pytest
@@ -309,6 +310,33 @@ def test_a_bad_file_job_argument_is_refused_before_any_work(rig, recording, tmp_
         call(rig, recording)
     assert str(_error(excinfo)).startswith(message), excinfo.value
     assert not any(tmp_path.iterdir())  # no file named True, 5 or None, no folder 'o'
+
+
+def test_batch_from_python_names_its_parameters_not_the_options(rig, recording, tmp_path,
+                                                                 monkeypatch):
+    """The checks behind `highrate batch` name `out`, `data` and `scheduler` when Python
+    calls them (the command line's `--out`, `DATA`, `--scheduler`: tests/highrate/test_batch.py)."""
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "o").write_text("")
+    (tmp_path / "recs").mkdir()
+    (tmp_path / "recs" / "summary.csv").write_text("")
+    calls = [
+        (lambda: highrate.batch([recording], out="o", rig=rig, jobs=1),
+         "out o: exists and is not a folder; out takes a folder"),
+        (lambda: highrate.batch(["missing.h5"], out="r", rig=rig, jobs=1),
+         "data missing.h5: no such file or folder"),
+        (lambda: highrate.batch(["recs/summary.csv"], out="recs", rig=rig, jobs=1),
+         "the batch's summary.csv would replace the recording recs/summary.csv: give out "
+         "another folder"),
+    ]
+    for call, message in calls:
+        with pytest.raises(highrate.HighrateError) as excinfo:
+            call()
+        assert str(_error(excinfo)) == message
+    monkeypatch.setitem(sys.modules, "distributed", None)  # import distributed fails
+    with pytest.raises(highrate.HighrateError) as excinfo:
+        highrate.batch([recording], out="r", rig=rig, scheduler="tcp://127.0.0.1:1")
+    assert str(_error(excinfo)).startswith("scheduler needs Dask distributed")
 
 
 @pytest.mark.parametrize(("spec", "message"), [

@@ -206,7 +206,7 @@ def test_the_front_door_takes_one_recording_without_a_list(shipped_recording, tm
     with pytest.raises(highrate.HighrateError, match="no recording named"):
         highrate.batch([], out=tmp_path / "none", rig=RIG)
     missing = str(tmp_path / "nowhere.csv")  # one name, not its characters one by one
-    with pytest.raises(highrate.HighrateError, match=f"DATA {missing}: no such file"):
+    with pytest.raises(highrate.HighrateError, match=f"data {missing}: no such file"):
         highrate.batch(missing, out=tmp_path / "out", rig=RIG)
 
 
@@ -232,6 +232,22 @@ def test_help_states_the_exit_codes(capsys):
     text = " ".join(capsys.readouterr().out.split())
     assert "0 when every recording was estimated, 1 when some failed" in text
     assert "2 for a usage error" in text
+
+
+def test_the_command_line_names_its_options_and_data(shipped_recording, tmp_path, capsys):
+    blocker = tmp_path / "blocker"
+    blocker.write_text("")
+    code, _, err = run_cli(["batch", str(shipped_recording(STEMS[0])), "--rig", RIG,
+                            "--out", str(blocker)], capsys)
+    assert code == 2
+    assert err.strip() == (f"highrate batch: error: --out {blocker}: exists and is not a "
+                           "folder; --out takes a folder")
+    code, _, err = run_cli(["batch", str(tmp_path / "missing.txt"), "--rig", RIG,
+                            "--out", str(tmp_path / "out")], capsys)
+    assert code == 2
+    assert err.strip() == (f"highrate batch: error: DATA {tmp_path / 'missing.txt'}: no such "
+                           "file or folder")
+    assert not (tmp_path / "out").exists()
 
 
 def test_without_dask_the_scheduler_option_names_the_extra(shipped_recording, tmp_path,

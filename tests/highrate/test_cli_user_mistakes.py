@@ -257,7 +257,7 @@ def test_default_channels_match_despite_case_and_spacing(shipped_recording, tmp_
     (["stream", "--rig", "dropbear-ds8", "--fs", "-5000", "--format", "f32le"],
      "--fs must be a positive number of Hz, got -5000.0"),
     (["batch", "data", "--rig", "dropbear-ds8", "--out", "o", "--fs", "-5"],
-     "--fs must be a positive number of Hz, got -5.0"),
+     "--fs: the sample rate must be a finite number of Hz > 0, got -5"),
     (["estimate", "rec.csv", "--rig", "dropbear-ds8", "--fs", "-5"],
      "--fs: the sample rate must be a finite number of Hz > 0, got -5"),
 ])

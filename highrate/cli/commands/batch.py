@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import math
 import sys
 
 from highrate.cli.options import add_channel_options, add_model_options, positive_int
@@ -59,12 +58,10 @@ def run(args: argparse.Namespace) -> int:
     """Carry out `highrate batch` as parsed; return the exit code (usage errors raise)."""
     from tqdm import tqdm
 
-    from highrate.api import batch
+    from highrate.api import _batch
     from highrate.cli.output import print_json
-    from highrate.errors import UserError
+    from highrate.jobs.batch import CLI_NAMES
 
-    if args.fs is not None and not (math.isfinite(args.fs) and args.fs > 0.0):
-        raise UserError(f"--fs must be a positive number of Hz, got {args.fs!r}")
     show = args.progress or sys.stderr.isatty()
     with tqdm(total=None, unit="rec", desc="highrate batch", file=sys.stderr,
               disable=not show, dynamic_ncols=True) as bar:
@@ -77,11 +74,10 @@ def run(args: argparse.Namespace) -> int:
                 bar.set_postfix(failed=failed, refresh=False)
             bar.update()
 
-        result = batch(args.data, args.out, args.rig, map=args.map, config=args.config,
-                       method=args.method, channel=args.channel,
-                       position_channel=args.position_channel, fs_hz=args.fs, jobs=args.jobs,
-                       scheduler=args.scheduler, on_start=lambda count: bar.reset(total=count),
-                       on_row=advance)
+        result = _batch(args.data, args.out, args.rig, args.map, args.config, args.method,
+                        args.channel, args.position_channel, args.fs, args.jobs,
+                        args.scheduler, lambda count: bar.reset(total=count), advance,
+                        CLI_NAMES)
     if args.json:
         print_json(result.as_dict())
     else:
