@@ -639,12 +639,6 @@ def _whole(value: Any, name: str) -> int:
     return int(value)
 
 
-#: How far beyond the beam's ends a true position may lie, in beam lengths: a transducer's noise
-#: and calibration put a stop at the clamp a little below zero; a position in millimetres lies
-#: hundreds of lengths away.
-TRUTH_MARGIN = 0.1
-
-
 def _callable(value: Any, name: str) -> None:
     """A `UserError` naming the argument unless `value` is None or a function."""
     if value is not None and not callable(value):
@@ -652,20 +646,19 @@ def _callable(value: Any, name: str) -> None:
 
 
 def _truth(values: Any, length: int, rig: Rig) -> np.ndarray:
-    """The true positions, one per sample and each on the beam to within `TRUTH_MARGIN` of its
-    length (NaN: unknown), or a `UserError` naming the first that is not: metres from the
-    clamp."""
+    """The true positions, one per sample and each on the beam to within
+    `highrate.io.recording.TRUTH_MARGIN` of its length (NaN: unknown), or a `UserError`
+    naming the first that is not: metres from the clamp."""
+    from highrate.io.recording import off_beam_message, off_beam_sample
+
     truth = _samples(values, "true_position_m")
     if truth.size != length:
         raise UserError(f"true_position_m: {truth.size} samples, but acceleration_m_s2 has "
                         f"{length}; give one position per acceleration sample")
     beam = rig.spec.beam.length_m
-    margin = TRUTH_MARGIN * beam
-    off = np.flatnonzero((truth < -margin) | (truth > beam + margin))
-    if off.size:
-        i = int(off[0])
-        raise UserError(f"true_position_m: sample {i} is {truth[i]:g} m, off the {beam:g} m "
-                        "beam: positions are metres from the clamp")
+    index = off_beam_sample(truth, beam)
+    if index is not None:
+        raise UserError(off_beam_message("true_position_m", index, float(truth[index]), beam))
     return truth
 
 

@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+import math
+from collections.abc import Iterable, Iterator, Mapping
 from dataclasses import dataclass
 from typing import Any, Protocol
 
@@ -19,6 +20,10 @@ ACCELERATION_CHANNELS = ("acceleration", "Low G Accel")
 POSITION_CHANNELS = ("pin_position", "PinLoc")
 #: Position channels that are a transducer's output: without a unit they are volts, not metres.
 TRANSDUCER_CHANNELS = ("PinLoc",)
+#: How far off the beam a true position may lie, in beam lengths: a transducer's calibration
+#: may put the roller's ends a little past the clamp or the tip; a position in millimetres read
+#: as metres lies hundreds of lengths off.
+TRUTH_MARGIN = 0.1
 
 
 @dataclass(frozen=True)
@@ -319,3 +324,43 @@ def signals_from_series(
         notes=plan.notes,
         t0_s=series.t0_s,
     )
+
+
+def off_beam_sample(true_position_m: np.ndarray, beam_length_m: float) -> int | None:
+    """The index of the first true position more than `TRUTH_MARGIN` beam lengths off the
+    beam [0, L]; None when every one is on it (NaN, a position not known, is) or the beam's
+    length is not known (NaN)."""
+    if not math.isfinite(beam_length_m):
+        return None
+    margin = TRUTH_MARGIN * beam_length_m
+    truth = np.asarray(true_position_m, dtype=float)
+    off = np.flatnonzero((truth < -margin) | (truth > beam_length_m + margin))
+    return int(off[0]) if off.size else None
+
+
+def off_beam_message(where: str, index: int, value: float, beam_length_m: float,
+                     unit_hint: str = "") -> str:
+    """The one-line error for a true position off the beam (`off_beam_sample`); where a
+    thousandth of it lies on the beam, it asks whether millimetres were read as metres."""
+    text = (f"{where}: sample {index} is {value:g} m, off the {beam_length_m:g} m beam: "
+            "positions are metres from the clamp")
+    if -TRUTH_MARGIN * beam_length_m <= value / 1e3 <= (1 + TRUTH_MARGIN) * beam_length_m:
+        text += f" (millimetres given as metres?{unit_hint})"
+    return text
+
+
+def checked_truth(blocks: Iterable[SignalBlock], beam_length_m: float,
+                  where: str) -> Iterator[SignalBlock]:
+    """The blocks as they are, or a `UserError` at the first true position off the beam,
+    naming `where` (the file and channel) and the sample."""
+    start = 0
+    for block in blocks:
+        if block.true_position_m is not None:
+            index = off_beam_sample(block.true_position_m, beam_length_m)
+            if index is not None:
+                raise UserError(off_beam_message(
+                    where, start + index, float(block.true_position_m[index]), beam_length_m,
+                    " A channel's unit goes in the file: a CSV header 'pin_position [mm]', an HDF5 "
+                    "channel's unit_str 'mm'"))
+        start += block.samples
+        yield block

@@ -165,7 +165,7 @@ def run_estimate_job(request: EstimateRequest, cancelled: Callable[[], bool] | N
     """
     from highrate.io.paths import check_outputs, replacing_note
     from highrate.io.readers import open_time_series
-    from highrate.io.recording import plan_signals
+    from highrate.io.recording import checked_truth, plan_signals
     from highrate.io.result_file import ResultWriter, write_attributes
     from highrate.runtime.estimate import estimate_blocks
     from highrate.runtime.pipeline import PIPELINE_CHUNK
@@ -192,6 +192,9 @@ def run_estimate_job(request: EstimateRequest, cancelled: Callable[[], bool] | N
             plan = plan_signals(source, setup.instrumentation, request.channel,
                                 request.position_channel)
             blocks = (plan.block(raw) for raw in source.blocks(plan.names, PIPELINE_CHUNK))
+            if plan.truth is not None:
+                blocks = checked_truth(blocks, setup.beam_length_m,
+                                       f"{request.data}: channel '{plan.truth.name}'")
             report = None
             if progress is not None:
                 def report(done: int) -> None:
@@ -206,7 +209,7 @@ def run_estimate_job(request: EstimateRequest, cancelled: Callable[[], bool] | N
                 extra = []
                 if config and "nominal" in config and (request.rig or request.map):
                     extra.append(f"[nominal] of {request.config} ignored: the model comes from "
-                                 f"{'--rig' if request.rig else '--map'}")
+                                 f"{names['rig'] if request.rig else names['map']}")
                 result = replace(result, notes=(*extra, *result.notes))
                 write_attributes(h5, result)
             if request.plot:

@@ -47,6 +47,9 @@ class ModelSetup:
         The position uncertainty the rig's calibration leaves.
     max_speed_m_s
         The roller's speed limit (inf without a map).
+    beam_length_m
+        The beam's length (NaN when the model does not say: a map without its rig text, a
+        nominal model), which bounds a true position.
     move_change
         The relative frequency change that counts as a move (`move_change`).
     sections
@@ -64,6 +67,7 @@ class ModelSetup:
     instrumentation: InstrumentationSpec = field(default_factory=InstrumentationSpec)
     calibration: CalibrationSpec = field(default_factory=CalibrationSpec)
     max_speed_m_s: float = math.inf
+    beam_length_m: float = math.nan
     move_change: float = DEFAULT_MOVE_CHANGE
     sections: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
     description: str = ""
@@ -238,6 +242,7 @@ def setup_from_rig(rig: Rig, position_map: PositionMap | None = None) -> ModelSe
         instrumentation=rig.instrumentation,
         calibration=rig.calibration,
         max_speed_m_s=max_speed(rig, position_map),
+        beam_length_m=rig.beam.length_m,
         move_change=move_change(position_map),
         sections=dict(rig.extra),
         description=f"rig {rig.name} ({rig.source}), reference pin at "
@@ -344,6 +349,7 @@ def setup_from_map(position_map: PositionMap, source: str) -> ModelSetup:
         instrumentation=rig.instrumentation if rig else InstrumentationSpec(),
         calibration=rig.calibration if rig else CalibrationSpec(),
         max_speed_m_s=max_speed(rig, position_map),
+        beam_length_m=rig.beam.length_m if rig else math.nan,
         move_change=move_change(position_map),
         sections=dict(rig.extra) if rig else {},
         description=f"map {source}, reference pin at {nominal.pin_position_m * 1e3:.1f} mm",

@@ -334,3 +334,38 @@ def test_an_option_given_twice_with_one_value_is_taken(shipped_recording, tmp_pa
 def test_nan_given_twice_is_one_value_and_refused_for_itself(capsys):
     assert main(["stream", "--rig", "dropbear-ds8", "--fs", "nan", "--fs", "nan"]) == 2
     assert "--fs must be a positive number of Hz, got nan" in _one_line_error(capsys)
+
+
+def _csv_with_position(path, header, position_m):
+    t = np.arange(2000) / 5000.0
+    a = np.sin(2 * np.pi * 30 * t)
+    rows = "\n".join(f"{ti:.6f},{ai:.6f},{position_m:g}" for ti, ai in zip(t, a, strict=True))
+    path.write_text(f"time,acceleration,{header}\n{rows}\n")
+    return path
+
+
+def test_a_true_position_in_millimetres_without_its_unit_is_refused(tmp_path, capsys):
+    """Millimetres read as metres put the roller 120 m down a 0.5 m beam: the run stops at
+    the first such sample, names the file, the channel and the sample, and writes nothing;
+    with the unit in the header the same numbers run."""
+    data = _csv_with_position(tmp_path / "pos.csv", "pin_position", 120.0)
+    out = tmp_path / "r.h5"
+    assert main(["estimate", str(data), "--rig", "dropbear-ds8", "--out", str(out)]) == 2
+    assert _one_line_error(capsys) == (
+        f"highrate estimate: error: {data}: channel 'pin_position': sample 0 is 120 m, off the 0.501 m beam: positions "
+        "are metres from the clamp (millimetres given as metres? A channel's unit goes in the "
+        "file: a CSV header 'pin_position [mm]', an HDF5 channel's unit_str 'mm')")
+    assert list(tmp_path.iterdir()) == [data]
+    _csv_with_position(data, "pin_position [mm]", 120.0)
+    assert main(["estimate", str(data), "--rig", "dropbear-ds8", "--out", str(out)]) == 0
+    assert out.exists()
+
+
+def test_a_true_position_a_little_past_the_clamp_runs(tmp_path, capsys):
+    """A transducer's calibration may put a stop at the clamp just below zero: 0.1 beam
+    lengths off the beam are taken (the Python front door's rule)."""
+    data = _csv_with_position(tmp_path / "pos.csv", "pin_position", -0.05)
+    assert main(["estimate", str(data), "--rig", "dropbear-ds8"]) == 0
+    data = _csv_with_position(tmp_path / "pos.csv", "pin_position", -0.06)
+    assert main(["estimate", str(data), "--rig", "dropbear-ds8"]) == 2
+    assert "sample 0 is -0.06 m, off the 0.501 m beam" in _one_line_error(capsys)
