@@ -91,7 +91,7 @@ def estimate_blocks(blocks: Iterable[SignalBlock], info: RecordingInfo, setup: M
         found += N.present(N.beyond_limit_note(inputs),
                            N.band_note((params.highpass_hz, params.lowpass_hz), map_range))
     found += N.present(N.constant_signal_note(inputs), N.clipped_channel_note(inputs),
-                       N.silence_note(outputs),
+                       N.silence_note(outputs), N.outside_map_note(outputs),
                        N.calibration_note(bool(setup.calibration.position_std_m), has_map))
     if has_map:
         found += N.present(N.sensor_node_note(setup.position_map.pin_position_m,

@@ -93,6 +93,11 @@ def clipped_channel_note(watch: InputWatch) -> str | None:
             "estimate and the dwell references there are not measurements")
 
 
+#: Without a usable signal over this share of a run, the rig or the sample rate may not be the
+#: recording's: `silence_note` says what to check.
+MOSTLY_SILENT = 0.5
+
+
 def silence_note(watch: OutputWatch) -> str | None:
     """A note naming the stretches where the beam gave no usable signal.
 
@@ -106,10 +111,36 @@ def silence_note(watch: OutputWatch) -> str | None:
     shown = ", ".join(f"{s / fs:.2f}-{e / fs:.2f} s" for s, e in watch.silent_runs)
     extra = watch.silent_count - len(watch.silent_runs)
     more = f" and {extra} more" if extra > 0 else ""
-    return (f"no usable signal for {total:.2f} s ({shown}{more}): the beam did not ring above "
+    text = (f"no usable signal for {total:.2f} s ({shown}{more}): the beam did not ring above "
             "its noise (or the channel read zeros); the output holds the last estimate there, "
             "its uncertainty grows at the roller's speed limit (up to the whole travel's), "
             "and it is not converged")
+    if watch.silent_samples >= MOSTLY_SILENT * watch.samples:
+        text += ("; if the beam did ring, its ringing lies outside the first-mode band the rig "
+                 "gives: check the rig (a tip mass in grams read as kilograms?) and the sample "
+                 "rate against the recording")
+    return text
+
+
+#: Converged estimates outside the map's range (beyond their 2-sigma) on more than this share
+#: of the converged samples: more than the scatter past the map's ends where the roller stands
+#: at an end of its travel, so the rig or the sample rate may not be the recording's.
+MOSTLY_OUTSIDE = 0.1
+
+
+def outside_map_note(watch: OutputWatch) -> str | None:
+    """A note when many converged estimates lie outside the map's frequency range."""
+    if watch.map_range_hz is None or not watch.converged_samples:
+        return None
+    share = watch.outside_samples / watch.converged_samples
+    if share <= MOSTLY_OUTSIDE:
+        return None
+    lo, hi = watch.map_range_hz
+    low, high = watch.outside_extremes_hz
+    return (f"on {100 * share:.0f} % of its converged samples the estimate lay outside the "
+            f"map's {lo:.4g}-{hi:.4g} Hz by more than its 2-sigma ({low:.4g} to {high:.4g} Hz): "
+            "the position there is the map's end; check the rig and the sample rate against "
+            "the recording")
 
 
 def signal_notes(inputs: InputWatch, outputs: OutputWatch) -> list[str]:
@@ -126,11 +157,12 @@ def signal_notes(inputs: InputWatch, outputs: OutputWatch) -> list[str]:
     -------
     list of str
         In the order `highrate estimate` gives them: samples beyond the input limit, a
-        constant or clipped channel, stretches without a usable signal, then the estimate's
-        course (never informed, never converged).
+        constant or clipped channel, stretches without a usable signal, converged estimates
+        outside the map, then the estimate's course (never informed, never converged).
     """
     return present(beyond_limit_note(inputs), constant_signal_note(inputs),
-                   clipped_channel_note(inputs), silence_note(outputs)) + course_notes(outputs)
+                   clipped_channel_note(inputs), silence_note(outputs),
+                   outside_map_note(outputs)) + course_notes(outputs)
 
 
 def course_notes(watch: OutputWatch) -> list[str]:

@@ -187,7 +187,8 @@ class InputWatch:
 
 class OutputWatch:
     """Findings on the tracker's outputs: stretches without a usable signal, whether the
-    estimator was ever informed (theta left its initial value) and ever converged.
+    estimator was ever informed (theta left its initial value) and ever converged, and how
+    many converged estimates lay outside the map's frequency range by more than their 2-sigma.
 
     Parameters
     ----------
@@ -199,10 +200,15 @@ class OutputWatch:
         Stretches without a usable signal shorter than this are not kept.
     kept
         How many such stretches are kept (the first ones); all are counted.
+    map_range_hz
+        The map's first-mode frequency range (None: no map).
     """
 
     def __init__(self, fs_hz: float, initial_theta: tuple[float, ...], shortest_s: float,
-                 kept: int = 3) -> None:
+                 kept: int = 3, map_range_hz: tuple[float, float] | None = None) -> None:
+        self.map_range_hz = map_range_hz
+        self.outside_samples = 0
+        self.outside_extremes_hz = (math.inf, -math.inf)
         self.fs_hz = float(fs_hz)
         self.initial_theta = np.asarray(initial_theta, dtype=float)
         self.shortest = shortest_s * self.fs_hz
@@ -221,8 +227,11 @@ class OutputWatch:
 
     @classmethod
     def for_tracker(cls, tracker: Tracker, shortest_s: float) -> OutputWatch:
-        """A watch at the tracker's rate, against its estimator's initial theta."""
-        return cls(tracker.fs_hz, tracker.estimator.settings.initial_theta, shortest_s)
+        """A watch at the tracker's rate, against its estimator's initial theta and its map."""
+        position_map = tracker.setup.position_map
+        return cls(tracker.fs_hz, tracker.estimator.settings.initial_theta, shortest_s,
+                   map_range_hz=None if position_map is None
+                   else position_map.frequency_range_hz)
 
     def add(self, start: int, signal: SignalBlock | None, out: TrackerBlock) -> None:
         """Look at one block of outputs (a pipeline sink)."""
@@ -232,6 +241,8 @@ class OutputWatch:
             count = int(np.count_nonzero(out.converged))
             self.converged = self.converged or count > 0
             self.converged_samples += count
+            if count and self.map_range_hz is not None:
+                self._count_outside(out)
             self.last = {"theta": out.theta[-1].tolist(),
                          "frequency_std_hz": float(out.frequency_std_hz[-1]),
                          "position_std_m": float(out.position_std_m[-1]),
@@ -244,6 +255,18 @@ class OutputWatch:
                     setattr(self, f"last_finite_{name}", float(values[finite[-1]]))
         self._take(self._silent.add(start, ~np.asarray(out.usable, dtype=bool)))
         self.samples = start + n
+
+    def _count_outside(self, out: TrackerBlock) -> None:
+        lo, hi = self.map_range_hz
+        f, two_sigma = out.frequency_hz, 2.0 * out.frequency_std_hz
+        outside = np.asarray(out.converged, dtype=bool) & ((f + two_sigma < lo)
+                                                          | (f - two_sigma > hi))
+        count = int(np.count_nonzero(outside))
+        if count:
+            self.outside_samples += count
+            low, high = self.outside_extremes_hz
+            self.outside_extremes_hz = (min(low, float(f[outside].min())),
+                                        max(high, float(f[outside].max())))
 
     def close(self) -> None:
         """The recording has ended."""

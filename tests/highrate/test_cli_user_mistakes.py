@@ -352,9 +352,10 @@ def test_a_true_position_in_millimetres_without_its_unit_is_refused(tmp_path, ca
     out = tmp_path / "r.h5"
     assert main(["estimate", str(data), "--rig", "dropbear-ds8", "--out", str(out)]) == 2
     assert _one_line_error(capsys) == (
-        f"highrate estimate: error: {data}: channel 'pin_position': sample 0 is 120 m, off the 0.501 m beam: positions "
-        "are metres from the clamp (millimetres given as metres? A channel's unit goes in the "
-        "file: a CSV header 'pin_position [mm]', an HDF5 channel's unit_str 'mm')")
+        f"highrate estimate: error: {data}: channel 'pin_position': sample 0 is 120 m, off "
+        "the 0.501 m beam: positions are metres from the clamp (millimetres given as metres? "
+        "A channel's unit goes in the file: a CSV header 'pin_position [mm]', an HDF5 "
+        "channel's unit_str 'mm')")
     assert list(tmp_path.iterdir()) == [data]
     _csv_with_position(data, "pin_position [mm]", 120.0)
     assert main(["estimate", str(data), "--rig", "dropbear-ds8", "--out", str(out)]) == 0

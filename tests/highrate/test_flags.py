@@ -40,8 +40,38 @@ def test_ten_seconds_of_zeros_are_not_converged_named_and_left_behind(recording,
     assert 2 * sx[-1] >= max(a, b)
     [note] = [n for n in res.notes if n.startswith("no usable signal")]
     assert "6.0" in note and "16.0" in note.replace("16.1", "16.0")
+    assert "check the rig" not in note  # less than half the run: the rig is not in doubt
     returned = np.flatnonzero(res.converged[cut + zeros:])
     assert returned.size and returned[0] / fs <= 0.5
+
+
+@pytest.mark.parametrize("rate", [3.0, 0.7])
+def test_a_recording_run_at_the_wrong_sample_rate_says_what_to_check(recording, rate):
+    """Read at 3 or 0.7 times its rate, the beam's 26-42 Hz ringing is 78-126 or 18-29 Hz to
+    the chain: converged estimates outside the map's 25.3-46.3 Hz, which a note names."""
+    rig, rec = recording
+    res = highrate.estimate(rec.acceleration_m_s2, rate * rec.fs_hz, rig)
+    [note] = [n for n in res.notes if "outside the map" in n]
+    lo, hi = rig.position_map().frequency_range_hz
+    f, sf = res.frequency_hz[res.converged], res.frequency_std_hz[res.converged]
+    share = np.mean((f + 2 * sf < lo) | (f - 2 * sf > hi))
+    assert share > 0.5
+    assert note.startswith(f"on {100 * share:.0f} % of its converged samples the estimate lay "
+                           "outside the map's 25.33-46.31 Hz by more than its 2-sigma")
+    assert note.endswith("check the rig and the sample rate against the recording")
+    right = highrate.estimate(rec.acceleration_m_s2, rec.fs_hz, rig)
+    assert not [n for n in right.notes if "outside the map" in n]
+
+
+def test_a_run_silent_for_most_of_its_length_says_what_to_check(recording):
+    rig, rec = recording
+    fs = rec.fs_hz
+    a = np.concatenate([rec.acceleration_m_s2[: int(4 * fs)], np.zeros(int(6 * fs))])
+    [note] = [n for n in highrate.estimate(a, fs, rig).notes
+              if n.startswith("no usable signal")]
+    assert note.endswith("; if the beam did ring, its ringing lies outside the first-mode "
+                         "band the rig gives: check the rig (a tip mass in grams read as "
+                         "kilograms?) and the sample rate against the recording")
 
 
 @pytest.mark.parametrize("method", ["cl", "rls"])
