@@ -159,13 +159,19 @@ class Rig:
 # --- validation --------------------------------------------------------------------------------
 
 
+#: What a length too large to be metres, whose thousandth would be, probably is.
+MILLIMETRES_HINT = " (millimetres given as metres?)"
+
+
 def _between(low: float, high: float, unit: str) -> Callable[[float], str | None]:
-    """A check that a value lies in [low, high] (in `unit`, named in the message)."""
+    """A check that a value lies in [low, high] (in `unit`, named in the message); a length
+    that fits in millimetres says so."""
 
     def check(value: float) -> str | None:
         if low <= value <= high:
             return None
-        return f"must be between {low:g} and {high:g} {unit}".rstrip()
+        hint = MILLIMETRES_HINT if unit == "m" and low <= value / 1e3 <= high else ""
+        return f"must be between {low:g} and {high:g} {unit}".rstrip() + hint
 
     return check
 
@@ -323,7 +329,8 @@ def _range_within(low: float, high: float) -> Callable[[tuple[float, float]], st
         if not pair[0] < pair[1]:
             return "needs start < stop"
         if not (low <= pair[0] and pair[1] <= high):
-            return f"must lie between {low:g} and {high:g} m"
+            fits = low <= pair[0] / 1e3 and pair[1] / 1e3 <= high
+            return f"must lie between {low:g} and {high:g} m" + (MILLIMETRES_HINT if fits else "")
         return None
 
     return check
@@ -399,7 +406,9 @@ def _parse_section(name: str, table: Any, source: str) -> Any:
             raise RigError(f"{source}: '{name}.{key}' {exc}") from None
         problem = check(value) if check else None
         if problem:
-            raise RigError(f"{source}: '{name}.{key}' {problem}, got {table[key]!r}")
+            hint = MILLIMETRES_HINT if problem.endswith(MILLIMETRES_HINT) else ""
+            problem = problem.removesuffix(MILLIMETRES_HINT)
+            raise RigError(f"{source}: '{name}.{key}' {problem}, got {table[key]!r}{hint}")
         values[key] = value
     return SECTION_TYPES[name](**values)
 
@@ -407,21 +416,30 @@ def _parse_section(name: str, table: Any, source: str) -> Any:
 def check_rig(rig: Rig) -> None:
     """Cross-field checks that the per-key schema cannot express. Raises `RigError`."""
     length = rig.beam.length_m
+    def on_beam(value: float) -> bool:
+        return 0.0 < value <= length
+
+    def in_millimetres(value: float) -> bool:
+        """Far past the tip (ten lengths), and on the beam in millimetres."""
+        return value > 10.0 * length and on_beam(value / 1e3)
+
     if rig.pin.range_m is not None and rig.pin.range_m[1] > length:
+        hint = MILLIMETRES_HINT if in_millimetres(rig.pin.range_m[1]) else ""
         raise RigError(
             f"{rig.source}: 'pin.range_m' = {list(rig.pin.range_m)} ends outside the beam "
-            f"(0, {length}] m"
+            f"(0, {length}] m{hint}"
         )
-    if not 0.0 < rig.sensor.position_m <= length:
+    if not on_beam(rig.sensor.position_m):
+        hint = MILLIMETRES_HINT if in_millimetres(rig.sensor.position_m) else ""
         raise RigError(
             f"{rig.source}: 'sensor.position_m' = {rig.sensor.position_m} is outside the beam "
-            f"(0, {length}] m"
+            f"(0, {length}] m{hint}"
         )
     if rig.beam.thickness_m > MAX_THICKNESS_TO_LENGTH * length:
         raise RigError(
             f"{rig.source}: 'beam.thickness_m' = {rig.beam.thickness_m} m is more than "
-            f"{MAX_THICKNESS_TO_LENGTH:g} times the beam's length {length} m: not a beam "
-            "(millimetres given as metres?)"
+            f"{MAX_THICKNESS_TO_LENGTH:g} times the beam's length {length} m: not a beam"
+            f"{MILLIMETRES_HINT}"
         )
 
 

@@ -124,7 +124,10 @@ def test_every_physical_value_has_a_range_named_in_its_error(section, key, low, 
         assert str(info.value) == (f"r.toml: '{section}.{key}' must be between {low:g} and "
                                    f"{high:g} {unit}"
                                    + (', or "rigid"' if "stiffness_n" in key else "")
-                                   + f", got {outside!r}")
+                                   + f", got {outside!r}"
+                                   # a length whose thousandth fits: millimetres?
+                                   + (" (millimetres given as metres?)" if unit == "m"
+                                      and low <= outside / 1e3 <= high else ""))
 
 
 def test_stiffnesses_may_be_rigid_and_transducer_scales_of_either_sign():
@@ -151,3 +154,35 @@ def test_a_deeply_nested_toml_is_one_line_naming_the_file():
     with pytest.raises(RigError) as info:
         rig_from_toml(text, source="deep.toml")
     assert str(info.value).startswith("deep.toml: not a rig file: arrays or tables nested too")
+
+
+@pytest.mark.parametrize(("edit", "message"), [
+    (("length_m = 1.0", "length_m = 700"),
+     "'beam.length_m' must be between 0.001 and 100 m, got 700 (millimetres given as metres?)"),
+    (("position_m = 0.3", "position_m = 680"),
+     "'sensor.position_m' must be between 0.0001 and 100 m, got 680 (millimetres given as "
+     "metres?)"),
+    (("position_m = 0.3", "position_m = 1.5"),
+     "'sensor.position_m' = 1.5 is outside the beam (0, 1.0] m"),
+    (("position_m = 0.3", "position_m = 40"),
+     "'sensor.position_m' = 40.0 is outside the beam (0, 1.0] m (millimetres given as "
+     "metres?)"),
+])
+def test_a_length_in_millimetres_is_named_as_such(edit, message):
+    text = STEEL_BEAM_TOML.replace(*edit)
+    assert text != STEEL_BEAM_TOML
+    with pytest.raises(RigError) as info:
+        rig_from_toml(text, source="r.toml")
+    assert str(info.value) == f"r.toml: {message}"
+
+
+def test_a_pin_range_in_millimetres_is_named_as_such():
+    for bad, message in (
+            ("[100, 400]", "'pin.range_m' must lie between 0.0001 and 100 m, got [100, 400] "
+                           "(millimetres given as metres?)"),
+            ("[0.1, 5]", "'pin.range_m' = [0.1, 5.0] ends outside the beam (0, 1.0] m"),
+            ("[10, 90]", "'pin.range_m' = [10.0, 90.0] ends outside the beam (0, 1.0] m "
+                         "(millimetres given as metres?)")):
+        with pytest.raises(RigError) as info:
+            rig_from_toml(STEEL_BEAM_TOML + f"[pin]\nrange_m = {bad}\n", source="r.toml")
+        assert str(info.value) == f"r.toml: {message}"
