@@ -358,6 +358,23 @@ def test_hdf5_errors(tmp_path: Path) -> None:
     assert read_time_series(path, fs_hz=100.0).fs_hz == 100.0
 
 
+def test_an_hdf5_file_of_another_layout_is_named_with_what_it_holds(tmp_path: Path) -> None:
+    path = tmp_path / "foreign.h5"
+    with h5py.File(path, "w") as f:
+        f.create_dataset("acc", data=np.zeros(3))
+        f.create_group("Recording").create_dataset("time", data=np.zeros(3))
+    with pytest.raises(UserError) as info:
+        read_time_series(path)
+    assert str(info.value).startswith(
+        f"{path}: no group /channels with channel groups in it (its root holds Recording, acc): "
+        "not a highrate time series, whose channels are /channels/NAME/data")
+    assert "write_time_series" in str(info.value)
+    with h5py.File(path, "w"):
+        pass
+    with pytest.raises(UserError, match=r"\(the file is empty\): not a highrate time series"):
+        read_time_series(path)
+
+
 def test_hdf5_nan_is_a_missing_sample_inf_is_refused(tmp_path: Path) -> None:
     path = tmp_path / "gaps.h5"
     values = np.array([0.0, np.nan, 2.0, np.nan])

@@ -96,6 +96,15 @@ def _hdf5_layout(handle, where: str, fs_hz: float | None):
     return datasets, units, rates[first]
 
 
+def _found_instead(handle, shown_at_most: int = 5) -> str:
+    """What the file's root holds, by the links' names (no object is opened)."""
+    names = list(handle.keys())
+    if not names:
+        return " (the file is empty)"
+    more = f", ... ({len(names)} in all)" if len(names) > shown_at_most else ""
+    return f" (its root holds {', '.join(names[:shown_at_most])}{more})"
+
+
 def _hdf5_channels(handle, where: str, fs_hz: float | None):
     """Channel name -> dataset, unit, rate, and the channels whose rate is the caller's.
 
@@ -115,7 +124,12 @@ def _hdf5_channels(handle, where: str, fs_hz: float | None):
     except Unreachable as exc:
         raise UserError(f"{where}: {exc}") from None
     if not isinstance(group, h5py.Group) or not len(group):
-        raise UserError(f"{where}: no group /channels with channel groups in it")
+        raise UserError(f"{where}: no group /channels with channel groups in it"
+                        f"{_found_instead(handle)}: not a highrate time series, whose "
+                        "channels are /channels/NAME/data with attributes fs (Hz) and "
+                        "unit_str (docs/reference/files.md); write one with "
+                        "highrate.io.timeseries.write_time_series, or give the arrays to "
+                        "highrate.estimate")
     for name in group.keys():
         key = f"/channels/{name}"
         try:
