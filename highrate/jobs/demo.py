@@ -154,7 +154,8 @@ def _accuracy_line(stem: str, summary: dict) -> str:
     settle = acc.get("median_settle_s")
     settle_text = "-" if settle is None or settle != settle else f"{1e3 * settle:.0f} ms"
     return (
-        f"{stem:22s} {summary['method']:10s} median {100 * acc.get('median_error', 0):.3f} %  "
+        f"{stem:22s} {summary['method']:10s} dwell frequency error: median "
+        f"{100 * acc.get('median_error', 0):.3f} %  "
         f"p90 {100 * acc.get('p90_error', 0):.3f} %  settle {settle_text}  never settled "
         f"{acc.get('never_settled', '-')}  position RMSE "
         f"{1e3 * (summary.get('tracking') or {}).get('rmse_m', float('nan')):.2f} mm  "

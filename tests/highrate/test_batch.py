@@ -141,6 +141,13 @@ def test_in_process_batch_equals_single_runs_and_reports_the_broken_file(
     assert {row["worker"].rsplit(":", 1)[1] for row in document["rows"]} == {str(os.getpid())}
     assert "3 recordings: 2 ok, 1 failed" in stdout
     assert f"failed: {broken}" in stdout and "skipped" in stdout
+    pooled = document["pooled"]
+    rmse = np.median([single["tracking"]["rmse_m"] for _, single in single_runs.values()])
+    assert pooled["rmse_m"] == pytest.approx(rmse)
+    assert ("  tracking, medians over the recordings with a true position: position RMSE "
+            f"{1e3 * rmse:.2f} mm (while moving {1e3 * pooled['rmse_moving_m']:.2f} mm, in "
+            f"dwells {1e3 * pooled['rmse_dwell_m']:.2f} mm), within 2 sigma "
+            f"{100 * pooled['coverage']:.1f} %") in stdout.splitlines()
 
 
 @pytest.mark.slow

@@ -113,6 +113,13 @@ def summary_lines(result) -> list[str]:
             + f", position error {_number(p.get('median_position_error_mm'), '.2f')} mm; "
             f"{p.get('dwells', 0)} dwells, {p.get('never_settled', 0)} never settled"
         )
+    if p.get("rmse_m") is not None:
+        lines.append(
+            "  tracking, medians over the recordings with a true position: position RMSE "
+            f"{_millimetres(p.get('rmse_m'))} (while moving {_millimetres(p.get('rmse_moving_m'))}"
+            f", in dwells {_millimetres(p.get('rmse_dwell_m'))}), within 2 sigma "
+            f"{_percent1(p.get('coverage'))}"
+        )
     for file, reason in result.skipped[:SHOWN]:
         lines.append(f"  skipped {file}: {reason}")
     if len(result.skipped) > SHOWN:
@@ -124,6 +131,14 @@ def summary_lines(result) -> list[str]:
 
 def _percent(value: float | None) -> str:
     return "-" if value is None else f"{100 * value:.3f} %"
+
+
+def _millimetres(value: float | None) -> str:
+    return "-" if value is None else f"{1e3 * value:.2f} mm"
+
+
+def _percent1(value: float | None) -> str:
+    return "-" if value is None else f"{100 * value:.1f} %"
 
 
 def _number(value: float | None, spec: str) -> str:
