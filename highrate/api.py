@@ -919,6 +919,10 @@ class Tracker(_Tracker):
         super().__init__(rig.setup, rig.settings(method, config), rate)
         self.rig = rig
 
+    def __repr__(self) -> str:
+        return (f"highrate.Tracker({self.rig.name!r}, fs_hz={self.fs_hz:g}, method="
+                f"{self.settings.method!r})")
+
     def process(self, acceleration: np.ndarray) -> TrackerBlock:
         """Run a block of raw acceleration; the state carries over to the next call.
 

@@ -71,6 +71,13 @@ class PositionMap:
     c_ns_m: np.ndarray
     provenance: dict[str, str] = field(default_factory=dict, compare=False)
 
+    def __repr__(self) -> str:
+        x, f = self.pin_position_m, self.frequency_hz
+        rig = self.provenance.get("rig_name", "")
+        named = f", rig {rig!r}" if rig else ""
+        return (f"PositionMap({x.size} positions {x[0]:.4g}-{x[-1]:.4g} m, "
+                f"{min(f[0], f[-1]):.4g}-{max(f[0], f[-1]):.4g} Hz{named})")
+
     def __post_init__(self) -> None:
         arrays = [np.array(getattr(self, n), dtype=float) for n in _COLUMNS]  # own copies
         sizes = {a.shape for a in arrays}

@@ -68,6 +68,12 @@ class MeasuredSignals:
     notes: tuple[str, ...] = ()
     t0_s: float = 0.0  # the file's own time of the first sample (its Time column), if any
 
+    def __repr__(self) -> str:
+        truth = "with" if self.true_position_m is not None else "without"
+        return (f"MeasuredSignals({self.acceleration_m_s2.size} samples at {self.fs_hz:g} Hz of "
+                f"{self.source!r} channel {self.channel!r}, {truth} a true position, "
+                f"{len(self.notes)} note{'' if len(self.notes) == 1 else 's'})")
+
     @property
     def samples(self) -> int:
         """Number of samples."""

@@ -111,6 +111,18 @@ class EstimateResult:
     figures: dict[str, Any] = field(default_factory=dict)
     oracles: dict[str, Any] = field(default_factory=dict)
 
+    def __repr__(self) -> str:
+        where = f", file {str(self.file)!r}" if self.file is not None else ""
+        scores = []
+        if self.dwell_accuracy is not None:
+            scores.append(f"dwell median {100 * self.dwell_accuracy.median_error:.3f} %")
+        if self.tracking_accuracy is not None:
+            scores.append(f"position RMSE {1e3 * self.tracking_accuracy.rmse_m:.2f} mm")
+        shown = "".join(f", {text}" for text in scores)
+        return (f"EstimateResult({self.samples} samples at {self.fs_hz:g} Hz, method "
+                f"{self.method!r}{shown}, {_count(len(self.notes), 'note')}{where}; .summary() for "
+                "all the figures)")
+
     def __getattr__(self, name: str) -> np.ndarray:
         # the per-sample outputs: from memory, else from the result file
         if name not in OUTPUT_DATASETS:
@@ -200,3 +212,7 @@ def _output_path(path: Any) -> str:
         raise UserError(f"path: expected a file's path (str or pathlib.Path), got "
                         f"{type(path).__name__} {path!r}")
     return os.fspath(path)
+
+
+def _count(n: int, noun: str) -> str:
+    return f"{n} {noun}" + ("" if n == 1 else "s")

@@ -82,6 +82,12 @@ class SimulatedRecording:
     clipped: int = 0
     modes_capped: bool = False
 
+    def __repr__(self) -> str:
+        x = self.pin_position_m
+        return (f"SimulatedRecording({self.samples} samples at {self.fs_hz:g} Hz "
+                f"({self.duration_s:.3g} s), {self.moves} moves over {x.min():.4g}-"
+                f"{x.max():.4g} m, {self.mode_count} modes, seed {self.seed})")
+
     @property
     def samples(self) -> int:
         """Number of samples."""

@@ -145,3 +145,32 @@ def test_a_plot_path_that_is_no_figure_is_refused_before_drawing(tmp_path):
     with pytest.raises(highrate.HighrateError, match="a plot needs one of the extensions"):
         result.plot(tmp_path / "r.txt")
     assert not (tmp_path / "r.txt").exists()
+
+
+def test_what_the_front_door_returns_shows_as_one_line_of_its_facts(recording):
+    """A REPL shows a map, a recording, a result or a tracker as one line of what it is,
+    not its arrays or its rig file."""
+    rig = highrate.load_rig("dropbear-ds8")
+    rec = highrate.read_recording(recording, rig)
+    res = highrate.estimate(rec.acceleration_m_s2, fs_hz=rec.fs_hz, rig=rig,
+                            true_position_m=rec.true_position_m)
+    sim = highrate.simulate(rig, "steps", duration_s=2.0, fs_hz=5000.0, seed=0)
+    lo, hi = rig.position_map().frequency_range_hz
+    shown = {
+        "map": (repr(rig.position_map()),
+                f"PositionMap(201 positions 0.05-0.2 m, {lo:.4g}-{hi:.4g} Hz, rig "
+                "'dropbear-ds8')"),
+        "recording": (repr(rec), f"MeasuredSignals(70000 samples at 5000 Hz of {str(recording)!r} "
+                      "channel 'Low G Accel', with a true position, 1 note)"),
+        "result": (repr(res), "EstimateResult(70000 samples at 5000 Hz, method 'cl', dwell "
+                   f"median {100 * res.dwell_accuracy.median_error:.3f} %, position RMSE "
+                   f"{1e3 * res.tracking_accuracy.rmse_m:.2f} mm, {len(res.notes)} note"
+                   f"{'' if len(res.notes) == 1 else 's'}; .summary() for all the figures)"),
+        "simulation": (repr(sim), f"SimulatedRecording(10000 samples at 5000 Hz (2 s), "
+                       f"{sim.moves} moves over 0.05-{sim.pin_position_m.max():.4g} m, "
+                       f"{sim.mode_count} modes, seed 0)"),
+        "tracker": (repr(highrate.Tracker(rig, fs_hz=5000.0)),
+                    "highrate.Tracker('dropbear-ds8', fs_hz=5000, method='cl')"),
+    }
+    for name, (text, expected) in shown.items():
+        assert text == expected, name
