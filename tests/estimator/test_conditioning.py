@@ -432,14 +432,38 @@ def test_the_weights_are_one_over_the_oscillators_energy_and_one_while_a_move_is
     w2 = (2 * math.pi * p.centre_hz) ** 2
     big_x, big_v = out.displacement * out.scale, out.velocity * out.scale
     floor = p.floor_relative * np.maximum.accumulate(np.abs(out.scale))  # an upper bound
-    expected = out.scale**2 / (0.5 * w2 * (w2 * big_x**2 + big_v**2))
+    expected = out.scale**2 / (0.5 * w2 * (w2 * big_x**2 + big_v**2) + floor**2)
     still = ~out.motion
     np.testing.assert_allclose(out.weight[still][500:], expected[still][500:], rtol=1e-6)
-    assert np.all(floor >= 0)
     burst = a.copy()
     burst[3000:3100] += 20.0 * np.random.default_rng(1).standard_normal(100)  # a jolt
     jolted = Conditioner(p).process(burst)
     assert jolted.motion.any() and np.all(jolted.weight[jolted.motion] == 1.0)
+
+
+def test_the_scale_and_the_weights_keep_their_floor_where_the_signal_falls_silent():
+    """80 dB below the recording's running peak level (its RMS, decaying over
+    `peak_memory_s`) the scale stops at that floor, and the weights' oscillator energy holds it
+    too: a ringing that fades into the noise keeps weights of about one instead of the
+    weight of its own, vanishing, energy."""
+    ring, _ = _free_response(30.0, 0.002, int(1.0 * FS))
+    faded, _ = _free_response(30.0, 0.002, int(12.0 * FS))  # 30 normalisation times
+    a = np.concatenate([ring, 1e-7 * faded])
+    p = _params()
+    out = Conditioner(p).process(a)
+    decay = math.exp(-1.0 / (p.peak_memory_s * FS))
+    # the running peak: the ringing's RMS (its scale, 1e-8 above it there) decayed since
+    k = np.arange(ring.size)
+    tail = np.arange(a.size - int(0.2 * FS), a.size)
+    peak = np.array([np.max(out.scale[k] * decay ** (n - k)) for n in tail])
+    floor = p.floor_relative * peak
+    np.testing.assert_allclose(out.scale[tail], floor, rtol=1e-4)
+    w2 = (2 * math.pi * p.centre_hz) ** 2
+    big_x, big_v = out.displacement[tail] * out.scale[tail], out.velocity[tail] * out.scale[tail]
+    energy = 0.5 * w2 * (w2 * big_x**2 + big_v**2)
+    assert np.median(energy / floor**2) < 1e-3  # the ringing's own energy is far below it
+    np.testing.assert_allclose(out.weight[tail], out.scale[tail] ** 2 / (energy + floor**2),
+                               rtol=1e-6)
 
 
 def test_butterworth_q() -> None:

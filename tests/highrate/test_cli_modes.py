@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import subprocess
 import sys
 
@@ -26,6 +27,16 @@ def test_modes_without_pin_and_count(capsys, tmp_path):
     assert main(["modes", str(path), "--count", "5", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert out["pin_position_m"] is None and len(out["frequencies_hz"]) == 5
+    # a bare cantilever: the roots of 1 + cos(bL) cosh(bL) = 0, f = (bL)^2 sqrt(EI / (m L^4))
+    # / (2 pi), for the file's 1 m x 50 mm x 5 mm steel beam
+    from scipy.optimize import brentq
+
+    roots = [brentq(lambda b: 1.0 + math.cos(b) * math.cosh(b), (n - 0.5) * math.pi - 1.0,
+                    (n - 0.5) * math.pi + 1.0) for n in range(1, 6)]
+    stiffness = 200e9 * 0.05 * 0.005**3 / 12.0
+    scale = math.sqrt(stiffness / (7850 * 0.05 * 0.005 * 1.0**4)) / (2.0 * math.pi)
+    expected = [root**2 * scale for root in roots]
+    assert out["frequencies_hz"] == pytest.approx(expected, rel=1e-6)
 
 
 def test_human_table(capsys):

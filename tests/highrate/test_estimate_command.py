@@ -144,22 +144,35 @@ def test_csv_with_missing_samples_is_conditioned_skipped_and_counted(
     from highrate.io.readers import read_time_series
 
     ts = read_time_series(dropbear_file)
-    volts = ts.channel("Low G Accel").copy()
+    clean = ts.channel("Low G Accel")
+    volts = clean.copy()
     gaps = np.r_[3000, 7000:7040, 12000]
     volts[gaps] = np.nan
-    cells = [repr(v) if math.isfinite(v) else "" for v in volts.tolist()]
-    cells[12000] = "nan"
-    path = tmp_path / "gaps.csv"
-    rows = [f"{t!r},{c}" for t, c in zip(ts.time_s.tolist(), cells, strict=True)]
-    path.write_text("time,Low G Accel [V]\n" + "\n".join(rows) + "\n")
-    out = tmp_path / "r.h5"
-    assert main(["estimate", str(path), "--rig", "dropbear-ds8", "--out", str(out), "--json"]) == 0
-    info = json.loads(capsys.readouterr().out)
+
+    def run(name: str, values: np.ndarray) -> tuple[dict, np.ndarray]:
+        cells = [repr(v) if math.isfinite(v) else "" for v in values.tolist()]
+        if not math.isfinite(values[12000]):
+            cells[12000] = "nan"
+        path = tmp_path / f"{name}.csv"
+        rows = [f"{t!r},{c}" for t, c in zip(ts.time_s.tolist(), cells, strict=True)]
+        path.write_text("time,Low G Accel [V]\n" + "\n".join(rows) + "\n")
+        out = tmp_path / f"{name}.h5"
+        assert main(["estimate", str(path), "--rig", "dropbear-ds8", "--out", str(out),
+                     "--json"]) == 0
+        with h5py.File(out) as h5:
+            return json.loads(capsys.readouterr().out), h5["frequency_hz"][()]
+
+    info, f = run("gaps", volts)
     assert info["samples"] == 20000 and info["skipped"] == gaps.size
-    with h5py.File(out) as h5:
-        f = h5["frequency_hz"][()]
-    # the estimate goes on after the gaps: the same dwell as the clean run
-    assert 25.0 < np.nanmedian(f[-4000:]) < 36.0 and np.all(np.isfinite(f[-4000:]))
+    _, f_clean = run("clean", clean)
+    # the estimate goes on after the gaps, to the clean run's dwell estimate, which is the
+    # dwell's FFT reference
+    assert np.all(np.isfinite(f[-4000:]))
+    assert np.median(np.abs(f[-4000:] / f_clean[-4000:] - 1.0)) < 5e-4
+    from highrate.evaluation.references import dwell_reference_frequency_hz
+
+    reference = dwell_reference_frequency_hz(clean[-4000:], ts.fs_hz, (20.0, 50.0))
+    assert np.median(f_clean[-4000:]) == pytest.approx(reference, rel=5e-3)
 
 
 def test_the_files_own_start_time_is_kept_in_the_result(dropbear_file, tmp_path, capsys):

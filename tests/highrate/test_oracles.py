@@ -34,8 +34,11 @@ def test_a_stepping_tone_is_tracked_to_the_map_position(position_map, fs):
     trailing, centred = oracles["trailing"], oracles["centred"]
     assert centred.lag_s <= 0.005
     assert 0.3 * trailing.window_s <= trailing.lag_s <= 1.0 * trailing.window_s
-    # the error is the step itself, for about the lag: far below the step of 80 mm elsewhere
-    assert centred.rmse_m < trailing.rmse_m < 0.02
+    # the trailing oracle's error is the 80 mm step itself, held for about its lag: an RMSE of
+    # 80 mm sqrt(lag / 4 s) (less by what the windows that straddle the step get half right)
+    assert trailing.rmse_m == pytest.approx(0.08 * np.sqrt(trailing.lag_s / 4.0), rel=0.15)
+    # the centred one splits the step across one window: a few mm
+    assert centred.rmse_m < 0.003 and centred.rmse_m < trailing.rmse_m
     assert np.isnan(trailing.rmse_moving_m)  # no sample lies between the two stops
 
 

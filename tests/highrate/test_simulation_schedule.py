@@ -54,6 +54,28 @@ def test_s_curve_reaches_its_target_within_the_limits(distance):
     assert np.all(np.diff(inside) * np.sign(distance) >= -1e-15)
 
 
+@pytest.mark.parametrize("distance", [5e-4, 0.15])
+def test_s_curve_duration_and_peak_speed_are_the_closed_forms(distance):
+    """Rest to rest under jerk J, acceleration A and speed V limits (Biagiotti and
+    Melchiorri 2008): a long move reaches all three and takes d / V + V / A + A / J;
+    a move too short for J to build up A (d < 2 A^3 / J^2) reaches neither and takes four
+    jerk phases of (d / 2J)^(1/3), peaking at J (d / 2J)^(2/3)."""
+    limits = MotionLimits()
+    v, a, j = limits.max_speed_m_s, limits.max_acceleration_m_s2, limits.max_jerk_m_s3
+    if distance > v * (v / a + a / j):
+        duration, peak = distance / v + v / a + a / j, v
+    else:
+        assert distance < 2 * a**3 / j**2
+        phase = (distance / (2 * j)) ** (1 / 3)
+        duration, peak = 4 * phase, j * phase**2
+    builder = _Builder(0.05)
+    builder.s_curve(0.05 + distance, limits)
+    schedule = builder.build()
+    assert schedule.moves[0].duration_s == pytest.approx(duration, rel=1e-12)
+    t = np.linspace(0.0, duration, 20_001)
+    assert np.max(np.abs(schedule.velocity_m_s(t))) == pytest.approx(peak, rel=1e-6)
+
+
 def test_dropbear_peak_speeds_are_reproduced():
     """Peak speeds measured on Dataset-8's PinLoc (30 Hz low-pass, then differentiated), and on
     the simulated moves the same way: 0.15 m/s over 10 mm ... 0.50 m/s over 91 mm."""

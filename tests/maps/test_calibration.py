@@ -266,7 +266,13 @@ def test_replicates_with_a_model_error_per_stop_count_each_stop_once(steel_rig):
     result = calibrate(truth, Measurements(a, freqs, "m"), ["position_offset", "tip_mass"])
     assert result.stops == 5 and result.uncertainty_basis == "stops"
     assert result.degrees_of_freedom == 3 and result.lack_of_fit_p < 1e-6
-    assert result.repeatability_percent == pytest.approx(0.02, rel=0.5)
+    assert result.repeatability_percent == pytest.approx(0.02, rel=0.5)  # the scatter put in
+    # the pure error from the residuals themselves: their scatter about each stop's mean, on
+    # n - G = 20 - 5 degrees of freedom
+    r = result.relative_residuals
+    within = r - np.repeat(r.reshape(5, 4).mean(axis=1), 4)
+    assert result.repeatability_percent == pytest.approx(
+        100 * np.sqrt(np.sum(within**2) / (20 - 5)), rel=1e-9)
     # independently: residuals and central-difference derivatives averaged per stop
     from maps.calibration import apply_parameters
 

@@ -7,7 +7,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from fem import PinSpec, TipSpec, apply_pin, assemble_beam, solve_modes
+from fem import PinSpec, TipSpec, apply_pin, assemble_beam, natural_frequencies_hz, solve_modes
 from maps import MapError, PositionMap, build_position_map, monotone_prefix, sweep_first_mode
 from reduction import reduce_at_sensor
 
@@ -48,12 +48,27 @@ def test_sweep_single_dof_models_equal_serep_at_sensor(tipped):
         assert sweep.c_ns_m[i] == pytest.approx(reduced.c_ns_m, rel=1e-7)
 
 
-def test_bare_beam_frequency_peaks_near_0_78_L(steel_rig):
-    # A clamped beam with an intermediate rigid support: f1 is largest with the support near
-    # 0.78 L (a classical result; the span ratio that balances the two sub-spans).
-    a = np.linspace(0.5, 1.0, 501)
+def test_bare_beam_frequency_peaks_at_the_node_of_its_second_mode(steel_rig):
+    # A cantilever with an intermediate rigid support: one constraint raises each frequency
+    # at most to the next one of the free beam (Rayleigh's theorem of constraint), so f1 can
+    # reach the free cantilever's f2 and no more, which it does where the support sits on
+    # mode 2's node (that mode then does not see it): x/L = 0.7834 from the mode shape
+    # cosh bx - cos bx - s (sinh bx - sin bx), bL = 4.694.
+    import math
+
+    from scipy.optimize import brentq
+
+    b = brentq(lambda b: 1.0 + math.cos(b) * math.cosh(b), 4.0, 5.0)
+    s = (math.cosh(b) + math.cos(b)) / (math.sinh(b) + math.sin(b))
+    node = brentq(lambda x: math.cosh(b * x) - math.cos(b * x)
+                  - s * (math.sinh(b * x) - math.sin(b * x)), 0.6, 0.9)
+    a = np.linspace(0.5, 1.0, 501)  # 1 mm apart on the 1 m beam
     f = sweep_first_mode(assemble_beam(steel_rig), a).frequency_hz
-    assert a[np.argmax(f)] == pytest.approx(0.78, abs=0.015)
+    assert node == pytest.approx(0.78344, abs=1e-5)
+    assert a[np.argmax(f)] == pytest.approx(node, abs=0.001)
+    f2_free = natural_frequencies_hz(steel_rig, None, count=2)[1]
+    assert f.max() == pytest.approx(f2_free, rel=1e-5)
+    assert np.all(f <= f2_free * (1 + 1e-9))
 
 
 def test_monotone_prefix():
