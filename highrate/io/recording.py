@@ -355,18 +355,25 @@ def off_beam_message(where: str, index: int, value: float, beam_length_m: float,
     return text
 
 
-def checked_truth(blocks: Iterable[SignalBlock], beam_length_m: float,
-                  where: str) -> Iterator[SignalBlock]:
+def checked_truth(blocks: Iterable[SignalBlock], beam_length_m: float, where: str,
+                  truth: Conversion) -> Iterator[SignalBlock]:
     """The blocks as they are, or a `UserError` at the first true position off the beam,
-    naming `where` (the file and channel) and the sample."""
+    naming `where` (the file and channel), the sample and what to check: the channel's unit,
+    or for a transducer in volts the rig's conversion."""
     start = 0
     for block in blocks:
         if block.true_position_m is not None:
             index = off_beam_sample(block.true_position_m, beam_length_m)
             if index is not None:
+                value = float(block.true_position_m[index])
+                if truth.kind == "position_v":
+                    raise UserError(
+                        f"{where}: sample {index + start} is {value:g} m from the clamp, off "
+                        f"the {beam_length_m:g} m beam: check the rig's [instrumentation] "
+                        "position_m_per_v and position_offset_m")
                 raise UserError(off_beam_message(
-                    where, start + index, float(block.true_position_m[index]), beam_length_m,
-                    " A channel's unit goes in the file: a CSV header 'pin_position [mm]', an HDF5 "
-                    "channel's unit_str 'mm'"))
+                    where, start + index, value, beam_length_m,
+                    f" A channel's unit goes in the file: a CSV header '{truth.name} [mm]', an "
+                    "HDF5 channel's unit_str 'mm'"))
         start += block.samples
         yield block

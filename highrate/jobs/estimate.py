@@ -194,7 +194,8 @@ def run_estimate_job(request: EstimateRequest, cancelled: Callable[[], bool] | N
             blocks = (plan.block(raw) for raw in source.blocks(plan.names, PIPELINE_CHUNK))
             if plan.truth is not None:
                 blocks = checked_truth(blocks, setup.beam_length_m,
-                                       f"{request.data}: channel '{plan.truth.name}'")
+                                       f"{request.data}: channel '{plan.truth.name}'",
+                                       plan.truth)
             report = None
             if progress is not None:
                 def report(done: int) -> None:

@@ -362,6 +362,14 @@ def test_a_true_position_in_millimetres_without_its_unit_is_refused(tmp_path, ca
     assert out.exists()
 
 
+def test_the_off_beam_hint_names_the_channel_it_is_about(tmp_path, capsys):
+    data = _csv_with_position(tmp_path / "pos.csv", "roller", 120.0)
+    assert main(["estimate", str(data), "--rig", "dropbear-ds8", "--position-channel",
+                 "roller"]) == 2
+    assert _one_line_error(capsys).endswith("a CSV header 'roller [mm]', an HDF5 channel's "
+                                            "unit_str 'mm')")
+
+
 def test_a_true_position_a_little_past_the_clamp_runs(tmp_path, capsys):
     """A transducer's calibration may put a stop at the clamp just below zero: 0.1 beam
     lengths off the beam are taken (the Python front door's rule)."""
@@ -370,3 +378,16 @@ def test_a_true_position_a_little_past_the_clamp_runs(tmp_path, capsys):
     data = _csv_with_position(tmp_path / "pos.csv", "pin_position", -0.06)
     assert main(["estimate", str(data), "--rig", "dropbear-ds8"]) == 2
     assert "sample 0 is -0.06 m, off the 0.501 m beam" in _one_line_error(capsys)
+
+
+def test_a_transducer_scaled_off_the_beam_names_the_rigs_conversion(shipped_recording,
+                                                                    tmp_path, capsys):
+    text = builtin_rig_text("dropbear-ds8")
+    assert "position_m_per_v = 0.05626" in text
+    rig = tmp_path / "rig.toml"
+    rig.write_text(text.replace("position_m_per_v = 0.05626", "position_m_per_v = 56.26"))
+    assert main(["estimate", str(shipped_recording("steps10_test0")), "--rig", str(rig)]) == 2
+    message = _one_line_error(capsys)
+    assert "channel 'PinLoc': sample 0 is" in message
+    assert message.endswith("beam: check the rig's [instrumentation] position_m_per_v and "
+                            "position_offset_m")

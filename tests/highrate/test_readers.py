@@ -373,6 +373,11 @@ def test_an_hdf5_file_of_another_layout_is_named_with_what_it_holds(tmp_path: Pa
         pass
     with pytest.raises(UserError, match=r"\(the file is empty\): not a highrate time series"):
         read_time_series(path)
+    with h5py.File(path, "w") as f:  # a crafted name cannot start a line of its own
+        f.create_dataset("bad\nhighrate estimate: done", data=np.zeros(3))
+    with pytest.raises(UserError) as info:
+        read_time_series(path)
+    assert "\n" not in str(info.value)
 
 
 def test_hdf5_nan_is_a_missing_sample_inf_is_refused(tmp_path: Path) -> None:

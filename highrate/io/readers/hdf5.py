@@ -102,7 +102,7 @@ def _found_instead(handle, shown_at_most: int = 5) -> str:
     if not names:
         return " (the file is empty)"
     more = f", ... ({len(names)} in all)" if len(names) > shown_at_most else ""
-    return f" (its root holds {', '.join(names[:shown_at_most])}{more})"
+    return f" (its root holds {', '.join(shown(n) for n in names[:shown_at_most])}{more})"
 
 
 def _hdf5_channels(handle, where: str, fs_hz: float | None):
