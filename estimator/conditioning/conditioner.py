@@ -125,6 +125,8 @@ def parameter_array(p: ConditioningParameters) -> np.ndarray:
     c[CK.C_LIMIT] = p.input_limit_m_s2
     c[CK.C_MOTION] = 1.0 if p.motion else 0.0
     c[CK.C_G_HF] = math.tan(math.pi * p.motion_hf_hz / fs)
+    # the share of white noise above the detector's corner, over the 12 of a quantum's variance
+    c[CK.C_STEP_NOISE] = max(0.0, 1.0 - 2.0 * p.motion_hf_hz / fs) / 12.0
     c[CK.C_K_M1], c[CK.C_K_M2] = 1.0 / q_m[0], 1.0 / q_m[1]
     c[CK.C_A_HF] = 1.0 - math.exp(-1.0 / (p.motion_hf_time_s * fs))
     c[CK.C_THRESHOLD] = p.motion_threshold

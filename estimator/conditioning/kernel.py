@@ -20,19 +20,21 @@ from estimator.compiled import KERNEL
 (C_DT, C_G_HP, C_K_HP, C_G_LP, C_K_LP1, C_K_LP2, C_G_TILT, C_TILT_GAIN, C_G_DRIFT,
  C_POW_ALPHA, C_FLOOR_REL, C_PEAK_DECAY, C_WC, C_RHO, C_COS_WDT, C_LIMIT,
  C_MOTION, C_G_HF, C_K_M1, C_K_M2, C_A_HF, C_THRESHOLD, C_QUIET_RISE, C_WARMUP,
- C_WEIGHTS, C_RELEASE, C_LP_RATIO, C_G_LP_MIN, C_CORRELATION) = range(29)
-N_PARAMS = 29
+ C_WEIGHTS, C_RELEASE, C_LP_RATIO, C_G_LP_MIN, C_CORRELATION, C_STEP_NOISE) = range(30)
+N_PARAMS = 30
 
 # State (float array): filter sections, integrators and drift control, scale, detectors,
 # missing-sample predictor; a followed low-pass corner: the first-mode estimate it is set from,
-# the estimate it was last set at, its g, and the samples per independent residual of its band.
+# the estimate it was last set at, its g, and the samples per independent residual of its band;
+# the input's smallest step so far (0: none yet) and its last real sample (and whether one was).
 (S_HP0, S_HP1, S_LP0, S_LP1, S_LP2, S_LP3, S_TILT,
  S_I1_IN, S_I1_OUT, S_D1, S_I2_IN, S_I2_OUT, S_D2, S_D3, S_D4, S_D5,
  S_POW, S_PEAK,
  S_M0, S_M1, S_M2, S_M3, S_PHF, S_QUIET, S_SEEN,
  S_RAW1, S_RAW2, S_FED, S_LEVEL, S_PREDICTED, S_MOVING,
- S_F_ESTIMATE, S_F_CORNER, S_G_CORNER, S_CORRELATION) = range(35)
-N_STATE = 35
+ S_F_ESTIMATE, S_F_CORNER, S_G_CORNER, S_CORRELATION,
+ S_STEP, S_LAST, S_HAS_LAST) = range(38)
+N_STATE = 38
 
 #: A followed low-pass corner is set anew once the estimate has moved by this fraction since it
 #: was last set: a corner 1e-4 off changes nothing the fit sees.
@@ -168,6 +170,15 @@ def condition_step(y, c, state, out):
     rho = c[C_RHO]
     cos_wdt = c[C_COS_WDT]
     missing = not abs(y) <= c[C_LIMIT]
+    if not missing:
+        # the smallest step between two real samples: an ADC's quantum, whose noise the move
+        # detector's quiet level cannot go below
+        if state[S_HAS_LAST] > 0.5:
+            step = abs(y - state[S_LAST])
+            if step > 0.0 and (state[S_STEP] == 0.0 or step < state[S_STEP]):
+                state[S_STEP] = step
+        state[S_LAST] = y
+        state[S_HAS_LAST] = 1.0
     if missing:
         y = _predicted_input(state, rho, cos_wdt)
     elif state[S_PREDICTED] > 0.5:
@@ -203,6 +214,10 @@ def condition_step(y, c, state, out):
         quiet = state[S_QUIET] * c[C_QUIET_RISE]
         if seen <= c[C_WARMUP] or not quiet > 0.0 or power < quiet:
             quiet = power  # down at once; up at most by the rise factor per sample
+        # never below the quantisation noise above the detector's corner: a quantum q rounds
+        # white noise of variance q^2 / 12 into the input
+        quantum = state[S_STEP]
+        quiet = max(quiet, quantum * quantum * c[C_STEP_NOISE])
         state[S_QUIET] = quiet
         # a move starts above the threshold and goes on above the release ratio (hysteresis);
         # until the quiet level exists the roller may be moving: the run starts as a move ends

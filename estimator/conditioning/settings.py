@@ -28,10 +28,11 @@ The rules, each in periods or multiples of a frequency the rig has:
 * move detection: the acceleration above 2 x f2_max (the rolling contact's broadband noise,
   above the modes that ring for long; 2 x the low-pass corner where the sample rate leaves no
   room) against its own quiet level, which follows the recording down at once and up at most
-  twofold per `QUIET_DOUBLING_S`; a move starts at `threshold` times the quiet level (RMS)
-  and goes on down to half of that; the mean square over half a period of 2 x the low-pass
-  corner; the quiet level starts from the mean square once that has settled (ten of its time
-  constants).
+  twofold per `QUIET_DOUBLING_S`, never below the quantisation noise of the input's smallest
+  step (q^2 / 12 of white noise above the corner); a move starts at `threshold` times the
+  quiet level (RMS) and goes on down to half of that; the mean square over half a period of
+  2 x the low-pass corner; the quiet level starts from the mean square once that has settled
+  (ten of its time constants).
 """
 
 from __future__ import annotations

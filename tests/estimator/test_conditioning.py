@@ -466,6 +466,32 @@ def test_the_scale_and_the_weights_keep_their_floor_where_the_signal_falls_silen
                                rtol=1e-6)
 
 
+def test_a_quantised_ringing_below_one_step_is_not_a_move():
+    """An ADC's quantum q puts white noise of variance q^2 / 12 into the input; a ringing that
+    decays below one step, with sensor noise of a fifth of a step, leaves a constant input with
+    sparse single-step flips, whose power above the detector's corner stands out against a
+    quiet level that has fallen to nothing (without the floor 76 % of this beam is flagged as
+    moving). The quiet level stops at that quantisation noise: no move is flagged."""
+    q = 0.05
+    t = np.arange(int(8.0 * FS)) / FS
+    ring = np.exp(-3.0 * t) * np.sin(2 * np.pi * 30.0 * t)  # below one step from 1 s on
+    sensed = ring + 0.2 * q * np.random.default_rng(5).standard_normal(t.size)
+    quantised = q * np.round(sensed / q)
+    p = _params(motion=True)
+    warm = int(p.motion_warmup_s * FS) + 1
+    flips = np.count_nonzero(np.diff(quantised[int(3.0 * FS):]))
+    assert 100 < flips < 0.05 * quantised[int(3.0 * FS):].size  # sparse single steps
+    flagged = Conditioner(p).process(quantised).motion[warm:]
+    assert flagged.mean() < 0.01
+    # the same ringing unquantised, and a roller's noise well above the quantum: flagged as
+    # before
+    assert not Conditioner(p).process(ring).motion[warm:].any()
+    noisy = ring + np.where((t > 4.0) & (t < 4.5), 0.5 * np.random.default_rng(2).standard_normal(
+        t.size), 0.0)
+    rolling = Conditioner(p).process(q * np.round(noisy / q)).motion
+    assert rolling[int(4.05 * FS):int(4.45 * FS)].mean() > 0.9
+
+
 def test_butterworth_q() -> None:
     np.testing.assert_allclose(butterworth_q(2), [1 / math.sqrt(2)])
     np.testing.assert_allclose(butterworth_q(4), [0.5411961, 1.3065630], rtol=1e-6)
