@@ -244,6 +244,22 @@ def test_csv_with_time_column_and_units(tmp_path: Path) -> None:
     np.testing.assert_array_equal(ts.channel("acceleration"), x)
 
 
+@pytest.mark.parametrize("t0", [0.0, 1234.5])
+def test_csv_time_printed_to_the_microsecond_gives_its_rate(tmp_path: Path, t0: float) -> None:
+    """A 12.8 kS/s DAQ that prints its time to 1 us: the steps read 78 or 79 us (the median
+    78, 12820.5 Hz), the slope 78.125 us. The rate is the slope's, and a --fs that says so
+    agrees with it."""
+    fs = 12800.0
+    n = 80_000  # past the rows the rate is taken from, so the whole column is checked by it
+    t = t0 + np.arange(n) / fs
+    path = tmp_path / "daq.csv"
+    path.write_text("Time (s),acceleration\n" + "".join(f"{ti:.6f},0.5\n" for ti in t))
+    assert read_time_series(path).fs_hz == fs
+    assert read_time_series(path, fs_hz=fs).fs_hz == fs
+    with pytest.raises(UserError, match="sample rate given as 12900 Hz but column"):
+        read_time_series(path, fs_hz=12900.0)
+
+
 def test_csv_without_time_needs_rate(tmp_path: Path) -> None:
     path = tmp_path / "n.csv"
     path.write_text("acceleration\n1.0\n2.0\n3.0\n")

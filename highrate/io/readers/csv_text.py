@@ -77,14 +77,17 @@ def _csv_rate(time: np.ndarray, name: str, where: str, fs_hz: float | None) -> f
         if fs_hz is not None:
             return positive_rate(fs_hz, where)  # one row: nothing in the time to check it by
         raise UserError(f"{where}: one row only: cannot tell the sample rate from the time")
-    # The least-squares slope of t against n: timestamps that jitter about the grid do not
-    # bias it, where the median step would (an error that then adds up along the file).
-    # But a gap tilts the line; then the median step holds, and the uniformity check
-    # names the line of the gap.
+    # The least-squares slope of t against n: timestamps that jitter about the grid, or are
+    # printed with few decimals, do not bias it, where the median step would (an error that
+    # then adds up along the file: 78.125 us printed to 1 us is a step of 78 or 79, the median
+    # 78). But a gap tilts the line, and leaves times a quarter of a step or more off it; then
+    # the median step holds, and the uniformity check names the line of the gap.
     step_median = float(np.median(np.diff(time)))
     centred = np.arange(time.size, dtype=float) - 0.5 * (time.size - 1)
     step = float(centred @ (time - time.mean()) / (centred @ centred))
-    if not abs(step - step_median) <= 1e-3 * abs(step_median):
+    off_line = float(np.max(np.abs(time - time.mean() - step * centred)))
+    if not (abs(step - step_median) <= 1e-3 * abs(step_median)
+            or off_line < 0.25 * abs(step_median)):
         step = step_median
     if not step > 0:
         raise UserError(f"{where}: column {name!r} does not increase")
