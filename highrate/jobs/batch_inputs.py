@@ -228,10 +228,13 @@ def _csv_reason(head: bytes) -> str | None:
         return "empty"
     if not lines[0].strip():
         return "text, not a recording (its first line is blank: no header row)"
-    columns = len(next(csv.reader([lines[0]])))
+    from highrate.io.readers.csv_text import csv_separator
+
+    sep = csv_separator(lines[0])
+    columns = len(next(csv.reader([lines[0]], delimiter=sep)))
     for line in lines[1:]:
         if line.strip():
-            cells = line.split(",")
+            cells = line.split(sep)
             if len(cells) == columns and all(c.strip() == "" or _is_number(c) for c in cells):
                 return None
             return ("text, not a recording (the row after the header is not one number per "

@@ -133,3 +133,10 @@ def test_a_temporary_output_and_an_empty_file_are_no_recordings(tmp_path):
     assert probe_recording(empty) is not None
     (tmp_path / "ok.csv").write_text(CSV_RECORDING)
     assert probe_recording(tmp_path / "ok.csv") is None
+
+
+def test_a_tab_separated_export_is_a_recording_and_prose_in_tabs_is_not(tmp_path):
+    (tmp_path / "t.tsv").write_text(CSV_RECORDING.replace(",", "\t"))
+    assert probe_recording(tmp_path / "t.tsv") is None
+    (tmp_path / "notes.tsv").write_text("name\tvalue\nbeam\tsteel\n")
+    assert "not a recording" in probe_recording(tmp_path / "notes.tsv")

@@ -260,6 +260,25 @@ def test_csv_time_printed_to_the_microsecond_gives_its_rate(tmp_path: Path, t0: 
         read_time_series(path, fs_hz=12900.0)
 
 
+def test_a_tab_separated_export_reads_as_its_csv(tmp_path: Path) -> None:
+    rng = np.random.default_rng(4)
+    rows = [(i / 1000.0, float(a), 0.1) for i, a in enumerate(rng.standard_normal(500))]
+    for name, sep in (("c.csv", ","), ("t.tsv", "\t"), ("t.txt", "\t")):
+        (tmp_path / name).write_text(
+            sep.join(["time [s]", "acceleration [g]", "pin_position [mm]"]) + "\n"
+            + "".join(sep.join(f"{v!r}" for v in row) + "\n" for row in rows))
+    comma = read_time_series(tmp_path / "c.csv")
+    for name in ("t.tsv", "t.txt"):
+        tabs = read_time_series(tmp_path / name)
+        assert tabs.fs_hz == comma.fs_hz == 1000.0 and tabs.units == comma.units
+        for channel in ("acceleration", "pin_position"):
+            np.testing.assert_array_equal(tabs.channel(channel), comma.channel(channel))
+    (tmp_path / "s.csv").write_text("time;acceleration\n0;1\n0,001;2\n")
+    with pytest.raises(UserError, match="separated by semicolons; a CSV file here separates "
+                                        "them by commas or tabs"):
+        read_time_series(tmp_path / "s.csv")
+
+
 def test_csv_without_time_needs_rate(tmp_path: Path) -> None:
     path = tmp_path / "n.csv"
     path.write_text("acceleration\n1.0\n2.0\n3.0\n")

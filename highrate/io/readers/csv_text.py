@@ -115,12 +115,12 @@ def _csv_header(stream: LineStream, where: str) -> TextLayout:
     header_line = head[0] if head else ""
     if not header_line.strip():
         raise UserError(f"{where}: empty file, a CSV needs a header row")
-    header = next(csv.reader(io.StringIO(header_line)))
-    if len(header) == 1:
-        for sep, label in ((";", "semicolons"), ("\t", "tabs")):
-            if sep in header_line:
-                raise UserError(f"{where}: line 1: columns are separated by {label}; a CSV file "
-                                "here separates them by commas")
+    sep = csv_separator(header_line)
+    header = next(csv.reader(io.StringIO(header_line), delimiter=sep))
+    if len(header) == 1 and ";" in header_line:
+        raise UserError(f"{where}: line 1: columns are separated by semicolons; a CSV file "
+                        "here separates them by commas or tabs (and its decimal mark is a "
+                        "point)")
     names: list[str] = []
     units: list[str] = []
     headers = tuple(h.strip() for h in header)
@@ -138,14 +138,20 @@ def _csv_header(stream: LineStream, where: str) -> TextLayout:
         raise UserError(f"{where}: line 1 should be a header row of column names, got numbers")
     if len(set(names)) != len(names):
         raise UserError(f"{where}: line 1 names a column twice: {names}")
-    _check_first_row_has_a_number(stream, body_start, where, len(names))
+    _check_first_row_has_a_number(stream, body_start, where, len(names), sep)
     stream.drop(body_start)
-    return TextLayout(where=where, names=names, units=units, first_line=2, sep=",",
+    return TextLayout(where=where, names=names, units=units, first_line=2, sep=sep,
                       missing_as_nan=True, headers=headers)
 
 
+def csv_separator(header_line: str) -> str:
+    """The columns' separator a CSV header row shows: a comma, or a tab where the row has
+    tabs and no comma (a tab-separated export)."""
+    return "\t" if "\t" in header_line and "," not in header_line else ","
+
+
 def _check_first_row_has_a_number(stream: LineStream, start: int, where: str,
-                                  ncol: int) -> None:
+                                  ncol: int, sep: str = ",") -> None:
     """A text that is no recording (a licence, a README) fails here, not as a damaged CSV.
 
     A row of words with one per column is more likely a units row, and the message says so.
@@ -162,7 +168,7 @@ def _check_first_row_has_a_number(stream: LineStream, start: int, where: str,
             break
         window *= 16
     first = kept.partition("\n")[0]
-    cells = [c.strip() for c in first.split(",")]
+    cells = [c.strip() for c in first.split(sep)]
     if first.strip() and not any(c == "" or _is_number(c) for c in cells):  # "" is missing
         line = 2 + head[: len(head) - len(kept)].count("\n")
         if len(cells) == ncol > 1:
