@@ -122,12 +122,13 @@ def read_measurements(path: str | Path, trials: Sequence[str] | None = None) -> 
         raise MapError(f"{path}: no 'trial' column to select trials from (columns: "
                        f"{', '.join(header)})")
     ti = header.index("trial") if wanted is not None else -1
-    readings, freqs, seen = [], [], set()
+    readings, freqs, seen, present = [], [], set(), set()
     for line_no, row in enumerate(rows[1:], start=2):
         if not any(cell.strip() for cell in row):
             continue
         if wanted is not None:
             trial = row[ti].strip() if ti < len(row) else ""
+            present.add(trial)
             if trial not in wanted:
                 continue
             seen.add(trial)
@@ -140,7 +141,9 @@ def read_measurements(path: str | Path, trials: Sequence[str] | None = None) -> 
                 f"'frequency_hz' as numbers"
             ) from None
     if wanted is not None and wanted - seen:
-        raise MapError(f"{path}: no rows of trial(s) {', '.join(sorted(wanted - seen))}")
+        shown = ", ".join(sorted(present)[:10]) + (", ..." if len(present) > 10 else "")
+        raise MapError(f"{path}: no rows of trial(s) {', '.join(sorted(wanted - seen))} (its "
+                       f"trials: {shown or 'none'})")
     if not readings:
         raise MapError(f"{path}: no data rows")
     source = str(path) if wanted is None else f"{path} (trials {', '.join(sorted(wanted))})"

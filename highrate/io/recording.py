@@ -261,7 +261,8 @@ def plan_signals(
                 "[instrumentation] accelerometer_v_per_m_s2"
             )
         acceleration = Conversion(channel, to_volts, "accelerometer_v", sensitivity)
-        notes.append(f"'{channel}' V -> m/s^2 at {sensitivity:g} V per m/s^2")
+        unit = _unit(series, channel).strip()
+        notes.append(f"'{channel}' {unit} -> m/s^2 at {sensitivity:g} V per m/s^2")
     else:
         acceleration = _si(series, channel, "acceleration", notes)
     velocity = displacement = None

@@ -244,9 +244,10 @@ def position_offset_note(position_m: np.ndarray, true_position_m: np.ndarray,
         return None
     return (f"the estimated position lies on the same side of the position channel's in all "
             f"{errors.size} dwells, by {1e3 * bias:+.1f} mm (median over dwells; spread "
-            f"{1e3 * spread:.1f} mm): a steady offset points at the position channel's "
-            "calibration ([instrumentation] position_m_per_v, position_offset_m; highrate "
-            "calibrate) or at the map, not at the estimate")
+            f"{1e3 * spread:.1f} mm): a steady offset points at the position channel's zero "
+            "(for a transducer in volts the rig's [instrumentation] position_m_per_v and "
+            "position_offset_m, else the recording's own; highrate calibrate fits it) or at the "
+            "map, not at the estimate")
 
 
 def initial_stop_note(true_position_m: np.ndarray, fs_hz: float) -> str | None:

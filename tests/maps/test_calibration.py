@@ -367,7 +367,7 @@ def test_measurements_of_chosen_trials(tmp_path):
     data = read_measurements(path, trials=["a"])
     np.testing.assert_array_equal(data.reading, [1.0, 3.0])
     assert data.source.endswith("(trials a)")
-    with pytest.raises(MapError, match="no rows of trial\\(s\\) c"):
+    with pytest.raises(MapError, match=r"no rows of trial\(s\) c \(its trials: a, b\)"):
         read_measurements(path, trials=["a", "c"])
     (tmp_path / "n.csv").write_text("pinloc_v,frequency_hz\n1.0,20\n")
     with pytest.raises(MapError, match="no 'trial' column"):
