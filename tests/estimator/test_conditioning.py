@@ -470,8 +470,8 @@ def test_a_quantised_ringing_below_one_step_is_not_a_move():
     """An ADC's quantum q puts white noise of variance q^2 / 12 into the input; a ringing that
     decays below one step, with sensor noise of a fifth of a step, leaves a constant input with
     sparse single-step flips, whose power above the detector's corner stands out against a
-    quiet level that has fallen to nothing (without the floor 76 % of this beam is flagged as
-    moving). The quiet level stops at that quantisation noise: no move is flagged."""
+    quiet level that has fallen to nothing (a quiet level free to fall flags 76 % of this beam
+    as moving). The quiet level stops at that quantisation noise: no move is flagged."""
     q = 0.05
     t = np.arange(int(8.0 * FS)) / FS
     ring = np.exp(-3.0 * t) * np.sin(2 * np.pi * 30.0 * t)  # below one step from 1 s on
@@ -483,8 +483,8 @@ def test_a_quantised_ringing_below_one_step_is_not_a_move():
     assert 100 < flips < 0.05 * quantised[int(3.0 * FS):].size  # sparse single steps
     flagged = Conditioner(p).process(quantised).motion[warm:]
     assert flagged.mean() < 0.01
-    # the same ringing unquantised, and a roller's noise well above the quantum: flagged as
-    # before
+    # the same ringing unquantised is no move, and a roller's noise well above the quantum is
+    # one
     assert not Conditioner(p).process(ring).motion[warm:].any()
     noisy = ring + np.where((t > 4.0) & (t < 4.5), 0.5 * np.random.default_rng(2).standard_normal(
         t.size), 0.0)
