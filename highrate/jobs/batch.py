@@ -81,6 +81,7 @@ class BatchPlan:
     skipped: tuple[Skipped, ...]
     method: str
     jobs: int
+    created_out: bool = False  # the output folder did not exist before the plan
 
     @property
     def runner(self) -> str:
@@ -108,6 +109,9 @@ def plan_batch(spec: BatchSpec) -> BatchPlan:
                         "cluster has its workers")
     if spec.jobs is not None and spec.jobs < 1:
         raise UserError(f"{names['jobs']} {spec.jobs}: give a number of processes of 1 or more")
+    if not str(spec.out).strip():
+        raise UserError(f"{names['out']}: the folder's name is empty: give the folder the "
+                        "results go to")
     out = Path(spec.out)
     if out.exists() and not out.is_dir():
         raise UserError(f"{names['out']} {out}: exists and is not a folder; {names['out']} "
@@ -116,6 +120,7 @@ def plan_batch(spec: BatchSpec) -> BatchPlan:
     check_unique_stems(found.recordings)
     _check_results_are_not_inputs(found.recordings, out, names["out"])
     method = check_model(spec)
+    created = not out.exists()
     out.mkdir(parents=True, exist_ok=True)
     _check_writable(out, names["out"])
     tasks = tuple(_task(spec, recording, remote=bool(spec.scheduler))
@@ -126,7 +131,7 @@ def plan_batch(spec: BatchSpec) -> BatchPlan:
         from highrate.jobs.batch_pools import default_jobs
 
         jobs = min(spec.jobs or default_jobs(), len(tasks))
-    return BatchPlan(spec, tasks, found.skipped, method, jobs)
+    return BatchPlan(spec, tasks, found.skipped, method, jobs, created)
 
 
 def check_model(spec: BatchSpec) -> str:
@@ -241,6 +246,12 @@ def run_plan(plan: BatchPlan, on_row: Callable[[BatchRow], None] | None = None) 
                 raise KeyboardInterrupt
     except KeyboardInterrupt:
         interrupted = True
+    except UserError:
+        # the cluster refused the batch before any work (no scheduler, no worker): the output
+        # folder the plan made is left as it was found
+        if plan.created_out and not rows:
+            _remove_if_empty(Path(spec.out))
+        raise
     finally:
         runner.close()
         # temporary result files of workers an interrupt stopped (running ones stay)
@@ -262,6 +273,13 @@ def run_plan(plan: BatchPlan, on_row: Callable[[BatchRow], None] | None = None) 
     with stopped_for_signal():  # the summary of what finished is written after Ctrl-C too
         write_summary(result, spec.out)
     return result
+
+
+def _remove_if_empty(folder: Path) -> None:
+    try:
+        folder.rmdir()  # only an empty folder goes
+    except OSError:
+        pass
 
 
 def _unfinished_row(task: RecordingTask, out: Path, since: float) -> BatchRow:

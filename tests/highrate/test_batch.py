@@ -241,6 +241,17 @@ def test_help_states_the_exit_codes(capsys):
     assert "2 for a usage error" in text
 
 
+def test_an_empty_output_folder_name_is_refused(shipped_recording, tmp_path, capsys,
+                                                monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    code, _, err = run_cli(["batch", str(shipped_recording(STEMS[0])), "--rig", RIG,
+                            "--out", ""], capsys)
+    assert code == 2
+    assert err.strip() == ("highrate batch: error: --out: the folder's name is empty: give the "
+                           "folder the results go to")
+    assert not list(tmp_path.iterdir())
+
+
 def test_the_command_line_names_its_options_and_data(shipped_recording, tmp_path, capsys):
     blocker = tmp_path / "blocker"
     blocker.write_text("")
@@ -285,6 +296,7 @@ def test_an_unreachable_scheduler_is_a_usage_error(shipped_recording, tmp_path, 
     assert code == 2
     assert err.startswith(f"highrate batch: error: --scheduler tcp://127.0.0.1:{port}: cannot "
                           "reach a Dask scheduler there")
+    assert not (tmp_path / "out").exists()  # the folder it made for the results is gone
 
 
 def test_a_worker_that_cannot_run_the_batch_says_why(tmp_path):
