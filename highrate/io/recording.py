@@ -347,11 +347,13 @@ def off_beam_sample(true_position_m: np.ndarray, beam_length_m: float) -> int | 
 
 def off_beam_message(where: str, index: int, value: float, beam_length_m: float,
                      unit_hint: str = "") -> str:
-    """The one-line error for a true position off the beam (`off_beam_sample`); where a
-    thousandth of it lies on the beam, it asks whether millimetres were read as metres."""
+    """The one-line error for a true position off the beam (`off_beam_sample`); where it lies
+    ten lengths or more off and a thousandth of it on the beam, it asks whether millimetres
+    were read as metres."""
     text = (f"{where}: sample {index} is {value:g} m, off the {beam_length_m:g} m beam: "
             "positions are metres from the clamp")
-    if -TRUTH_MARGIN * beam_length_m <= value / 1e3 <= (1 + TRUTH_MARGIN) * beam_length_m:
+    if abs(value) >= 10.0 * beam_length_m and (
+            -TRUTH_MARGIN * beam_length_m <= value / 1e3 <= (1 + TRUTH_MARGIN) * beam_length_m):
         text += f" (millimetres given as metres?{unit_hint})"
     return text
 

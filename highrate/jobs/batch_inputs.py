@@ -230,7 +230,7 @@ def _csv_reason(head: bytes) -> str | None:
         return "text, not a recording (its first line is blank: no header row)"
     from highrate.io.readers.csv_text import csv_separator
 
-    sep = csv_separator(lines[0])
+    sep = csv_separator(lines[0], next((line for line in lines[1:] if line.strip()), ""))
     columns = len(next(csv.reader([lines[0]], delimiter=sep)))
     for line in lines[1:]:
         if line.strip():

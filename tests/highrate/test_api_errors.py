@@ -89,8 +89,12 @@ def test_a_bad_sample_rate_is_refused_naming_fs_hz(rig, fs_hz, what):
                   "sample"),
     (np.zeros((10, 1)), r"expected a 1-D array of samples, got shape \(10, 1\)"),
     (np.full(10, np.inf), r"sample 0 is infinite"),
-    (np.full(10, 105.0), r"sample 0 is 105 m, off the 0.501 m beam: positions are metres"),
-    (np.r_[np.full(9, 0.1), -0.06], r"sample 9 is -0.06 m, off the 0.501 m beam"),
+    (np.full(10, 105.0), r"sample 0 is 105 m, off the 0.501 m beam: positions are metres "
+                         r"from the clamp \(millimetres given as metres\?\)$"),
+    (np.r_[np.full(9, 0.1), -0.06], r"sample 9 is -0.06 m, off the 0.501 m beam: positions "
+                                    r"are metres from the clamp$"),  # just off: no mm hint
+    (np.full(10, 0.6), r"sample 0 is 0.6 m, off the 0.501 m beam: positions are metres from "
+                       r"the clamp$"),
 ])
 def test_a_bad_true_position_is_refused_naming_it(rig, truth, what):
     with pytest.raises(highrate.HighrateError, match=f"^true_position_m: {what}") as excinfo:

@@ -258,6 +258,14 @@ def test_csv_time_printed_to_the_microsecond_gives_its_rate(tmp_path: Path, t0: 
     assert read_time_series(path, fs_hz=fs).fs_hz == fs
     with pytest.raises(UserError, match="sample rate given as 12900 Hz but column"):
         read_time_series(path, fs_hz=12900.0)
+    # a missing row is named at its line, with or without the rate given (from t0 = 0: far
+    # from zero the check allows for six significant digits, wider than a step)
+    gappy = tmp_path / "gap.csv"
+    gappy.write_text("Time (s),acceleration\n"
+                     + "".join(f"{ti - t0:.6f},0.5\n" for ti in np.delete(t, 1000)))
+    for given in (None, fs):
+        with pytest.raises(UserError, match=r"not uniformly sampled at 12800 Hz: line 1002 "):
+            read_time_series(gappy, fs_hz=given)
 
 
 def test_a_tab_separated_export_reads_as_its_csv(tmp_path: Path) -> None:
@@ -273,6 +281,15 @@ def test_a_tab_separated_export_reads_as_its_csv(tmp_path: Path) -> None:
         assert tabs.fs_hz == comma.fs_hz == 1000.0 and tabs.units == comma.units
         for channel in ("acceleration", "pin_position"):
             np.testing.assert_array_equal(tabs.channel(channel), comma.channel(channel))
+    # names with commas in a tab-separated header; the last row's empty cells are missing
+    (tmp_path / "n.tsv").write_text("time [s]\tacceleration, x [g]\tpin_position [m]\n"
+                                    "0\t1\t0.2\n0.001\t2\t0.2\n0.002\t3\t\n")
+    named = read_time_series(tmp_path / "n.tsv")
+    np.testing.assert_array_equal(named.channel("acceleration, x"), [1.0, 2.0, 3.0])
+    np.testing.assert_array_equal(named.channel("pin_position"), [0.2, 0.2, np.nan])
+    (tmp_path / "d.tsv").write_text("time\tacceleration\n0,000\t0,50\n0,001\t1,50\n")
+    with pytest.raises(UserError, match=r"line 2 writes its numbers with decimal commas "):
+        read_time_series(tmp_path / "d.tsv")
     (tmp_path / "s.csv").write_text("time;acceleration\n0;1\n0,001;2\n")
     with pytest.raises(UserError, match="separated by semicolons; a CSV file here separates "
                                         "them by commas or tabs"):

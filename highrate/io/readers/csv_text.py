@@ -1,4 +1,5 @@
-"""CSV files: one header row of names (units as ``name [unit]``), comma-separated numbers."""
+"""CSV files: one header row of names (units as ``name [unit]``), comma- or tab-separated
+numbers."""
 
 from __future__ import annotations
 
@@ -77,20 +78,24 @@ def _csv_rate(time: np.ndarray, name: str, where: str, fs_hz: float | None) -> f
         if fs_hz is not None:
             return positive_rate(fs_hz, where)  # one row: nothing in the time to check it by
         raise UserError(f"{where}: one row only: cannot tell the sample rate from the time")
-    # The least-squares slope of t against n: timestamps that jitter about the grid, or are
+    # The least-squares slope of t against n over the longest run of rows whose steps lie
+    # within a quarter of a step of the median: timestamps that jitter about the grid, or are
     # printed with few decimals, do not bias it, where the median step would (an error that
     # then adds up along the file: 78.125 us printed to 1 us is a step of 78 or 79, the median
-    # 78). But a gap tilts the line, and leaves times a quarter of a step or more off it; then
-    # the median step holds, and the uniformity check names the line of the gap.
-    step_median = float(np.median(np.diff(time)))
-    centred = np.arange(time.size, dtype=float) - 0.5 * (time.size - 1)
-    step = float(centred @ (time - time.mean()) / (centred @ centred))
-    off_line = float(np.max(np.abs(time - time.mean() - step * centred)))
-    if not (abs(step - step_median) <= 1e-3 * abs(step_median)
-            or off_line < 0.25 * abs(step_median)):
-        step = step_median
-    if not step > 0:
+    # 78); a gap or a repeated row ends a run, so the rate is right and the uniformity check
+    # names the line of the gap.
+    steps = np.diff(time)
+    step_median = float(np.median(steps))
+    if not step_median > 0:
+        if time[-1] > time[0]:
+            raise UserError(f"{where}: column {name!r} is printed with too few decimals to tell "
+                            "one sample's time from the next: leave it out and give the rate "
+                            "(--fs; fs_hz from Python)")
         raise UserError(f"{where}: column {name!r} does not increase")
+    start, stop = _longest_run(np.abs(steps - step_median) <= 0.25 * step_median)
+    run = time[start:stop + 1]  # the times of the run's steps start..stop-1
+    centred = np.arange(run.size, dtype=float) - 0.5 * (run.size - 1)
+    step = float(centred @ (run - run.mean()) / (centred @ centred))
     # Round a rate computed from a short decimal step (2e-4 -> 4999.99999999 -> 5000).
     fs_file = positive_rate(float(np.round(1.0 / step, 6)), f"{where}: column {name!r}")
     if fs_hz is not None:
@@ -105,6 +110,14 @@ def _csv_rate(time: np.ndarray, name: str, where: str, fs_hz: float | None) -> f
     return fs_file
 
 
+def _longest_run(flags: np.ndarray) -> tuple[int, int]:
+    """(start, stop) of the longest run of True in `flags` (the first of the longest)."""
+    edges = np.flatnonzero(np.diff(np.r_[0, flags.astype(np.int8), 0]))
+    starts, stops = edges[::2], edges[1::2]
+    longest = int(np.argmax(stops - starts))
+    return int(starts[longest]), int(stops[longest])
+
+
 def _csv_header(stream: LineStream, where: str) -> TextLayout:
     """The header row's columns and units; ``stream`` is left at the first data line."""
     raw = stream.fill_lines(2)
@@ -115,7 +128,7 @@ def _csv_header(stream: LineStream, where: str) -> TextLayout:
     header_line = head[0] if head else ""
     if not header_line.strip():
         raise UserError(f"{where}: empty file, a CSV needs a header row")
-    sep = csv_separator(header_line)
+    sep = csv_separator(header_line, _first_line_after(raw, body_start))
     header = next(csv.reader(io.StringIO(header_line), delimiter=sep))
     if len(header) == 1 and ";" in header_line:
         raise UserError(f"{where}: line 1: columns are separated by semicolons; a CSV file "
@@ -144,10 +157,18 @@ def _csv_header(stream: LineStream, where: str) -> TextLayout:
                       missing_as_nan=True, headers=headers)
 
 
-def csv_separator(header_line: str) -> str:
-    """The columns' separator a CSV header row shows: a comma, or a tab where the row has
-    tabs and no comma (a tab-separated export)."""
-    return "\t" if "\t" in header_line and "," not in header_line else ","
+def csv_separator(header_line: str, first_row: str = "") -> str:
+    """The columns' separator of a CSV file: a tab where the header row has tabs and either
+    no comma or a first data row with tabs (a tab-separated export whose names hold commas),
+    else a comma."""
+    if "\t" in header_line and ("," not in header_line or "\t" in first_row):
+        return "\t"
+    return ","
+
+
+def _first_line_after(raw: bytes, start: int) -> str:
+    """The first line from byte `start` (decoded as far as the bytes read go)."""
+    return raw[start:start + 4096].split(b"\n", 1)[0].decode("utf-8", errors="replace")
 
 
 def _check_first_row_has_a_number(stream: LineStream, start: int, where: str,
@@ -169,6 +190,10 @@ def _check_first_row_has_a_number(stream: LineStream, start: int, where: str,
         window *= 16
     first = kept.partition("\n")[0]
     cells = [c.strip() for c in first.split(sep)]
+    if sep == "\t" and any("," in c and _is_number(c.replace(",", ".")) for c in cells):
+        line = 2 + head[: len(head) - len(kept)].count("\n")
+        raise UserError(f"{where}: line {line} writes its numbers with decimal commas "
+                        f"({first.strip()[:40]!r}); the reader takes a decimal point")
     if first.strip() and not any(c == "" or _is_number(c) for c in cells):  # "" is missing
         line = 2 + head[: len(head) - len(kept)].count("\n")
         if len(cells) == ncol > 1:

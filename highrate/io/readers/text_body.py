@@ -33,6 +33,7 @@ from highrate.io.readers.text_parse import (
     text_end,
     walk_block,
     walk_splits_lines,
+    with_trailing_empty_cells,
 )
 
 
@@ -115,7 +116,7 @@ def body_rows(
     if final is not None:
         last = text_end(final, 0, len(final))
         if last:
-            yield parse(final, last)
+            yield parse(final, with_trailing_empty_cells(final, last, sep, missing_as_nan))
     if rows == 0:
         raise UserError(f"{where}: no data rows after the header (file truncated?)")
 

@@ -101,6 +101,17 @@ def text_end(body: bytes, start: int, end: int) -> int:
         window *= 16
 
 
+def with_trailing_empty_cells(body: bytes, end: int, sep: str | None,
+                              missing_as_nan: bool) -> int:
+    """`end` moved past the tabs right after it where a tab separates the columns and a
+    field may be empty: the last row's empty cells at the end of a tab-separated file (which
+    `text_end` takes for white space) are cells, read as missing."""
+    if sep == "\t" and missing_as_nan:
+        while body[end:end + 1] == b"\t":
+            end += 1
+    return end
+
+
 def _as_bytes(body: str | bytes) -> bytes:
     return body.encode("utf-8") if isinstance(body, str) else body
 
@@ -219,6 +230,7 @@ def parse_numbers(
     end = text_end(body, start, len(body))
     if end <= start:
         raise UserError(f"{where}: no data rows after the header (file truncated?)")
+    end = with_trailing_empty_cells(body, end, sep, missing_as_nan)
     return parse_block(body, first_line, ncol, where, sep, missing_as_nan, start, end, True)
 
 
