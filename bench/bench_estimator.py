@@ -39,7 +39,7 @@ def bench(repeat: int = 5, method: str = "cl-svmax") -> list[dict[str, float]]:
     n_online = 25_600
     rows = []
     for j in (10, 30, 50):
-        settings = case.settings.with_changes(stack_size=j)
+        settings = case.settings.with_history(size=j)
         estimate(a[:100], v[:100], x[:100], sim.dt, settings, case.nominal, method)  # compile
         batch = median_us(lambda s=settings: estimate(a, v, x, sim.dt, s, case.nominal, method),
                            n, repeat)
