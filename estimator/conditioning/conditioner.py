@@ -271,7 +271,7 @@ class Conditioner:
         value = np.asarray(state["conditioner"], dtype=float)
         if value.shape != self.state.shape:
             raise ValueError(f"conditioner state has shape {value.shape}, expected "
-                             f"{self.state.shape}")
+                             f"{self.state.shape}: saved by another version of highrate")
         if not np.array_equal(np.asarray(state["config"], dtype=float), self.params):
             raise ValueError("conditioner state: saved by a conditioner with other parameters "
                              "(band, sample rate or detectors): its filter states would mean "
