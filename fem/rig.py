@@ -163,6 +163,13 @@ class Rig:
 MILLIMETRES_HINT = " (millimetres given as metres?)"
 
 
+def millimetres_on_beam(value: float, length: float, margin: float = 0.0) -> bool:
+    """Whether a position that lies ten beam lengths or more off reads as millimetres on the
+    beam: its thousandth within [-margin L, (1 + margin) L]."""
+    return (abs(value) >= 10.0 * length
+            and -margin * length <= value / 1e3 <= (1.0 + margin) * length)
+
+
 def _between(low: float, high: float, unit: str) -> Callable[[float], str | None]:
     """A check that a value lies in [low, high] (in `unit`, named in the message); a length
     that fits in millimetres says so."""
@@ -416,21 +423,14 @@ def _parse_section(name: str, table: Any, source: str) -> Any:
 def check_rig(rig: Rig) -> None:
     """Cross-field checks that the per-key schema cannot express. Raises `RigError`."""
     length = rig.beam.length_m
-    def on_beam(value: float) -> bool:
-        return 0.0 < value <= length
-
-    def in_millimetres(value: float) -> bool:
-        """Far past the tip (ten lengths), and on the beam in millimetres."""
-        return value > 10.0 * length and on_beam(value / 1e3)
-
     if rig.pin.range_m is not None and rig.pin.range_m[1] > length:
-        hint = MILLIMETRES_HINT if in_millimetres(rig.pin.range_m[1]) else ""
+        hint = MILLIMETRES_HINT if millimetres_on_beam(rig.pin.range_m[1], length) else ""
         raise RigError(
             f"{rig.source}: 'pin.range_m' = {list(rig.pin.range_m)} ends outside the beam "
             f"(0, {length}] m{hint}"
         )
-    if not on_beam(rig.sensor.position_m):
-        hint = MILLIMETRES_HINT if in_millimetres(rig.sensor.position_m) else ""
+    if not 0.0 < rig.sensor.position_m <= length:
+        hint = MILLIMETRES_HINT if millimetres_on_beam(rig.sensor.position_m, length) else ""
         raise RigError(
             f"{rig.source}: 'sensor.position_m' = {rig.sensor.position_m} is outside the beam "
             f"(0, {length}] m{hint}"

@@ -9,7 +9,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from fem.rig import InstrumentationSpec
+from fem.rig import InstrumentationSpec, millimetres_on_beam
 from highrate.errors import UserError
 from highrate.io.readers import TimeSeries, acceleration_from_volts, position_from_volts
 from highrate.io.units import SI_UNIT, si_factor, volt_factor
@@ -352,8 +352,7 @@ def off_beam_message(where: str, index: int, value: float, beam_length_m: float,
     were read as metres."""
     text = (f"{where}: sample {index} is {value:g} m, off the {beam_length_m:g} m beam: "
             "positions are metres from the clamp")
-    if abs(value) >= 10.0 * beam_length_m and (
-            -TRUTH_MARGIN * beam_length_m <= value / 1e3 <= (1 + TRUTH_MARGIN) * beam_length_m):
+    if millimetres_on_beam(value, beam_length_m, TRUTH_MARGIN):
         text += f" (millimetres given as metres?{unit_hint})"
     return text
 

@@ -42,8 +42,7 @@ SUMMARY_JSON = "summary.json"
 
 #: How the command line names a batch's arguments in its messages ...
 CLI_NAMES = {"data": "DATA", "out": "--out", "jobs": "--jobs", "scheduler": "--scheduler",
-             "rig": "--rig", "map": "--map", "config": "--config", "plot": "--plot",
-             "fs_hz": "--fs"}
+             "rig": "--rig", "map": "--map", "config": "--config", "fs_hz": "--fs"}
 #: ... and how the Python front door names them (its parameters).
 PYTHON_NAMES = {key: key for key in CLI_NAMES}
 
