@@ -19,6 +19,7 @@ from highrate.io.readers import (
     position_from_volts,
     read_time_series,
 )
+from highrate.io.readers.checks import check_time_column, printed_step
 from highrate.io.units import G_N
 
 HEADER = (
@@ -266,6 +267,49 @@ def test_csv_time_printed_to_the_microsecond_gives_its_rate(tmp_path: Path, t0: 
     for given in (None, fs):
         with pytest.raises(UserError, match=r"not uniformly sampled at 12800 Hz: line 1002 "):
             read_time_series(gappy, fs_hz=given)
+
+
+def test_a_missing_row_is_found_late_in_a_long_file_and_in_an_epoch_time(tmp_path: Path) -> None:
+    """Six decimals round every time to 1e-6 s, so a missing row is one sample off the grid
+    anywhere: 3.5 s into a 51.2 kS/s file (past the 2.9 s where six significant digits would
+    round by more than a sample), and in a time column that counts from the epoch."""
+    fs = 51200.0
+    t = np.arange(int(4 * fs)) / fs
+    late = tmp_path / "late.csv"
+    late.write_text("time [s],acceleration\n"
+                    + "".join(f"{ti:.6f},0.5\n" for ti in np.delete(t, int(3.5 * fs))))
+    with pytest.raises(UserError, match=rf"late\.csv: column 'time \[s\]' is not uniformly "
+                                        rf"sampled at 51200 Hz: line {int(3.5 * fs) + 2} "):
+        read_time_series(late)
+    epoch = 1.7e9 + np.arange(3000) / 1000.0
+    clean = tmp_path / "epoch.csv"
+    clean.write_text("time [s],acceleration\n" + "".join(f"{ti:.6f},0.5\n" for ti in epoch))
+    ts = read_time_series(clean)
+    assert ts.fs_hz == 1000.0 and ts.t0_s == 1.7e9
+    gappy = tmp_path / "epoch_gap.csv"
+    gappy.write_text("time [s],acceleration\n"
+                     + "".join(f"{ti:.6f},0.5\n" for ti in np.delete(epoch, 2000)))
+    with pytest.raises(UserError, match=r"sampled at 1000 Hz: line 2002 has t = 1\.7e\+09 s"):
+        read_time_series(gappy)
+
+
+def test_a_time_is_held_to_the_digits_its_column_prints() -> None:
+    """A value's last printed digit is the largest power of ten it is a multiple of; one that
+    ends in zeros is held to its predecessor's digit in the same decade, not across one."""
+    values = np.array([14.0002, 1734567890.123456, 0.0140002, 2.5e-4, 9.99982, 100.0, 0.0, -3.5])
+    np.testing.assert_allclose(
+        printed_step(values), [1e-4, 1e-6, 1e-7, 1e-5, 1e-5, 100.0, 0.0, 0.1], rtol=1e-12)
+    # 0.5996 then 6.00000000E-01 (the last row a sample late) is refused; 0.0006 then 0.001 (a
+    # decade up, where three decimals could have printed 0.0008) only on the row after
+    with pytest.raises(UserError, match="line 3 has t = 0.6 s, expected 0.5998 s"):
+        check_time_column(np.array([0.5994, 0.5996, 0.6]), 5000.0, "f", 1, "t")
+    check_time_column(np.array([0.0004, 0.0006, 0.001]), 5000.0, "f", 1, "t")
+    with pytest.raises(UserError, match="line 4 has t = 0.0012 s"):
+        check_time_column(np.array([0.0004, 0.0006, 0.001, 0.0012]), 5000.0, "f", 1, "t")
+    # the row before a block, from the block before it
+    with pytest.raises(UserError, match="line 7 has t = 0.6 s"):
+        check_time_column(np.array([0.6]), 5000.0, "f", 7, "t", t0=0.5994, offset=2,
+                          before=0.5996)
 
 
 def test_a_tab_separated_export_reads_as_its_csv(tmp_path: Path) -> None:

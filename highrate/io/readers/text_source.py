@@ -85,6 +85,7 @@ class TextPass:
         self.rows = 0  # rows checked so far
         self._scale: tuple[int, float] | None = None
         self._t0: dict[int, float] = {}
+        self._last: dict[int, float] = {}  # each time column's value on the last row checked
 
     def take(self, rows: int) -> list[np.ndarray]:
         """The first arrays of rows, at least ``rows`` of them unless the file has fewer."""
@@ -116,7 +117,9 @@ class TextPass:
             check_time_finite(time, where, line, names[j])
             t0 = self._t0.setdefault(j, float(time[0]))
             check_time_column(time, self.fs_hz, where, line, names[j], t0=t0,
-                              offset=self.rows)
+                              offset=self.rows, before=self._last.get(j))
+            if time.size:
+                self._last[j] = float(time[-1])
         self.rows += len(block)
 
     def arrays(self) -> Iterator[np.ndarray]:
