@@ -32,7 +32,7 @@ from estimator.compiled import KERNEL
 from estimator.conditioning import kernel as CK
 from estimator.conditioning.conditioner import Conditioner
 from estimator.core import Estimator
-from estimator.tracking import TrackingTables
+from estimator.tracking import TrackingTables, parameter_difference
 
 #: Column names of the chain's output, before theta's P columns and the singular value.
 RESULT_COLUMNS = ("frequency_hz", "frequency_raw_hz", "frequency_std_hz", "position_m",
@@ -333,8 +333,8 @@ class Chain:
                                  f" {prefix}")
             parts[prefix] = part
         if not np.array_equal(np.asarray(state["output.config"], dtype=float), self.o):
-            raise ValueError("chain state: saved with another map, calibration, sample rate, "
-                             "band or speed limit")
+            difference = parameter_difference(state["output.config"], self.o)
+            raise ValueError(f"chain state: saved with {difference}")
         if np.asarray(state["output.state"]).shape != self.z.shape:
             raise ValueError("chain state: the output stage's state has another size")
         stages = [(name, stage) for name, stage in (("conditioner", self.conditioner),

@@ -237,6 +237,33 @@ def tracking_step(theta_k, var_k, rel, age, moving, o, z, res):
     res[R_USABLE] = 1.0 if usable else 0.0
 
 
+def parameter_difference(saved: np.ndarray, own: np.ndarray) -> str:
+    """What two output stages' parameter arrays (`TrackingTables.parameter_array`) differ in,
+    in words: the first of the sample rate, the speed limit, the nominal model, the band (its
+    group delay), the map and the calibration that differs ("" when they are equal)."""
+    saved = np.asarray(saved, dtype=float).reshape(-1)
+    if saved.size < N_SCALARS:
+        return "parameters of another layout"
+    if saved[T_FS] != own[T_FS]:
+        return f"a sample rate of {saved[T_FS]:.9g} Hz (here {own[T_FS]:.9g} Hz)"
+    if saved[T_VMAX] != own[T_VMAX]:
+        return f"a roller speed limit of {saved[T_VMAX]:.6g} m/s (here {own[T_VMAX]:.6g} m/s)"
+    if saved[T_W0SQ] != own[T_W0SQ] or saved[T_FIXED_F] != own[T_FIXED_F]:
+        return "another nominal model"
+
+    def part(o: np.ndarray, start: int, stop: int | None) -> np.ndarray:
+        return o[int(o[start]):int(o[stop]) if stop is not None else o.size]
+
+    for name, start, stop, scalars in (
+            ("another band (its group delay)", T_GD_AT, T_MAP_AT, (T_GD_F0, T_GD_DF, T_GD_N)),
+            ("another map", T_MAP_AT, T_CAL_AT, (T_MAP_N, T_HAS_MAP, T_TRAVEL_LO, T_TRAVEL_HI)),
+            ("another calibration", T_CAL_AT, None, (T_CAL_N,))):
+        if (any(saved[i] != own[i] for i in scalars)
+                or not np.array_equal(part(saved, start, stop), part(own, start, stop))):
+            return name
+    return "" if np.array_equal(saved, own) else "other output settings"
+
+
 @dataclass(frozen=True)
 class TrackingTables:
     """What the output stage knows besides the estimate, as plain arrays (no map object).

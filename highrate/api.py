@@ -918,6 +918,11 @@ class Tracker(_Tracker):
         rig = _rig(rig)
         super().__init__(rig.setup, rig.settings(method, config), rate)
         self.rig = rig
+        # load the compiled step and block now, not on a control loop's first sample (0.1 s)
+        start = self.state_dict()
+        self.step(0.0)
+        self.process(np.zeros(1))
+        self.load_state(start)
 
     def __repr__(self) -> str:
         return (f"highrate.Tracker({self.rig.name!r}, fs_hz={self.fs_hz:g}, method="

@@ -15,7 +15,6 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
-from numba.core.errors import TypingError
 
 from estimator import Estimator
 from estimator.chain import C_MOTION, C_THETA, Chain, ChainSample
@@ -39,6 +38,13 @@ from highrate.runtime.setup import ModelSetup
 GROUP_DELAY_POINTS = 64
 
 __all__ = ["ChainSample", "Tracker", "TrackerBlock"]
+
+
+def _shown_sample(value: object) -> str:
+    """What `Tracker.step` was given instead of a number, for its message."""
+    if isinstance(value, np.ndarray):
+        return f"an array of shape {value.shape} (a block of samples goes to process)"
+    return f"{type(value).__name__} {value!r:.40}"
 
 
 @dataclass(frozen=True)
@@ -224,10 +230,10 @@ class Tracker:
         Parameters
         ----------
         acceleration : float
-            The sample (m/s^2), a real number; NaN (or an infinite value) is a missing sample,
-            which the chain bridges. A live feed cannot stop at a bad sample, so `step` takes
-            an infinite value as missing, where `process` and `highrate.estimate`, which see a
-            whole block or recording, refuse it.
+            The sample (m/s^2), a real number (not a bool); NaN (or an infinite value) is a
+            missing sample, which the chain bridges. A live feed cannot stop at a bad sample,
+            so `step` takes an infinite value as missing, where `process` and
+            `highrate.estimate`, which see a whole block or recording, refuse it.
 
         Returns
         -------
@@ -253,20 +259,15 @@ class Tracker:
         if self.conditioner is None:
             raise ValueError("step needs the conditioner: use process_measured with measured "
                              "states")
-        if (type(acceleration) is not float and isinstance(acceleration, numbers.Real)
-                and not isinstance(acceleration, bool | np.bool_)):
+        if type(acceleration) is not float:
+            # checked here, before the compiled step, which would try to compile for the type
+            # (seconds, in a control loop) before refusing it
+            if not isinstance(acceleration, numbers.Real) or isinstance(acceleration,
+                                                                        bool | np.bool_):
+                raise UserError(f"acceleration: expected one sample, a number (m/s^2), got "
+                                f"{_shown_sample(acceleration)}")
             acceleration = float(acceleration)  # a numpy scalar, a Fraction, a long double
-        try:
-            return self.chain.step(acceleration)
-        except TypingError:  # no compiled step for this type: not a number
-            if isinstance(acceleration, numbers.Real):
-                raise
-            shape = getattr(acceleration, "shape", None)
-            got = (f"an array of shape {shape} (a block of samples goes to process)"
-                   if shape is not None else f"{type(acceleration).__name__} "
-                   f"{acceleration!r:.40}")
-            raise UserError(f"acceleration: expected one sample, a number (m/s^2), got "
-                            f"{got}") from None
+        return self.chain.step(acceleration)
 
     def state_dict(self) -> dict[str, np.ndarray]:
         """A copy of the whole chain's state, to go on from later (`load_state`).
@@ -293,8 +294,9 @@ class Tracker:
         ------
         HighrateError
             `UserError` naming what is wrong: not a mapping, a key missing, a state of a tracker
-            with other stages, another map, calibration, sample rate or settings, or arrays of
-            another size. The tracker is then unchanged.
+            with other stages, another sample rate, speed limit, nominal model, band, map,
+            calibration or settings (the first that differs, named), or arrays of another size.
+            The tracker is then unchanged.
 
         Examples
         --------

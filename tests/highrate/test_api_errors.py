@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 import highrate
+from estimator.chain import chain_step
 from highrate.errors import UserError
 from highrate.rigs import resolve_rig
 from highrate.runtime.settings import resolve_settings
@@ -151,14 +152,20 @@ def test_tracker_process_takes_an_empty_block(tracker):
     (None, "got NoneType None"),
     (np.zeros(3), r"got an array of shape \(3,\) \(a block of samples goes to process\)"),
     (np.array(1.0), r"got an array of shape \(\)"),
+    (complex(1.0, 0.0), r"got complex \(1\+0j\)"),
+    (True, "got bool True"),
+    (np.bool_(False), "got bool"),
 ])
 def test_tracker_step_refuses_what_is_not_one_number(tracker, sample, what):
+    compiled = len(chain_step.signatures)
     with pytest.raises(highrate.HighrateError,
                        match=rf"^acceleration: expected one sample, a number \(m/s\^2\), {what}"
                        ) as excinfo:
         tracker.step(sample)
     _error(excinfo)
     assert excinfo.value.__cause__ is None  # not numba's typing error
+    # refused before the compiled step, which would spend seconds compiling for the type
+    assert len(chain_step.signatures) == compiled
     assert tracker.step(0.0).converged in (True, False)  # the tracker still runs
 
 
@@ -179,9 +186,12 @@ def test_load_state_names_what_is_missing_and_chains_the_chain_error(rig):
         tracker.load_state(partial)
     assert isinstance(_error(excinfo).__cause__, ValueError)
     other_rate = highrate.Tracker(rig, fs_hz=2 * FS).state_dict()
-    with pytest.raises(highrate.HighrateError, match="^state: saved with another map, "
-                                                     "calibration, sample rate"):
+    with pytest.raises(highrate.HighrateError, match=rf"^state: saved with a sample rate of "
+                                                     rf"{2 * FS:g} Hz \(here {FS:g} Hz\)$"):
         tracker.load_state(other_rate)
+    other_model = highrate.Tracker("dropbear", fs_hz=FS).state_dict()
+    with pytest.raises(highrate.HighrateError, match="^state: saved with another nominal model$"):
+        tracker.load_state(other_model)
     with pytest.raises(highrate.HighrateError, match="^state: expected the mapping of arrays "
                                                      "state_dict gives, got NoneType"):
         tracker.load_state(None)

@@ -9,6 +9,7 @@ subprocess tests run the command itself (each loads the compiled chain: a few se
 
 from __future__ import annotations
 
+import os
 import queue
 import re
 import signal
@@ -307,6 +308,34 @@ def test_a_reader_that_goes_away_ends_the_stream_quietly_with_exit_0():
     code, stderr = run.finish()
     assert head.communicate(timeout=TIMEOUT_S)[0].decode().splitlines()[0] == HEADER.strip()
     assert code == 0 and stderr == "", stderr
+
+
+def test_with_no_reader_of_its_notes_the_stream_still_gives_its_rows():
+    """Standard error closed before 'ready' (`2>&1 1>rows.csv | true`): the rows go on."""
+    read_end, write_end = os.pipe()
+    os.close(read_end)
+    samples = np.zeros(50, dtype="<f4").tobytes()
+    try:
+        done = subprocess.run(
+            [sys.executable, "-m", "highrate", "stream", "--rig", RIG, "--fs", str(FS),
+             "--format", "f32le"], input=samples, stdout=subprocess.PIPE, stderr=write_end,
+            timeout=READY_TIMEOUT_S, check=False)
+    finally:
+        os.close(write_end)
+    assert done.returncode == 0
+    assert len(done.stdout.decode().splitlines()) == 1 + 50
+
+
+@pytest.mark.skipif(not os.path.exists("/dev/full"), reason="no /dev/full here")
+def test_standard_output_that_cannot_be_written_is_named():
+    with open("/dev/full", "wb") as full:
+        done = subprocess.run(
+            [sys.executable, "-m", "highrate", "stream", "--rig", RIG, "--fs", str(FS)],
+            input=b"0.0\n", stdout=full, stderr=subprocess.PIPE, timeout=READY_TIMEOUT_S,
+            check=False)
+    assert done.returncode == 2
+    assert done.stderr.decode().splitlines()[-1].startswith(
+        "highrate stream: error: standard output: cannot write the rows (No space left")
 
 
 def test_sigint_ends_the_stream_with_130_and_no_traceback():

@@ -7,6 +7,7 @@ import os
 import sys
 
 from highrate.cli.options import add_model_options, positive_int
+from highrate.errors import UserError
 
 #: Bytes read from standard input at a time at most: a read returns what has arrived, so a
 #: single sample is answered at once, and a fast writer is taken in blocks of this size.
@@ -70,10 +71,27 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def _write_all(fd: int, data: bytes) -> None:
-    """Write all of ``data`` to ``fd`` now (no buffer: a reader of a pipe sees it at once)."""
+    """Write all of ``data`` to ``fd`` now (no buffer: a reader of a pipe sees it at once).
+
+    A reader that went away raises `BrokenPipeError`; any other failure is a `UserError`
+    naming standard output (a closed descriptor, a full disk)."""
     view = memoryview(data)
-    while view:
-        view = view[os.write(fd, view):]
+    try:
+        while view:
+            view = view[os.write(fd, view):]
+    except BrokenPipeError:
+        raise
+    except OSError as exc:
+        raise UserError(f"standard output: cannot write the rows ({exc.strerror or exc})") \
+            from None
+
+
+def _say(line: str) -> None:
+    """A line on standard error; where no one reads it (closed), the rows go on without it."""
+    try:
+        print(line, file=sys.stderr, flush=True)
+    except OSError:
+        pass
 
 
 def run(args: argparse.Namespace) -> int:
@@ -84,16 +102,12 @@ def run(args: argparse.Namespace) -> int:
         fs_hz=args.fs, rig=args.rig, map=args.map, config=args.config, method=args.method,
         sample_format=args.sample_format, every=args.every, unit=args.unit))
     for note in job.notes:
-        print(f"highrate stream: note: {note}", file=sys.stderr)
-
-    def ready() -> None:
-        print(READY, file=sys.stderr, flush=True)
-
+        _say(f"highrate stream: note: {note}")
     stdin, stdout = 0, 1
     try:
         run_stream(job, lambda: os.read(stdin, READ_BYTES),
-                   lambda data: _write_all(stdout, data), ready,
-                   lambda note: print(f"highrate stream: note: {note}", file=sys.stderr))
+                   lambda data: _write_all(stdout, data), lambda: _say(READY),
+                   lambda note: _say(f"highrate stream: note: {note}"))
     except BrokenPipeError:  # the reader went away (`| head`): the stream has no one to serve
         pass
     return 0
