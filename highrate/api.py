@@ -779,7 +779,7 @@ def batch(data: str | Path | Sequence[str | Path], out: str | Path,
           map: str | Path | None = None, config: str | Path | None = None,
           method: str | None = None, channel: str | None = None,
           position_channel: str | None = None, fs_hz: float | None = None,
-          jobs: int | None = None, scheduler: str | None = None,
+          jobs: int | None = None, scheduler: Any = None,
           on_start: Callable[[int], None] | None = None,
           on_row: Callable[[BatchRow], None] | None = None) -> BatchResult:
     """``highrate batch`` as a function: estimate over many recordings, in parallel.
@@ -804,8 +804,8 @@ def batch(data: str | Path | Sequence[str | Path], out: str | Path,
     jobs : int or None, optional
         Processes on this machine, >= 1; None (the default): one per core this process may
         use (at most one per recording). Excludes `scheduler`.
-    scheduler : str or None, optional
-        The address of a Dask scheduler to run on instead.
+    scheduler : str, dask.distributed cluster or client, or None, optional
+        The Dask scheduler to run on instead: its address, or a cluster or client of it.
     on_start : callable or None, optional
         ``on_start(recordings)``, called once the recordings are found and checked.
     on_row : callable or None, optional
@@ -820,6 +820,9 @@ def batch(data: str | Path | Sequence[str | Path], out: str | Path,
 
     Raises
     ------
+    KeyboardInterrupt
+        Ctrl-C: the recordings stop, the summary of those that finished is written, and the
+        interrupt goes on to the caller.
     HighrateError
         Bad options (`jobs` below 1, or with `scheduler`), a `data` entry that names nothing,
         no recording, two recordings of one stem, a result that would replace a recording, a
@@ -836,8 +839,25 @@ def batch(data: str | Path | Sequence[str | Path], out: str | Path,
     """
     from highrate.jobs.batch import PYTHON_NAMES
 
-    return _batch(data, out, rig, map, config, method, channel, position_channel, fs_hz, jobs,
-                  scheduler, on_start, on_row, PYTHON_NAMES)
+    result = _batch(data, out, rig, map, config, method, channel, position_channel, fs_hz, jobs,
+                    scheduler, on_start, on_row, PYTHON_NAMES)
+    if result.interrupted:  # the summary of what finished is written; the caller stops too
+        raise KeyboardInterrupt
+    return result
+
+
+def _scheduler_address(value: Any, name: str) -> str | None:
+    """A Dask scheduler's address: given as such, or of a ``dask.distributed`` cluster
+    (``.scheduler_address``) or client (``.scheduler.address``); else a `UserError`."""
+    if value is None or isinstance(value, str):
+        return value
+    address = getattr(value, "scheduler_address", None)
+    if address is None:
+        address = getattr(getattr(value, "scheduler", None), "address", None)
+    if isinstance(address, str):
+        return address
+    raise UserError(f"{name}: expected a Dask scheduler's address ('tcp://host:8786') or a "
+                    f"dask.distributed cluster or client, got {_shown(value)}")
 
 
 def _batch(data: Any, out: Any, rig: Any, map: Any, config: Any, method: str | None,
@@ -865,6 +885,7 @@ def _batch(data: Any, out: Any, rig: Any, map: Any, config: Any, method: str | N
     if jobs is not None and scheduler is not None:
         raise UserError(f"{names['jobs']} and {names['scheduler']}: give one of them (a "
                         "cluster has its workers)")
+    scheduler = _scheduler_address(scheduler, names["scheduler"])
     _callable(on_start, "on_start")
     _callable(on_row, "on_row")
     plan = plan_batch(BatchSpec(

@@ -234,6 +234,7 @@ def run_plan(plan: BatchPlan, on_row: Callable[[BatchRow], None] | None = None) 
         runner = batch_pools.run_with_joblib(plan.tasks, plan.jobs)
     rows: dict[int, BatchRow] = {}
     interrupted = False
+    lost = False  # a worker process died, which stopped the pool
     try:
         for index, row in runner:
             if row.status == OK:  # the path as the user sees it, not the worker's
@@ -245,6 +246,8 @@ def run_plan(plan: BatchPlan, on_row: Callable[[BatchRow], None] | None = None) 
                 raise KeyboardInterrupt
     except KeyboardInterrupt:
         interrupted = True
+    except batch_pools.WorkerLost:
+        lost = True
     except UserError:
         # the cluster refused the batch before any work (no scheduler, no worker): the output
         # folder the plan made is left as it was found
@@ -255,7 +258,7 @@ def run_plan(plan: BatchPlan, on_row: Callable[[BatchRow], None] | None = None) 
         runner.close()
         # temporary result files of workers an interrupt stopped (running ones stay)
         sweep_partials(Path(spec.out))
-    ordered = tuple(rows.get(index) or _unfinished_row(task, Path(spec.out), since)
+    ordered = tuple(rows.get(index) or _unfinished_row(task, Path(spec.out), since, lost)
                     for index, task in enumerate(plan.tasks))
     result = BatchResult(
         rows=ordered,
@@ -281,12 +284,19 @@ def _remove_if_empty(folder: Path) -> None:
         pass
 
 
-def _unfinished_row(task: RecordingTask, out: Path, since: float) -> BatchRow:
+def _unfinished_row(task: RecordingTask, out: Path, since: float,
+                    lost: bool = False) -> BatchRow:
     """The row of a recording the interrupt stopped, or whose figures it kept from coming back.
 
     A worker that wrote its result file just before the interrupt, when its row could no
-    longer reach the summary, leaves a complete file: the row names it.
+    longer reach the summary, leaves a complete file: the row names it. Where a worker process
+    died (`lost`: killed, or out of memory), the pool stopped, and every recording it had not
+    finished, the one the dead worker ran among them, is a failed row.
     """
+    if lost:
+        return failed_row(task.file, task.stem, "not finished: a worker process of the pool "
+                          "died (killed by the system, or out of memory), which stopped the "
+                          "pool; run it again")
     result = out / f"{task.stem}.h5"
     try:
         written = result.stat().st_mtime >= since

@@ -133,17 +133,17 @@ def find_recordings(data: Sequence[str], exclude: str | Path | None = None,
 
     for argument in data:
         if os.path.isdir(argument):
-            for path in _walk(argument, excluded):
+            for path in _walk(argument, excluded, skipped):
                 add(path, explicit=False)
         elif os.path.lexists(argument):
             add(argument, explicit=True)
         elif GLOB_CHARACTERS & set(argument):
-            matches = sorted(glob.glob(argument, recursive=True))
+            matches = _shortest_spellings(glob.glob(argument, recursive=True))
             if not matches:
                 raise UserError(f"{name} {argument}: the pattern matches no file")
             for match in matches:
                 if os.path.isdir(match):
-                    for path in _walk(match, excluded):
+                    for path in _walk(match, excluded, skipped):
                         add(path, explicit=False)
                 else:
                     add(match, explicit=False)
@@ -164,15 +164,41 @@ def find_recordings(data: Sequence[str], exclude: str | Path | None = None,
     return FoundRecordings(tuple(recordings), tuple(skipped))
 
 
+def _shortest_spellings(paths: Iterable[str]) -> list[str]:
+    """`paths` sorted, each file or folder once, by its shortest spelling (a ``**`` pattern
+    through a folder link that loops spells one file many ways)."""
+    shortest: dict[str, str] = {}
+    for path in paths:
+        real = _real(path)
+        known = shortest.get(real)
+        if known is None or (len(path), path) < (len(known), known):
+            shortest[real] = path
+    return sorted(shortest.values())
+
+
 def _real(path: str | Path) -> str:
     return os.path.realpath(path)
 
 
-def _walk(folder: str, excluded: str | None) -> Iterable[str]:
-    """Files under `folder`, sorted, outside hidden folders and the excluded one."""
-    for root, folders, files in os.walk(folder):
-        folders[:] = sorted(f for f in folders if not f.startswith(".")
-                            and _real(os.path.join(root, f)) != excluded)
+def _walk(folder: str, excluded: str | None, skipped: list[Skipped]) -> Iterable[str]:
+    """Files under `folder`, sorted, outside hidden folders and the excluded one; a folder that
+    cannot be read and a link to a folder (not followed: it may loop) go to `skipped`."""
+    def unreadable(error: OSError) -> None:
+        skipped.append(Skipped(str(error.filename),
+                               f"a folder that cannot be read ({error.strerror or error})"))
+
+    for root, folders, files in os.walk(folder, onerror=unreadable):
+        kept = []
+        for name in sorted(folders):
+            path = os.path.join(root, name)
+            if name.startswith(".") or _real(path) == excluded:
+                continue
+            if os.path.islink(path):
+                skipped.append(Skipped(path, "a link to a folder, not followed (name it to "
+                                       "include its recordings)"))
+                continue
+            kept.append(name)
+        folders[:] = kept
         if excluded is not None and _real(root) == excluded:
             continue
         for name in sorted(files):
@@ -186,6 +212,8 @@ def probe_recording(path: str | Path) -> str | None:
     Looks at the first bytes only: a DROPBEAR text file; an HDF5 file with ``/channels`` (a
     result or map file has none); a CSV file whose first row after the header holds a number (a
     README or a licence does not). A temporary output of a running job is no recording either.
+    A file that cannot be read, or an HDF5 file that does not open (cut short, damaged), may be
+    a recording: it is kept, and fails in the batch with its reason, not skipped unseen.
     """
     from highrate.io.readers import detect_format
     from highrate.io.readers.raw import read_head_bytes
@@ -202,8 +230,8 @@ def probe_recording(path: str | Path) -> str | None:
             return _csv_reason(read_head_bytes(path))
     except UserError as exc:
         return str(exc).removeprefix(f"{path}: ")
-    except OSError as exc:
-        return f"cannot be read ({exc.strerror or exc})"
+    except OSError:
+        return None  # a recording that cannot be read fails in the batch, naming why
     return None
 
 
@@ -216,8 +244,8 @@ def _hdf5_reason(path: Path) -> str | None:
                 return None
             kind = "a result file" if "frequency_hz" in handle else "not a time-series file"
             return f"HDF5 without /channels: {kind}"
-    except (OSError, KeyError, ValueError, RuntimeError) as exc:
-        return f"not a readable HDF5 file ({str(exc).splitlines()[0] if str(exc) else exc})"
+    except (OSError, KeyError, ValueError, RuntimeError):
+        return None  # an HDF5 file that does not open (cut short, damaged) fails in the batch
 
 
 def _csv_reason(head: bytes) -> str | None:

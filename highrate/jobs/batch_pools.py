@@ -43,10 +43,19 @@ def run_with_joblib(tasks: Sequence[RecordingTask], jobs: int) -> Iterator[tuple
     overhead does not count, and a slow one does not hold others back in its batch.
     """
     from joblib import Parallel, delayed
+    from joblib.externals.loky.process_executor import TerminatedWorkerError
 
     parallel = Parallel(n_jobs=jobs, backend="loky", batch_size=1,
                         return_as="generator_unordered")
-    yield from parallel(delayed(_indexed)(index, task) for index, task in enumerate(tasks))
+    try:
+        yield from parallel(delayed(_indexed)(index, task) for index, task in enumerate(tasks))
+    except TerminatedWorkerError:
+        raise WorkerLost from None
+
+
+class WorkerLost(Exception):
+    """A worker process ended while it ran a task (killed, or out of memory): the pool stops,
+    and the tasks it had not finished are to be reported as such."""
 
 
 def _indexed(index: int, task: RecordingTask) -> tuple[int, BatchRow]:
@@ -96,12 +105,25 @@ def run_on_dask(tasks: Sequence[RecordingTask], scheduler: str, out_dir: str,
 
 
 def _connect(client_class, scheduler: str, name: str):
+    check_address(scheduler, name)
     try:
         return client_class(scheduler, timeout=f"{CONNECT_TIMEOUT_S}s", set_as_default=False)
     except (OSError, ValueError, TypeError) as exc:
         reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         raise UserError(f"{name} {scheduler}: cannot reach a Dask scheduler there "
                         f"({reason})") from None
+
+
+def check_address(scheduler: str, name: str) -> None:
+    """A scheduler's address is ``[protocol://]host:port`` (``inproc://...`` has no port):
+    refused before a connection is tried, which would wait for its timeout."""
+    protocol, _, rest = scheduler.rpartition("://")
+    if protocol == "inproc":
+        return
+    host, _, port = rest.rpartition(":")
+    if not (host and port.isdigit()):
+        raise UserError(f"{name} {scheduler}: not a Dask scheduler's address (expected "
+                        "[tcp://]host:port, as 'dask scheduler' prints it)")
 
 
 def _check_workers(client, scheduler: str, name: str, tasks: Sequence[RecordingTask],

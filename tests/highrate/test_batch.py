@@ -20,7 +20,9 @@ import h5py
 import numpy as np
 import pytest
 
+import highrate
 from highrate.cli.main import main
+from highrate.errors import UserError
 from highrate.jobs.estimate import EstimateRequest, run_estimate_job
 
 RIG = "dropbear-ds8"
@@ -297,6 +299,56 @@ def test_an_unreachable_scheduler_is_a_usage_error(shipped_recording, tmp_path, 
     assert err.startswith(f"highrate batch: error: --scheduler tcp://127.0.0.1:{port}: cannot "
                           "reach a Dask scheduler there")
     assert not (tmp_path / "out").exists()  # the folder it made for the results is gone
+
+
+def test_a_scheduler_is_an_address_a_cluster_or_a_client_and_a_bad_address_fails_at_once():
+    from types import SimpleNamespace
+
+    from highrate.api import _scheduler_address
+    from highrate.jobs.batch_pools import check_address
+
+    cluster = SimpleNamespace(scheduler_address="tcp://127.0.0.1:8786")
+    client = SimpleNamespace(scheduler=SimpleNamespace(address="tls://10.0.0.2:8786"))
+    assert _scheduler_address(cluster, "scheduler") == "tcp://127.0.0.1:8786"
+    assert _scheduler_address(client, "scheduler") == "tls://10.0.0.2:8786"
+    assert _scheduler_address(None, "scheduler") is None
+    with pytest.raises(UserError, match="^scheduler: expected a Dask scheduler's address "):
+        _scheduler_address(8786, "scheduler")
+    for good in ("tcp://127.0.0.1:8786", "localhost:8786", "inproc://10.0.0.1/123/1"):
+        check_address(good, "--scheduler")
+    for bad in ("localhost", "tcp://host", "tcp://:8786"):
+        with pytest.raises(UserError, match=f"^--scheduler {bad}: not a Dask scheduler's "):
+            check_address(bad, "--scheduler")
+
+
+def test_a_worker_process_that_dies_fails_what_it_had_not_finished_and_the_summary_is_written(
+        shipped_recording, tmp_path, monkeypatch):
+    from highrate.jobs import batch_pools
+
+    def dying_pool(tasks, jobs):
+        yield 0, batch_pools.run_task(tasks[0])
+        raise batch_pools.WorkerLost
+
+    monkeypatch.setattr(batch_pools, "run_with_joblib", dying_pool)
+    files = [str(shipped_recording(stem)) for stem in STEMS]
+    result = highrate.batch(files, out=tmp_path / "out", rig=RIG, jobs=2)
+    assert [row.status for row in result.rows] == ["ok"] + ["failed"] * (len(files) - 1)
+    assert result.rows[1].error.startswith("not finished: a worker process of the pool died")
+    assert result.exit_code == 1
+    rows, _ = read_summary(tmp_path / "out")
+    assert [row["status"] for row in rows] == [row.status for row in result.rows]
+
+
+def test_ctrl_c_in_python_writes_the_summary_then_goes_on_to_the_caller(shipped_recording,
+                                                                        tmp_path):
+    def stop(row):
+        raise KeyboardInterrupt
+
+    files = [str(shipped_recording(stem)) for stem in STEMS]
+    with pytest.raises(KeyboardInterrupt):
+        highrate.batch(files, out=tmp_path / "out", rig=RIG, jobs=1, on_row=stop)
+    rows, _ = read_summary(tmp_path / "out")
+    assert [row["status"] for row in rows] == ["ok"] + ["interrupted"] * (len(files) - 1)
 
 
 def test_a_worker_that_cannot_run_the_batch_says_why(tmp_path):

@@ -140,3 +140,36 @@ def test_a_tab_separated_export_is_a_recording_and_prose_in_tabs_is_not(tmp_path
     assert probe_recording(tmp_path / "t.tsv") is None
     (tmp_path / "notes.tsv").write_text("name\tvalue\nbeam\tsteel\n")
     assert "not a recording" in probe_recording(tmp_path / "notes.tsv")
+
+
+def test_a_cut_short_hdf5_file_is_a_recording_that_fails_not_one_skipped(tree):
+    good = (tree / "b.h5").read_bytes()
+    (tree / "cut.h5").write_bytes(good[: len(good) // 2])  # a copy that stopped half way
+    found = find_recordings([str(tree)])
+    assert "cut.h5" in names(found)
+    assert "cut.h5" not in {os.path.basename(s.path) for s in found.skipped}
+
+
+def test_a_link_to_a_folder_is_named_as_skipped_and_a_pattern_keeps_the_shortest_spelling(tree):
+    (tree / "day2" / "up").symlink_to("..", target_is_directory=True)  # a loop, as users make
+    found = find_recordings([str(tree)])
+    assert names(found) == ["a.csv", "b.h5", "c.csv"]
+    skipped = {os.path.relpath(s.path, tree): s.reason for s in found.skipped}
+    assert skipped[os.path.join("day2", "up")].startswith("a link to a folder, not followed")
+    through = find_recordings([str(tree / "**" / "c.csv")])
+    assert [r.path for r in through.recordings] == [str(tree / "day2" / "c.csv")]
+
+
+@pytest.mark.skipif(os.name != "posix" or os.geteuid() == 0,
+                    reason="needs POSIX permissions that bind the user running the tests")
+def test_a_folder_that_cannot_be_read_is_named_as_skipped(tree):
+    locked = tree / "locked"
+    locked.mkdir()
+    (locked / "d.csv").write_text(CSV_RECORDING)
+    locked.chmod(0)
+    try:
+        found = find_recordings([str(tree)])
+    finally:
+        locked.chmod(0o755)
+    skipped = {os.path.basename(s.path): s.reason for s in found.skipped}
+    assert skipped["locked"].startswith("a folder that cannot be read")
