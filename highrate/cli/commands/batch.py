@@ -93,7 +93,7 @@ def summary_lines(result) -> list[str]:
     """What `highrate batch` prints: counts, failures, pooled accuracy, skipped files, files."""
     p, settings = result.pooled, result.settings
     lines = [
-        f"{p['recordings']} recordings: {p['ok']} ok, {p['failed']} failed"
+        f"{_count(p['recordings'], 'recording')}: {p['ok']} ok, {p['failed']} failed"
         + (f", {p['interrupted']} not finished (interrupted)" if p["interrupted"] else "")
         + f" (method {settings['method']}, {settings['runner']}, {result.wall_s:.1f} s)"
     ]
@@ -106,12 +106,12 @@ def summary_lines(result) -> list[str]:
     if p.get("recordings_with_accuracy"):
         settle = p.get("median_settle_s")
         lines.append(
-            f"  dwell accuracy, medians over {p['recordings_with_accuracy']} recordings: "
+            f"  dwell accuracy, medians over {_count(p['recordings_with_accuracy'], 'recording')}: "
             f"frequency error {_percent(p.get('median_error'))}, p90 "
             f"{_percent(p.get('p90_error'))}, settle "
             + ("-" if settle is None else f"{1e3 * settle:.0f} ms")
             + f", position error {_number(p.get('median_position_error_mm'), '.2f')} mm; "
-            f"{p.get('dwells', 0)} dwells, {p.get('never_settled', 0)} never settled"
+            f"{_count(p.get('dwells', 0), 'dwell')}, {p.get('never_settled', 0)} never settled"
         )
     if p.get("rmse_m") is not None:
         lines.append(
@@ -124,9 +124,14 @@ def summary_lines(result) -> list[str]:
         lines.append(f"  skipped {file}: {reason}")
     if len(result.skipped) > SHOWN:
         lines.append(f"  ... and {len(result.skipped) - SHOWN} more skipped (summary.json)")
-    lines.append(f"  wrote {p['ok']} result files, summary.csv and summary.json in "
+    lines.append(f"  wrote {_count(p['ok'], 'result file')}, summary.csv and summary.json in "
                  f"{settings['out']}")
     return lines
+
+
+def _count(n: int, noun: str) -> str:
+    """``1 recording``, ``2 recordings``."""
+    return f"{n} {noun}" if n == 1 else f"{n} {noun}s"
 
 
 def _percent(value: float | None) -> str:
