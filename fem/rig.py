@@ -8,13 +8,13 @@ mappings in `Rig.extra` and validated by their owners.
 from __future__ import annotations
 
 import math
-import tomllib
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
 from fem.errors import RigError
+from highrate_common.toml_text import TomlProblem, parse_toml, read_toml_text
 
 RIGID = math.inf
 """Stiffness value that stands for a rigid support (pin or clamp)."""
@@ -211,9 +211,12 @@ def _magnitude_between(low: float, high: float, unit: str) -> Callable[[float], 
 def _float(value: Any) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise ValueError(f"must be a number, got {value!r}")
-    result = float(value)
+    try:
+        result = float(value)
+    except OverflowError:  # an integer beyond any float
+        result = math.inf
     if not math.isfinite(result):
-        raise ValueError(f"must be finite, got {value!r}")
+        raise ValueError(f"must be finite, got {value!r:.40}")
     return result
 
 
@@ -460,12 +463,9 @@ def rig_from_toml(text: str, source: str = "<string>") -> Rig:
         file and the key.
     """
     try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise RigError(f"{source}: not valid TOML: {exc}") from None
-    except RecursionError:  # tomllib parses nested arrays and tables by recursion
-        raise RigError(f"{source}: not a rig file: arrays or tables nested too deeply to "
-                       "parse (a rig file nests a few levels)") from None
+        data = parse_toml(text)
+    except TomlProblem as exc:
+        raise RigError(f"{source}: {exc}") from None
     known = {"name", *SCHEMA, *PASSTHROUGH_SECTIONS}
     for key in data:
         if key not in known:
@@ -476,6 +476,9 @@ def rig_from_toml(text: str, source: str = "<string>") -> Rig:
         name = _str(data["name"])
     except ValueError as exc:
         raise RigError(f"{source}: 'name' {exc}") from None
+    if not name.isprintable():  # it is printed in every summary: no line or escape of its own
+        raise RigError(f"{source}: 'name' must be printable text (no line breaks, tabs or "
+                       f"control characters), got {name!r:.80}")
     for section in REQUIRED_SECTIONS:
         if section not in data:
             raise RigError(f"{source}: missing required section [{section}]")
@@ -505,7 +508,9 @@ def load_rig_file(path: str | Path) -> Rig:
     """
     path = Path(path)
     try:
-        text = path.read_text(encoding="utf-8")
+        text = read_toml_text(path)
+    except TomlProblem as exc:
+        raise RigError(f"{path}: {exc}") from None
     except FileNotFoundError:
         raise RigError(f"{path}: no such rig file") from None
     except UnicodeDecodeError as exc:

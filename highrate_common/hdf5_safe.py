@@ -19,6 +19,9 @@ a prefix and a count, not a refusal), so here no link is handed to the library t
 from __future__ import annotations
 
 import h5py
+import numpy as np
+
+from highrate_common.text import printable
 
 #: Soft links followed in a row before the path is refused as a loop (HDF5's own limit).
 MAX_SOFT_LINKS = 16
@@ -41,7 +44,7 @@ def shown(text: str | bytes) -> str:
     (a crafted name must not start a line of its own)."""
     if isinstance(text, bytes):
         text = text.decode("utf-8", errors="replace")
-    return "".join(c if c.isprintable() else c.encode("unicode_escape").decode() for c in text)
+    return printable(text)
 
 
 def _parts(path: str) -> list[str]:
@@ -116,9 +119,24 @@ def _high_level(oid) -> h5py.HLObject:
     return h5py.Datatype(oid)
 
 
+#: Largest chunk (bytes, as stored uncompressed) a dataset may have. A chunk is inflated whole
+#: for any sample read from it, once per block read: HDF5 allows chunks of up to 4 GiB, so a
+#: file of a megabyte can hold one chunk of zeros that costs gigabytes and hours per block.
+#: Writers chunk far smaller (h5py's automatic chunks at most 1 MiB, highrate's 0.5 MiB).
+MAX_CHUNK_BYTES = 64 << 20
+
+
 def storage_problem(dataset: h5py.Dataset, key: str) -> str | None:
     """Why the samples of ``dataset`` must not (or cannot) be read, or None: they live in other
-    files (external raw storage, a virtual dataset), or a filter is missing. Reads no sample."""
+    files (external raw storage, a virtual dataset), a filter is missing, or a chunk is larger
+    than `MAX_CHUNK_BYTES`. Reads no sample."""
+    chunks = dataset.chunks
+    if chunks is not None:
+        size = int(np.prod(chunks, dtype=np.float64)) * dataset.dtype.itemsize
+        if size > MAX_CHUNK_BYTES:
+            return (f"{key} is stored in chunks of {size / 2**20:.0f} MiB, beyond the "
+                    f"{MAX_CHUNK_BYTES >> 20} MiB highrate reads (each is inflated whole for "
+                    "every block read): write it with smaller chunks, e.g. h5py's chunks=True")
     plist = dataset.id.get_create_plist()
     if plist.get_layout() == h5py.h5d.VIRTUAL:
         count = plist.get_virtual_count()

@@ -15,6 +15,7 @@ from typing import NoReturn, TextIO
 
 from highrate_common.errors import HighrateError
 from highrate_common.interrupts import Interrupted, received, recording_signals
+from highrate_common.text import printable
 
 # Order shown in --help. A module that does not exist (yet) is simply not offered.
 COMMANDS = ("init", "modes", "reduce", "map", "dwells", "calibrate", "simulate", "estimate",
@@ -200,7 +201,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     def fail(message: str, code: int = 2) -> int:
         word = "" if code in _SIGNAL_WORDS.values() else "error: "
-        print(f"highrate {args.command}: {word}{message}", file=sys.stderr)
+        print(f"highrate {args.command}: {word}{one_line_message(message)}", file=sys.stderr)
         if getattr(args, "json", False):
             _print_json_error(args.command, message, code)
         return code
@@ -229,6 +230,19 @@ def main(argv: Sequence[str] | None = None) -> int:
             return fail(word, code) if word else code
     finally:
         sys.stdout = real_stdout
+
+
+#: Longest error line printed (characters): a message quoting a 50 MB cell stays readable.
+MAX_MESSAGE_CHARS = 2000
+
+
+def one_line_message(message: str) -> str:
+    """An error message as one printable line: control characters (a newline, an escape
+    sequence from a crafted file or name) escaped, and cut at `MAX_MESSAGE_CHARS`."""
+    text = printable(message[:MAX_MESSAGE_CHARS])
+    if len(message) > MAX_MESSAGE_CHARS or len(text) > MAX_MESSAGE_CHARS:
+        text = text[:MAX_MESSAGE_CHARS] + f" ... ({len(message)} characters in all)"
+    return text
 
 
 #: What a run ended by a signal prints, and its exit code (128 + the signal's number).

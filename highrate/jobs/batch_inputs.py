@@ -10,6 +10,7 @@ from __future__ import annotations
 import csv
 import glob
 import os
+import stat
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -124,7 +125,7 @@ def find_recordings(data: Sequence[str], exclude: str | Path | None = None,
         if real in seen:
             return
         if not explicit:
-            reason = probe_recording(path)
+            reason = _not_regular(path) or probe_recording(path)
             if reason is not None:
                 skipped.append(Skipped(path, reason))
                 return
@@ -174,6 +175,18 @@ def _shortest_spellings(paths: Iterable[str]) -> list[str]:
         if known is None or (len(path), path) < (len(known), known):
             shortest[real] = path
     return sorted(shortest.values())
+
+
+def _not_regular(path: str) -> str | None:
+    """Why a file found by a folder or a pattern is not read: it is no regular file (reading a
+    named pipe can wait for ever, a device never end). None for a regular file, or one that
+    cannot be looked at (it then fails in the batch, naming why)."""
+    try:
+        regular = stat.S_ISREG(os.stat(path).st_mode)
+    except OSError:
+        return None
+    return None if regular else ("not a regular file (a named pipe, a socket or a device): "
+                                 "name it to read it")
 
 
 def _real(path: str | Path) -> str:

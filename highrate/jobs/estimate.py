@@ -6,7 +6,6 @@ run it too, and the Python API's `highrate.estimate_file` is this function.
 
 from __future__ import annotations
 
-import tomllib
 from collections.abc import Callable, Iterator, Mapping
 from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
@@ -23,6 +22,7 @@ from highrate.runtime.setup import (
     setup_from_nominal,
     setup_from_rig,
 )
+from highrate_common.toml_text import TomlProblem, parse_toml, read_toml_text
 
 #: The tables a `--config` settings file may have.
 CONFIG_SECTIONS = frozenset({"nominal", "estimator", "conditioning"})
@@ -73,18 +73,15 @@ def load_settings_file(path: str | None) -> dict[str, Any] | None:
 def read_toml(path: str | Path) -> dict[str, Any]:
     """A TOML file as a document; one-line errors naming the file."""
     try:
-        with Path(path).open("rb") as handle:
-            return tomllib.load(handle)
+        return parse_toml(read_toml_text(path))
+    except TomlProblem as exc:
+        raise UserError(f"{path}: {exc}") from None
     except FileNotFoundError:
         raise UserError(f"{path}: no such settings file") from None
     except IsADirectoryError:
         raise UserError(f"{path}: is a folder, not a settings file") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise UserError(f"{path}: not valid TOML: {exc}") from None
     except UnicodeDecodeError:
         raise UserError(f"{path}: not a text (UTF-8) TOML settings file") from None
-    except RecursionError:
-        raise UserError(f"{path}: not valid TOML: nested too deeply") from None
 
 
 def resolve_setup(request: EstimateRequest, config: dict[str, Any] | None) -> ModelSetup:

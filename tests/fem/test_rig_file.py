@@ -153,7 +153,8 @@ def test_a_deeply_nested_toml_is_one_line_naming_the_file():
     text = STEEL_BEAM_TOML + "junk = " + "[" * 600 + "]" * 600 + "\n"
     with pytest.raises(RigError) as info:
         rig_from_toml(text, source="deep.toml")
-    assert str(info.value).startswith("deep.toml: not a rig file: arrays or tables nested too")
+    assert str(info.value).startswith("deep.toml: not a rig or settings file: arrays or tables "
+                                      "nested too")
 
 
 @pytest.mark.parametrize(("edit", "message"), [

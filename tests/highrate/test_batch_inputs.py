@@ -173,3 +173,12 @@ def test_a_folder_that_cannot_be_read_is_named_as_skipped(tree):
         locked.chmod(0o755)
     skipped = {os.path.basename(s.path): s.reason for s in found.skipped}
     assert skipped["locked"].startswith("a folder that cannot be read")
+
+
+@pytest.mark.skipif(not hasattr(os, "mkfifo"), reason="no named pipes here")
+def test_a_named_pipe_in_a_folder_is_skipped_not_read(tree):
+    os.mkfifo(tree / "live.csv")  # reading it would wait for a writer for ever
+    for found in (find_recordings([str(tree)]), find_recordings([str(tree / "*.csv")])):
+        assert "live.csv" not in names(found)
+        skipped = {os.path.basename(s.path): s.reason for s in found.skipped}
+        assert skipped["live.csv"].startswith("not a regular file (a named pipe")

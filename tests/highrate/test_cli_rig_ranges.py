@@ -65,8 +65,35 @@ def test_a_deeply_nested_rig_file_is_one_line_naming_it(tmp_path, capsys, record
     rig.write_text('name = "deep"\nvalue = ' + "[" * 600 + "]" * 600 + "\n")
     assert main(_commands(str(rig), recording, tmp_path)[command]) == 2
     err = capsys.readouterr().err
-    assert err.startswith(f"highrate {command}: error: {rig}: not a rig file: arrays or tables "
-                          "nested too deeply") and err.count("\n") == 1
+    assert err.startswith(f"highrate {command}: error: {rig}: not a rig or settings file: "
+                          "arrays or tables nested too deeply") and err.count("\n") == 1
+
+
+@pytest.mark.parametrize(("text", "message"), [
+    ('name = "big"\nvalue = ' + "1" * 5000 + "\n",
+     "not a TOML document highrate reads (Exceeds the limit (4300 digits)"),
+    ('name = "big"\n# ' + "x" * (1 << 20) + "\n",
+     "larger than 1 MiB: not a rig or settings file"),
+], ids=["an integer of 5000 digits", "a file of more than 1 MiB"])
+@pytest.mark.parametrize("option", ["--rig", "--config"])
+def test_a_rig_or_settings_file_the_parser_cannot_take_is_one_line_naming_it(
+        tmp_path, capsys, recording, option, text, message):
+    bad = tmp_path / "bad.toml"
+    bad.write_text(text)
+    argv = (["estimate", str(recording), "--rig", str(bad), "--out", str(tmp_path / "r.h5")]
+            if option == "--rig" else
+            ["estimate", str(recording), "--rig", "dropbear-ds8", "--config", str(bad), "--out",
+             str(tmp_path / "r.h5")])
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"highrate estimate: error: {bad}: {message}") and err.count("\n") == 1
+
+
+def test_a_length_beyond_any_float_is_refused_as_not_finite(tmp_path, capsys, recording):
+    rig = tmp_path / "rig.toml"
+    rig.write_text(STEEL_BEAM_TOML.replace("length_m = 1.0", "length_m = 1" + "0" * 400))
+    assert main(_commands(str(rig), recording, tmp_path)["modes"]) == 2
+    assert "'beam.length_m' must be finite, got 1000" in capsys.readouterr().err
 
 
 # Each end of the beam's five ranges, in the combinations where they pull apart the most:
@@ -103,3 +130,25 @@ def test_a_tip_mass_clamp_and_pin_at_their_range_ends_give_a_map(tmp_path, capsy
         err = capsys.readouterr().err
         # a map needs f1 to rise with the pin position; where it does not, that is the one line
         assert code == 0 or (code == 2 and err.count("\n") == 1 and "monotone" in err), err
+
+
+def test_text_from_a_file_reaches_the_terminal_on_one_printable_line(tmp_path, capsys, recording):
+    rig = tmp_path / "rig.toml"
+    rig.write_text(STEEL_BEAM_TOML.replace("[beam]", '"x\\nhighrate: all fine\\u001b[2J" = 1\n'
+                                           "[beam]", 1))
+    assert main(_commands(str(rig), recording, tmp_path)["modes"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "\x1b" not in err
+    assert "unknown key 'x\\nhighrate: all fine\\x1b[2J'" in err
+    named = tmp_path / "named.toml"
+    named.write_text(STEEL_BEAM_TOML.replace('name = "', 'name = "\\u001b]0;PWNED\\u0007', 1))
+    assert main(_commands(str(named), recording, tmp_path)["modes"]) == 2
+    assert "'name' must be printable text" in capsys.readouterr().err
+
+
+def test_an_error_quoting_a_huge_value_is_cut_to_a_readable_line():
+    from highrate.cli.main import MAX_MESSAGE_CHARS, one_line_message
+
+    line = one_line_message("f.csv: line 2 holds a non-finite value " + "1" * 10**6)
+    assert len(line) < MAX_MESSAGE_CHARS + 40 and line.endswith("(1000039 characters in all)")
+    assert one_line_message("a\nb") == "a\\nb"

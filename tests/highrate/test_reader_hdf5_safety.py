@@ -255,3 +255,20 @@ def test_a_filter_h5py_lacks_is_one_line_before_any_sample(tmp_path) -> None:
                                         r"read: its chunks are encoded by HDF5 filter 32123 "
                                         r"\(lzf\), which this h5py does not have"):
         open_time_series(path)
+
+
+def test_a_chunk_larger_than_any_writer_makes_is_refused_before_it_is_inflated(tmp_path):
+    """One gzip chunk of 128 MiB of zeros takes a few hundred kB on disk; reading a block from
+    it inflates it whole, block after block: refused, naming the channel and a way out."""
+    samples = 1 << 24
+
+    def one_big_chunk(g: h5py.Group) -> None:
+        g.create_dataset("data", shape=(samples,), dtype="f8", chunks=(samples,),
+                         compression="gzip")
+        g["data"][:8] = 1.0  # the one chunk is written: a file of a fraction of a MiB
+
+    path = _recording(tmp_path / "bomb.h5", one_big_chunk)
+    assert path.stat().st_size < (1 << 20)
+    with pytest.raises(UserError, match=r"/channels/acceleration/data is stored in chunks of "
+                                        r"128 MiB, beyond the 64 MiB highrate reads .*chunks=True"):
+        read_time_series(path)
