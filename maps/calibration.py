@@ -103,6 +103,8 @@ def read_measurements(path: str | Path, trials: Sequence[str] | None = None) -> 
             rows = list(csv.reader(line for line in handle if not line.lstrip().startswith("#")))
         except UnicodeDecodeError:
             raise MapError(f"{path}: not a text (UTF-8) CSV file") from None
+        except csv.Error as exc:  # a cell beyond the csv module's field limit (128 kB)
+            raise MapError(f"{path}: not a measurements CSV file ({exc})") from None
     if not rows:
         raise MapError(f"{path}: empty measurements file")
     header = [h.strip() for h in rows[0]]

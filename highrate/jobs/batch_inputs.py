@@ -272,7 +272,10 @@ def _csv_reason(head: bytes) -> str | None:
     from highrate.io.readers.csv_text import csv_separator
 
     sep = csv_separator(lines[0], next((line for line in lines[1:] if line.strip()), ""))
-    columns = len(next(csv.reader([lines[0]], delimiter=sep)))
+    try:
+        columns = len(next(csv.reader([lines[0]], delimiter=sep)))
+    except csv.Error:  # a field beyond the csv module's limit (128 kB): no header of names
+        return "text, not a recording (its first line is no header row of column names)"
     for line in lines[1:]:
         if line.strip():
             cells = line.split(sep)

@@ -312,6 +312,13 @@ def test_a_time_is_held_to_the_digits_its_column_prints() -> None:
                           before=0.5996)
 
 
+def test_a_csv_header_beyond_the_csv_field_limit_is_one_line(tmp_path: Path) -> None:
+    path = tmp_path / "long.csv"
+    path.write_text("time [s]," + "x" * 200_000 + "\n0,1\n")
+    with pytest.raises(UserError, match=r"long\.csv: line 1 is no CSV header row \(field larger"):
+        read_time_series(path)
+
+
 def test_a_tab_separated_export_reads_as_its_csv(tmp_path: Path) -> None:
     rng = np.random.default_rng(4)
     rows = [(i / 1000.0, float(a), 0.1) for i, a in enumerate(rng.standard_normal(500))]

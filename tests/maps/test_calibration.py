@@ -433,3 +433,10 @@ def test_stops_of_unequal_size_get_the_covariance_of_the_point_weighted_fit(stee
     assert result.standard_errors[0] == pytest.approx(expected, rel=0.02)
     means_formula = np.sqrt(rbar @ rbar / 4 * np.linalg.inv(jbar.T @ jbar))[0, 0]
     assert abs(means_formula / expected - 1) > 0.05  # so the test can tell the two apart
+
+
+def test_a_measurements_cell_beyond_the_csv_field_limit_is_one_line(tmp_path):
+    path = tmp_path / "meas.csv"
+    path.write_text("frequency_hz,position_m\n" + "1" * 200_000 + ",0.1\n")
+    with pytest.raises(MapError, match=r"meas\.csv: not a measurements CSV file \(field larger"):
+        read_measurements(path)

@@ -129,7 +129,10 @@ def _csv_header(stream: LineStream, where: str) -> TextLayout:
     if not header_line.strip():
         raise UserError(f"{where}: empty file, a CSV needs a header row")
     sep = csv_separator(header_line, _first_line_after(raw, body_start))
-    header = next(csv.reader(io.StringIO(header_line), delimiter=sep))
+    try:
+        header = next(csv.reader(io.StringIO(header_line), delimiter=sep))
+    except csv.Error as exc:  # a name beyond the csv module's field limit (128 kB)
+        raise UserError(f"{where}: line 1 is no CSV header row ({exc})") from None
     if len(header) == 1 and ";" in header_line:
         raise UserError(f"{where}: line 1: columns are separated by semicolons; a CSV file "
                         "here separates them by commas or tabs (and its decimal mark is a "
