@@ -240,7 +240,7 @@ def tracking_step(theta_k, var_k, rel, age, moving, o, z, res):
 def parameter_difference(saved: np.ndarray, own: np.ndarray) -> str:
     """What two output stages' parameter arrays (`TrackingTables.parameter_array`) differ in,
     in words: the first of the sample rate, the speed limit, the nominal model, the band (its
-    group delay), the map and the calibration that differs ("" when they are equal)."""
+    group delay), the map and the calibration that differs (for arrays that differ)."""
     saved = np.asarray(saved, dtype=float).reshape(-1)
     if saved.size < N_SCALARS:
         return "parameters of another layout"
@@ -261,7 +261,7 @@ def parameter_difference(saved: np.ndarray, own: np.ndarray) -> str:
         if (any(saved[i] != own[i] for i in scalars)
                 or not np.array_equal(part(saved, start, stop), part(own, start, stop))):
             return name
-    return "" if np.array_equal(saved, own) else "other output settings"
+    return "other output settings"
 
 
 @dataclass(frozen=True)

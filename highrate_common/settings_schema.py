@@ -20,7 +20,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import typing
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from typing import Any
 
 from highrate_common.errors import HighrateError
@@ -116,7 +116,7 @@ def _convert(value: Any, hint: Any, key: str, section: str, source: str | None,
     if base is float:
         if isinstance(value, bool) or not isinstance(value, int | float):
             raise bad("a number")
-        return _as_float(value, bad)
+        return _as_float(value, bad, "a number of a float's size")
     if base is str:
         if not isinstance(value, str):
             raise bad("a string")
@@ -128,7 +128,7 @@ def _convert(value: Any, hint: Any, key: str, section: str, source: str | None,
         if entry is float:
             if any(isinstance(v, bool) or not isinstance(v, int | float) for v in items):
                 raise bad("a list of numbers")
-            return tuple(_as_float(v, lambda _: bad("a list of numbers")) for v in items)
+            return tuple(_as_float(v, bad, "a list of numbers") for v in items)
         if any(not isinstance(v, str) for v in items):
             raise bad("a list of names")
         return tuple(items)
@@ -307,9 +307,9 @@ def reference_rows(cls: type, section: str) -> list[tuple[str, str, str, str, st
     return rows
 
 
-def _as_float(value: int | float, bad) -> float:
-    """``float(value)``; an integer beyond any float is `bad` (a number of floats' size)."""
+def _as_float(value: int | float, bad: Callable[[str], Exception], expected: str) -> float:
+    """``float(value)``; an integer beyond any float raises ``bad(expected)``."""
     try:
         return float(value)
     except OverflowError:
-        raise bad("a number of a float's size") from None
+        raise bad(expected) from None

@@ -259,11 +259,10 @@ def test_csv_time_printed_to_the_microsecond_gives_its_rate(tmp_path: Path, t0: 
     assert read_time_series(path, fs_hz=fs).fs_hz == fs
     with pytest.raises(UserError, match="sample rate given as 12900 Hz but column"):
         read_time_series(path, fs_hz=12900.0)
-    # a missing row is named at its line, with or without the rate given (from t0 = 0: far
-    # from zero the check allows for six significant digits, wider than a step)
+    # a missing row is named at its line, with or without the rate given
     gappy = tmp_path / "gap.csv"
     gappy.write_text("Time (s),acceleration\n"
-                     + "".join(f"{ti - t0:.6f},0.5\n" for ti in np.delete(t, 1000)))
+                     + "".join(f"{ti:.6f},0.5\n" for ti in np.delete(t, 1000)))
     for given in (None, fs):
         with pytest.raises(UserError, match=r"not uniformly sampled at 12800 Hz: line 1002 "):
             read_time_series(gappy, fs_hz=given)
